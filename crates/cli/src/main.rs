@@ -1,0 +1,64 @@
+//! The `pfrac` command: parses arguments, maps errors to exit codes (0 ok, 1 failure, 2 bad input),
+//! and hands each subcommand to its module.
+
+mod cmd_material;
+mod cmd_run;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// pfrac: the nonlinear phase-field model of dynamic fracture, its campaigns and its phase diagram.
+///
+/// Units everywhere: lengths in ξ, times in ξ/c_s, energy densities in μ, speeds in c_s.
+#[derive(Parser)]
+#[command(name = "pfrac", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run one scene and write scene.toml, tip.csv and result.json to --out.
+    Run(cmd_run::RunArgs),
+    /// Material laws: the uniaxial stress–strain curve (Fig. 1d).
+    #[command(subcommand)]
+    Material(cmd_material::MaterialCmd),
+}
+
+/// An error that is the user's input (exit code 2), not a failure of the run (exit code 1).
+#[derive(Debug)]
+pub struct BadInput(pub String);
+impl std::fmt::Display for BadInput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+impl std::error::Error for BadInput {}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("PFRAC_LOG")
+                .unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let r = match cli.command {
+        Command::Run(a) => cmd_run::main(a),
+        Command::Material(c) => cmd_material::main(c),
+    };
+    match r {
+        Ok(code) => code,
+        Err(e) => {
+            if let Some(b) = e.downcast_ref::<BadInput>() {
+                eprintln!("error: {b}");
+                ExitCode::from(2)
+            } else {
+                eprintln!("error: {e:#}");
+                ExitCode::from(1)
+            }
+        }
+    }
+}

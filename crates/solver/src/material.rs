@@ -1,0 +1,424 @@
+//! The constitutive laws: strain energy e(H), first Piola–Kirchhoff stress P = ∂e/∂H, and the split
+//! e = e_le + e_nl into the shared linear part and the nonlinear rest (SPEC §3).
+//!
+//! Units: energy densities in μ (so μ = 1 here) and Lamé λ̃ = 2μ for every law. A law is a small
+//! `Copy` value with `#[inline]` pointwise functions; the stepping loop is generic over [`Material`],
+//! so each law gets its own machine code. [`MaterialKind`] is the stable runtime name, turned into a
+//! type in exactly one place ([`with_material!`](crate::with_material)).
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::ops::{Add, Mul, Sub};
+
+/// A 2×2 tensor, row-major: `xy` is row x, column y (H_xy = ∂u_x/∂X_y).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Mat2 {
+    pub xx: f64,
+    pub xy: f64,
+    pub yx: f64,
+    pub yy: f64,
+}
+
+impl Mat2 {
+    pub const ZERO: Mat2 = Mat2::new(0.0, 0.0, 0.0, 0.0);
+    pub const IDENTITY: Mat2 = Mat2::new(1.0, 0.0, 0.0, 1.0);
+
+    #[inline]
+    pub const fn new(xx: f64, xy: f64, yx: f64, yy: f64) -> Self {
+        Mat2 { xx, xy, yx, yy }
+    }
+    #[inline]
+    pub fn trace(self) -> f64 {
+        self.xx + self.yy
+    }
+    #[inline]
+    pub fn det(self) -> f64 {
+        self.xx * self.yy - self.xy * self.yx
+    }
+    #[inline]
+    pub fn transpose(self) -> Self {
+        Mat2::new(self.xx, self.yx, self.xy, self.yy)
+    }
+    /// The contraction A:B = Σ A_ij B_ij.
+    #[inline]
+    pub fn ddot(self, o: Mat2) -> f64 {
+        self.xx * o.xx + self.xy * o.xy + self.yx * o.yx + self.yy * o.yy
+    }
+    /// Frobenius norm ‖A‖.
+    #[inline]
+    pub fn norm(self) -> f64 {
+        self.ddot(self).sqrt()
+    }
+    #[inline]
+    pub fn matmul(self, o: Mat2) -> Mat2 {
+        Mat2::new(
+            self.xx * o.xx + self.xy * o.yx,
+            self.xx * o.xy + self.xy * o.yy,
+            self.yx * o.xx + self.yy * o.yx,
+            self.yx * o.xy + self.yy * o.yy,
+        )
+    }
+    /// The cofactor matrix, det(A)·A⁻ᵀ (defined for singular A too).
+    #[inline]
+    pub fn cofactor(self) -> Mat2 {
+        Mat2::new(self.yy, -self.yx, -self.xy, self.xx)
+    }
+    #[inline]
+    pub fn symmetric_part(self) -> Mat2 {
+        let s = 0.5 * (self.xy + self.yx);
+        Mat2::new(self.xx, s, s, self.yy)
+    }
+}
+
+impl Add for Mat2 {
+    type Output = Mat2;
+    #[inline]
+    fn add(self, o: Mat2) -> Mat2 {
+        Mat2::new(
+            self.xx + o.xx,
+            self.xy + o.xy,
+            self.yx + o.yx,
+            self.yy + o.yy,
+        )
+    }
+}
+impl Sub for Mat2 {
+    type Output = Mat2;
+    #[inline]
+    fn sub(self, o: Mat2) -> Mat2 {
+        Mat2::new(
+            self.xx - o.xx,
+            self.xy - o.xy,
+            self.yx - o.yx,
+            self.yy - o.yy,
+        )
+    }
+}
+impl Mul<f64> for Mat2 {
+    type Output = Mat2;
+    #[inline]
+    fn mul(self, s: f64) -> Mat2 {
+        Mat2::new(self.xx * s, self.xy * s, self.yx * s, self.yy * s)
+    }
+}
+
+/// The linear part shared by every law: e_le = μ[tr(ε²) + (tr ε)²], ε = ½(H + Hᵀ) (Lamé λ̃ = 2μ).
+#[inline]
+pub fn linear_energy(h: Mat2) -> f64 {
+    let e = h.symmetric_part();
+    let t = e.trace();
+    e.ddot(e) + t * t
+}
+
+/// P_le = ∂e_le/∂H = 2ε + 2 tr(ε) I.
+#[inline]
+pub fn linear_stress(h: Mat2) -> Mat2 {
+    let e = h.symmetric_part();
+    let t = e.trace();
+    Mat2::new(2.0 * (e.xx + t), 2.0 * e.xy, 2.0 * e.yx, 2.0 * (e.yy + t))
+}
+
+/// A constitutive law. Implementors are tiny `Copy` values; all functions are pointwise.
+pub trait Material: Copy + Send + Sync + 'static {
+    /// The stable kebab-case name, as written in scene files and the store.
+    const NAME: &'static str;
+    /// True when the law has no nonlinear part (ℓ = 0 and the r-field is skipped).
+    const IS_LINEAR: bool = false;
+    /// Strain energy density e(H), in μ.
+    fn energy(&self, h: Mat2) -> f64;
+    /// First Piola–Kirchhoff stress P(H) = ∂e/∂H (TNH: regularised, see its docs).
+    fn stress(&self, h: Mat2) -> Mat2;
+    /// Energy and stress together; laws override it where the two share work.
+    #[inline]
+    fn energy_stress(&self, h: Mat2) -> (f64, Mat2) {
+        (self.energy(h), self.stress(h))
+    }
+    /// The nonlinear part of the energy, e_nl = e − e_le.
+    #[inline]
+    fn energy_nonlinear(&self, h: Mat2) -> f64 {
+        self.energy(h) - linear_energy(h)
+    }
+    /// The paper's nonlinearity measure r = ‖∂e_nl/∂H‖ / ‖∂e_le/∂H‖ (0 where P_le = 0).
+    #[inline]
+    fn nonlinearity(&self, h: Mat2) -> f64 {
+        let ple = linear_stress(h);
+        let d = ple.norm();
+        if d == 0.0 {
+            0.0
+        } else {
+            (self.stress(h) - ple).norm() / d
+        }
+    }
+}
+
+/// `linear`: small-strain isotropic elasticity, e = e_le.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Linear;
+
+impl Material for Linear {
+    const NAME: &'static str = "linear";
+    const IS_LINEAR: bool = true;
+    #[inline]
+    fn energy(&self, h: Mat2) -> f64 {
+        linear_energy(h)
+    }
+    #[inline]
+    fn stress(&self, h: Mat2) -> Mat2 {
+        linear_stress(h)
+    }
+}
+
+/// `neo-hookean`: e = ½μ[tr(FᵀF) + J⁻² − 3], P = μ(F − J⁻² F⁻ᵀ) (paper, after Knowles).
+///
+/// Below J = `j_ext` the J⁻² term is continued by its second-order Taylor polynomial, a C² safety net
+/// that keeps a collapsing broken cell finite instead of exploding (SPEC §9). In intact material J
+/// stays near 1 and the extension is never reached; the stepper reports J ≤ 0 as a failure where
+/// the material carries stiffness.
+#[derive(Clone, Copy, Debug)]
+pub struct NeoHookean {
+    pub j_ext: f64,
+}
+
+impl Default for NeoHookean {
+    fn default() -> Self {
+        NeoHookean { j_ext: 0.5 }
+    }
+}
+
+impl NeoHookean {
+    /// f(J) = J⁻² and f′(J), continued below `j_ext` by a quadratic.
+    #[inline]
+    fn inv_j2(&self, j: f64) -> (f64, f64) {
+        if j >= self.j_ext {
+            let r = 1.0 / (j * j);
+            (r, -2.0 * r / j)
+        } else {
+            let j0 = self.j_ext;
+            let r0 = 1.0 / (j0 * j0);
+            let d = j - j0;
+            let f1 = -2.0 * r0 / j0;
+            let f2 = 6.0 * r0 / (j0 * j0);
+            (r0 + f1 * d + 0.5 * f2 * d * d, f1 + f2 * d)
+        }
+    }
+}
+
+impl Material for NeoHookean {
+    const NAME: &'static str = "neo-hookean";
+    #[inline]
+    fn energy(&self, h: Mat2) -> f64 {
+        self.energy_stress(h).0
+    }
+    #[inline]
+    fn stress(&self, h: Mat2) -> Mat2 {
+        self.energy_stress(h).1
+    }
+    #[inline]
+    fn energy_stress(&self, h: Mat2) -> (f64, Mat2) {
+        let f = h + Mat2::IDENTITY;
+        let j = f.det();
+        let (fj, dfj) = self.inv_j2(j);
+        // ∂J/∂F = cof F; so P = F + ½ f′(J) cof F  (= F − J⁻² F⁻ᵀ above j_ext).
+        let e = 0.5 * (f.ddot(f) + fj - 3.0);
+        (e, f + f.cofactor() * (0.5 * dfj))
+    }
+}
+
+/// `saint-venant-kirchhoff`: e = ½λ̃ tr²(E) + μ tr(E²), E = ½(FᵀF − I); P = F S, S = λ̃ tr(E) I + 2μE.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SaintVenantKirchhoff;
+
+impl Material for SaintVenantKirchhoff {
+    const NAME: &'static str = "saint-venant-kirchhoff";
+    #[inline]
+    fn energy(&self, h: Mat2) -> f64 {
+        self.energy_stress(h).0
+    }
+    #[inline]
+    fn stress(&self, h: Mat2) -> Mat2 {
+        self.energy_stress(h).1
+    }
+    #[inline]
+    fn energy_stress(&self, h: Mat2) -> (f64, Mat2) {
+        let f = h + Mat2::IDENTITY;
+        let c = f.transpose().matmul(f);
+        let e = (c - Mat2::IDENTITY) * 0.5;
+        let t = e.trace();
+        let energy = t * t + e.ddot(e); // ½·2·tr² + tr(E²) with λ̃ = 2, μ = 1
+        let s = Mat2::new(2.0 * (t + e.xx), 2.0 * e.xy, 2.0 * e.yx, 2.0 * (t + e.yy));
+        (energy, f.matmul(s))
+    }
+}
+
+/// `truncated-neo-hookean`: NH expanded to fourth order in H (seed Eq. 2),
+/// e/μ = tr ε² + tr²ε − ½a³ − (3/2)a s − (1/8)a⁴ + (9/4)a² s + (3/8)s², a = tr H, s = tr H².
+///
+/// Regularised as the Supplemental Material says: wherever H:P(H) < 0 (energy decreasing along the
+/// ray (1+δ)H) the stress is replaced by its linear part P_le. [`TruncatedNeoHookean::stress_raw`] is
+/// the unregularised gradient, for tests.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct TruncatedNeoHookean;
+
+impl TruncatedNeoHookean {
+    /// ∂e/∂H of the polynomial, without the regularisation.
+    #[inline]
+    pub fn stress_raw(&self, h: Mat2) -> Mat2 {
+        let a = h.trace();
+        let s = h.matmul(h).trace();
+        let ci = -1.5 * a * a - 1.5 * s - 0.5 * a * a * a + 4.5 * a * s;
+        let ch = 2.0 * (-1.5 * a + 2.25 * a * a + 0.75 * s);
+        linear_stress(h) + Mat2::IDENTITY * ci + h.transpose() * ch
+    }
+    /// True where the regulariser replaces the stress (H:P < 0).
+    #[inline]
+    pub fn is_regularised(&self, h: Mat2) -> bool {
+        h.ddot(self.stress_raw(h)) < 0.0
+    }
+}
+
+impl Material for TruncatedNeoHookean {
+    const NAME: &'static str = "truncated-neo-hookean";
+    #[inline]
+    fn energy(&self, h: Mat2) -> f64 {
+        let a = h.trace();
+        let s = h.matmul(h).trace();
+        let a2 = a * a;
+        linear_energy(h) - 0.5 * a2 * a - 1.5 * a * s - 0.125 * a2 * a2
+            + 2.25 * a2 * s
+            + 0.375 * s * s
+    }
+    #[inline]
+    fn stress(&self, h: Mat2) -> Mat2 {
+        let p = self.stress_raw(h);
+        if h.ddot(p) < 0.0 {
+            linear_stress(h)
+        } else {
+            p
+        }
+    }
+}
+
+/// The runtime name of a law, as scene files and the store spell it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
+pub enum MaterialKind {
+    #[serde(rename = "linear")]
+    Linear,
+    #[serde(rename = "neo-hookean", alias = "nh")]
+    NeoHookean,
+    #[serde(rename = "saint-venant-kirchhoff", alias = "svk")]
+    SaintVenantKirchhoff,
+    #[serde(rename = "truncated-neo-hookean", alias = "tnh")]
+    TruncatedNeoHookean,
+}
+
+impl MaterialKind {
+    pub const ALL: [MaterialKind; 4] = [
+        MaterialKind::Linear,
+        MaterialKind::NeoHookean,
+        MaterialKind::SaintVenantKirchhoff,
+        MaterialKind::TruncatedNeoHookean,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            MaterialKind::Linear => Linear::NAME,
+            MaterialKind::NeoHookean => NeoHookean::NAME,
+            MaterialKind::SaintVenantKirchhoff => SaintVenantKirchhoff::NAME,
+            MaterialKind::TruncatedNeoHookean => TruncatedNeoHookean::NAME,
+        }
+    }
+
+    /// Parses a stable name; short forms nh, svk, tnh are accepted too.
+    pub fn parse(s: &str) -> Option<MaterialKind> {
+        match s {
+            "linear" => Some(MaterialKind::Linear),
+            "neo-hookean" | "nh" => Some(MaterialKind::NeoHookean),
+            "saint-venant-kirchhoff" | "svk" => Some(MaterialKind::SaintVenantKirchhoff),
+            "truncated-neo-hookean" | "tnh" => Some(MaterialKind::TruncatedNeoHookean),
+            _ => None,
+        }
+    }
+
+    /// e(H) through the runtime name (not for hot loops).
+    pub fn energy(self, h: Mat2) -> f64 {
+        crate::with_material!(self, |m| m.energy(h))
+    }
+    /// P(H) through the runtime name (not for hot loops).
+    pub fn stress(self, h: Mat2) -> Mat2 {
+        crate::with_material!(self, |m| m.stress(h))
+    }
+    /// r(H) through the runtime name (not for hot loops).
+    pub fn nonlinearity(self, h: Mat2) -> f64 {
+        crate::with_material!(self, |m| m.nonlinearity(h))
+    }
+}
+
+impl fmt::Display for MaterialKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Turns a [`MaterialKind`] into a concrete law value bound to `$m` and evaluates `$body` with it:
+/// the one `match` from runtime name to type.
+#[macro_export]
+macro_rules! with_material {
+    ($kind:expr, |$m:ident| $body:expr) => {
+        match $kind {
+            $crate::material::MaterialKind::Linear => {
+                let $m = $crate::material::Linear;
+                $body
+            }
+            $crate::material::MaterialKind::NeoHookean => {
+                let $m = $crate::material::NeoHookean::default();
+                $body
+            }
+            $crate::material::MaterialKind::SaintVenantKirchhoff => {
+                let $m = $crate::material::SaintVenantKirchhoff;
+                $body
+            }
+            $crate::material::MaterialKind::TruncatedNeoHookean => {
+                let $m = $crate::material::TruncatedNeoHookean;
+                $body
+            }
+        }
+    };
+}
+
+/// Nominal stress P_xx under uniaxial tension H = diag(ε, η) with the lateral stress P_yy = 0
+/// (Fig. 1d). η is found by bracketing and bisection on P_yy(ε, η) = 0 nearest to η = 0.
+pub fn uniaxial_stress(kind: MaterialKind, strain: f64) -> Option<f64> {
+    let pyy = |eta: f64| kind.stress(Mat2::new(strain, 0.0, 0.0, eta)).yy;
+    let f0 = pyy(0.0);
+    if f0 == 0.0 {
+        return Some(kind.stress(Mat2::new(strain, 0.0, 0.0, 0.0)).xx);
+    }
+    // Tension pulls laterally inward: search η < 0 first, then η > 0.
+    let dir = if f0 > 0.0 { -1.0 } else { 1.0 };
+    let mut a = 0.0;
+    let mut b = 0.0;
+    let mut step = 1e-3;
+    let mut found = false;
+    while step < 0.9 {
+        b = dir * step;
+        if pyy(b).signum() != f0.signum() {
+            found = true;
+            break;
+        }
+        a = b;
+        step *= 1.5;
+    }
+    if !found {
+        return None;
+    }
+    for _ in 0..200 {
+        let m = 0.5 * (a + b);
+        if pyy(m).signum() == f0.signum() {
+            a = m;
+        } else {
+            b = m;
+        }
+    }
+    let eta = 0.5 * (a + b);
+    Some(kind.stress(Mat2::new(strain, 0.0, 0.0, eta)).xx)
+}

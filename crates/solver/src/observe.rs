@@ -1,0 +1,120 @@
+//! Observers: what a run measures besides stepping, each on its own schedule, apart from the
+//! stepping loop. The tip log is kept by the driver (it steers the treadmill); everything else
+//! plugs in through [`Observer`], so a scene pays only for the observers it enables.
+
+use crate::result::RunResult;
+use crate::scene::{Scene, SceneError};
+use crate::setup::Setup;
+use crate::state::State;
+use serde::{Deserialize, Serialize};
+
+/// Schedules and switches of the observers (`[observe]` in a scene file).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObserveConfig {
+    /// Steps between tip measurements (also the treadmill's cadence).
+    pub tip_every: u32,
+    /// Window (ξ/c_s) of the backward difference that smooths v = dx_tip/dt.
+    pub v_window: f64,
+}
+
+impl Default for ObserveConfig {
+    fn default() -> Self {
+        ObserveConfig {
+            tip_every: 10,
+            v_window: 2.0,
+        }
+    }
+}
+
+impl ObserveConfig {
+    pub fn validate(&self) -> Result<(), SceneError> {
+        if !(self.tip_every >= 1 && self.tip_every <= 100_000) {
+            return Err(crate::scene::range_error(
+                "observe.tip_every",
+                self.tip_every,
+                "1 ≤ tip_every ≤ 100000 (steps)",
+            ));
+        }
+        if !(self.v_window > 0.0 && self.v_window <= 1000.0) {
+            return Err(crate::scene::range_error(
+                "observe.v_window",
+                self.v_window,
+                "0 < v_window ≤ 1000 (ξ/c_s)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One row of the tip log (`tip.csv`): lab-frame positions in ξ, time in ξ/c_s, energies in μξ².
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TipSample {
+    pub t: f64,
+    pub x_tip: f64,
+    pub y_tip: f64,
+    pub v: f64,
+    pub shift: u64,
+    pub elastic: f64,
+    pub kinetic: f64,
+    pub surface: f64,
+    /// Cumulative energy dissipated by the φ dynamics (plus the surface energy of dropped columns).
+    pub dissipated: f64,
+    /// Cumulative energy taken by the drag on nearly massless nodes.
+    pub drag: f64,
+    /// elastic + kinetic + surface + dissipated + drag + what the treadmill dropped.
+    pub total: f64,
+    pub min_j: f64,
+    pub healed: u64,
+}
+
+impl TipSample {
+    pub const CSV_HEADER: &'static str =
+        "t,x_tip,y_tip,v,shift,elastic,kinetic,surface,dissipated,drag,total,min_j,healed";
+    pub fn csv_row(&self) -> String {
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            self.t,
+            self.x_tip,
+            self.y_tip,
+            self.v,
+            self.shift,
+            self.elastic,
+            self.kinetic,
+            self.surface,
+            self.dissipated,
+            self.drag,
+            self.total,
+            self.min_j,
+            self.healed
+        )
+    }
+}
+
+/// What an observer sees: the scene, its derived constants, the state and the tip log so far.
+pub struct View<'a> {
+    pub scene: &'a Scene,
+    pub setup: &'a Setup,
+    pub state: &'a State,
+    pub tips: &'a [TipSample],
+}
+
+/// When an observer runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Schedule {
+    /// Every n steps.
+    Steps(u64),
+    /// Every Δt of simulated time (the first step at or after each multiple).
+    Time(f64),
+}
+
+/// A measurement on a schedule. Errors are I/O or similar, never physics: the run records them.
+pub trait Observer: Send {
+    fn name(&self) -> &'static str;
+    fn schedule(&self) -> Schedule;
+    fn observe(&mut self, view: &View<'_>) -> Result<(), String>;
+    /// Called once at the end; fills the fields of the result the observer owns.
+    fn finish(&mut self, _view: &View<'_>, _result: &mut RunResult) -> Result<(), String> {
+        Ok(())
+    }
+}

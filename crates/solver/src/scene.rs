@@ -1,0 +1,454 @@
+//! The scene: one serde struct that says everything a run needs (SPEC §1, §4), its defaults and
+//! units, `--set key=value` overrides, validation with errors that name the key and the allowed
+//! range, and the canonical form that campaigns hash.
+
+use crate::material::MaterialKind;
+use crate::observe::ObserveConfig;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use thiserror::Error;
+
+/// The scene format version written into every `scene.toml`.
+pub const SCENE_SCHEMA_VERSION: u32 = 1;
+
+/// A user-given time step or the automatic one.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Dt {
+    /// A fixed Δt in ξ/c_s; refused when above the stability limit.
+    Fixed(f64),
+    /// `"auto"`: `dt_factor` × the stability limit.
+    Auto(AutoDt),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AutoDt {
+    Auto,
+}
+
+impl Default for Dt {
+    fn default() -> Self {
+        Dt::Auto(AutoDt::Auto)
+    }
+}
+
+/// One run. Every field has a default and a unit (ξ for lengths, ξ/c_s for times, μ for energy
+/// densities). Unknown keys are refused.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scene {
+    /// Format version of this struct.
+    pub schema_version: u32,
+    /// Constitutive law: linear, neo-hookean, saint-venant-kirchhoff, truncated-neo-hookean.
+    pub material: MaterialKind,
+    /// Strain-energy threshold e_c/μ (sets Γ0/μξ = 2.86630 e_c). Range (0, 1].
+    pub e_c: f64,
+    /// Loading W/Γ0: elastic energy per unit crack advance stored far ahead, over Γ0. Range (0, 20].
+    pub w_over_gamma0: f64,
+    /// Phase-field kinetic coefficient β = τ c_s/ξ, τ = 1/(2χe_c). Range (0, 100].
+    pub beta: f64,
+    /// Box length L_x in ξ (≥ 8).
+    pub lx: f64,
+    /// Box height L_y in ξ (≥ 8).
+    pub ly: f64,
+    /// Grid spacing h in ξ. Range [0.02, 0.5].
+    pub h: f64,
+    /// End time in ξ/c_s.
+    pub t_end: f64,
+    /// Seed of the symmetry-breaking perturbation.
+    pub seed: u64,
+    /// Time step: "auto" or a fixed Δt in ξ/c_s (must not exceed the stability limit).
+    pub dt: Dt,
+    /// With dt = "auto": the fraction of the wave stability limit used. Range (0, 1].
+    pub dt_factor: f64,
+    /// Seed crack length as a fraction of L_x. Range (0, 0.9].
+    pub seed_length: f64,
+    /// Seed crack centre line y in ξ (0 is the box mid-line, which lies on a node row when
+    /// L_y/h is even).
+    pub seed_offset: f64,
+    /// Amplitude of the seeded uniform noise added to φ near the crack line (dimensionless).
+    pub noise: f64,
+    /// Half-width in ξ of the band |y − seed_offset| where the noise is applied, ahead of the seed.
+    pub noise_band: f64,
+    /// Keep the −½ρ|v|² kinetic term of the φ equation (SPEC §2).
+    pub kinetic_term: bool,
+    /// Irreversibility: φ may not increase where φ < ½ (SPEC §2).
+    pub irreversible: bool,
+    /// Floor of the lumped mass per area, m_a ≥ g_floor·A_a (the g → 0 regularisation).
+    pub g_floor: f64,
+    /// Drag rate γ (c_s/ξ) on nearly massless nodes: force −γ r m v, r = max(0, 1 − (m/A)/g_thr)².
+    pub drag_gamma: f64,
+    /// Mass-per-area threshold below which the drag acts.
+    pub drag_g_thr: f64,
+    /// Time (ξ/c_s) of damped relaxation with φ frozen before the clock starts; 0 to skip.
+    pub relax_time: f64,
+    /// Keep the tip in the box by dropping the left column and appending a pre-strained one.
+    pub treadmill: bool,
+    /// Freeze φ (elastodynamics only): for tests of the mechanical scheme.
+    pub freeze_phi: bool,
+    /// Relative growth of the total energy (elastic + kinetic + surface + dissipated) that counts
+    /// as a blow-up.
+    pub energy_growth_tol: f64,
+    /// Observers and their schedules.
+    pub observe: ObserveConfig,
+}
+
+impl Default for Scene {
+    fn default() -> Self {
+        Scene {
+            schema_version: SCENE_SCHEMA_VERSION,
+            material: MaterialKind::NeoHookean,
+            e_c: 0.1,
+            w_over_gamma0: 2.0,
+            beta: 1.0,
+            lx: 80.0,
+            ly: 40.0,
+            h: 0.25,
+            t_end: 100.0,
+            seed: 1,
+            dt: Dt::default(),
+            dt_factor: 0.85,
+            seed_length: 1.0 / 3.0,
+            seed_offset: 0.0,
+            noise: 1e-3,
+            noise_band: 3.0,
+            kinetic_term: true,
+            irreversible: true,
+            g_floor: 1e-4,
+            drag_gamma: 20.0,
+            drag_g_thr: 0.05,
+            relax_time: 0.0,
+            treadmill: true,
+            freeze_phi: false,
+            energy_growth_tol: 0.05,
+            observe: ObserveConfig::default(),
+        }
+    }
+}
+
+/// Why a scene was refused. Every variant names the key.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum SceneError {
+    #[error("{key} = {value} is out of range: {allowed}")]
+    OutOfRange {
+        key: &'static str,
+        value: String,
+        allowed: String,
+    },
+    #[error("scene: {0}")]
+    Parse(String),
+    #[error("--set {0}: expected key=value")]
+    BadSet(String),
+}
+
+fn out_of_range(
+    key: &'static str,
+    value: impl fmt::Display,
+    allowed: impl Into<String>,
+) -> SceneError {
+    SceneError::OutOfRange {
+        key,
+        value: value.to_string(),
+        allowed: allowed.into(),
+    }
+}
+
+/// One line from a toml/serde error: "unknown field `foo`, expected one of …" becomes short.
+fn short_parse_error(e: impl fmt::Display) -> SceneError {
+    let s = e.to_string();
+    let line = s
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.trim_start().starts_with('|'))
+        .last()
+        .unwrap_or("")
+        .trim()
+        .to_string();
+    let line = match line.find(", expected one of") {
+        Some(k) => format!("{} (see `pfrac run --help` for the keys)", &line[..k]),
+        None => line,
+    };
+    SceneError::Parse(line)
+}
+
+/// Parses `value` of a `--set key=value` as a TOML value; bare words become strings.
+pub fn parse_set_value(value: &str) -> toml::Value {
+    let doc = format!("v = {value}");
+    match doc.parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(value.into())),
+        Err(_) => toml::Value::String(value.to_string()),
+    }
+}
+
+/// Sets a possibly dotted key (`observe.tip_every`) in a TOML table.
+pub fn set_key(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), SceneError> {
+    let mut parts: Vec<&str> = key.split('.').collect();
+    let last = parts
+        .pop()
+        .filter(|s| !s.is_empty())
+        .ok_or_else(|| SceneError::BadSet(key.into()))?;
+    let mut t = table;
+    for p in parts {
+        let entry = t
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        t = entry
+            .as_table_mut()
+            .ok_or_else(|| SceneError::Parse(format!("{key}: `{p}` is not a table")))?;
+    }
+    t.insert(last.to_string(), value);
+    Ok(())
+}
+
+impl Scene {
+    /// Parses a scene from TOML text, applies `key=value` overrides, and validates it.
+    pub fn from_toml_with_sets(text: &str, sets: &[String]) -> Result<Scene, SceneError> {
+        let mut table: toml::Table = text.parse().map_err(short_parse_error)?;
+        for s in sets {
+            let (k, v) = s
+                .split_once('=')
+                .ok_or_else(|| SceneError::BadSet(s.clone()))?;
+            set_key(&mut table, k.trim(), parse_set_value(v.trim()))?;
+        }
+        Scene::from_table(table)
+    }
+
+    /// Builds and validates a scene from a TOML table (the campaign path).
+    pub fn from_table(table: toml::Table) -> Result<Scene, SceneError> {
+        let scene: Scene = toml::Value::Table(table)
+            .try_into()
+            .map_err(short_parse_error)?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// The scene as TOML, every default filled in.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scene always serialises")
+    }
+
+    /// The canonical form hashed into a job's identity: JSON with sorted keys, every default filled,
+    /// numbers as parsed (so `3e6` and `3000000` agree).
+    pub fn canonical_json(&self) -> String {
+        let v = serde_json::to_value(self).expect("a scene always serialises");
+        serde_json::to_string(&v).expect("json")
+    }
+
+    /// Γ0/μξ = 2.86630 e_c.
+    pub fn gamma0(&self) -> f64 {
+        crate::phasefield::gamma0(self.e_c)
+    }
+
+    /// Checks every key against its allowed range (the stability check of a fixed dt is in
+    /// [`crate::setup::Setup::new`], which knows the limit).
+    pub fn validate(&self) -> Result<(), SceneError> {
+        let fin = |key: &'static str, v: f64| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(out_of_range(key, v, "a finite number"))
+            }
+        };
+        if self.schema_version != SCENE_SCHEMA_VERSION {
+            return Err(out_of_range(
+                "schema_version",
+                self.schema_version,
+                format!("{SCENE_SCHEMA_VERSION}"),
+            ));
+        }
+        for (k, v) in [
+            ("e_c", self.e_c),
+            ("w_over_gamma0", self.w_over_gamma0),
+            ("beta", self.beta),
+            ("lx", self.lx),
+            ("ly", self.ly),
+            ("h", self.h),
+            ("t_end", self.t_end),
+        ] {
+            fin(k, v)?;
+        }
+        if !(self.e_c > 0.0 && self.e_c <= 1.0) {
+            return Err(out_of_range("e_c", self.e_c, "0 < e_c ≤ 1 (in μ)"));
+        }
+        if !(self.w_over_gamma0 > 0.0 && self.w_over_gamma0 <= 20.0) {
+            return Err(out_of_range(
+                "w_over_gamma0",
+                self.w_over_gamma0,
+                "0 < w_over_gamma0 ≤ 20",
+            ));
+        }
+        if !(self.beta > 0.0 && self.beta <= 100.0) {
+            return Err(out_of_range("beta", self.beta, "0 < beta ≤ 100"));
+        }
+        if !(self.h >= 0.02 && self.h <= 0.5) {
+            return Err(out_of_range(
+                "h",
+                self.h,
+                "0.02 ≤ h ≤ 0.5 (in ξ; coarser grids do not resolve the dissipation length ξ)",
+            ));
+        }
+        for (k, v) in [("lx", self.lx), ("ly", self.ly)] {
+            if !(v >= 8.0 && v <= 10_000.0) {
+                return Err(out_of_range(k, v, "8 ≤ box side ≤ 10000 (in ξ)"));
+            }
+            if v / self.h < 16.0 {
+                return Err(out_of_range(
+                    k,
+                    v,
+                    format!("at least 16 cells of h = {}", self.h),
+                ));
+            }
+        }
+        let cells = (self.lx / self.h) * (self.ly / self.h);
+        if cells > 2.0e8 {
+            return Err(out_of_range(
+                "h",
+                self.h,
+                format!("a grid of at most 2e8 cells (this is {cells:.3e})"),
+            ));
+        }
+        if !(self.t_end > 0.0 && self.t_end <= 1e6) {
+            return Err(out_of_range(
+                "t_end",
+                self.t_end,
+                "0 < t_end ≤ 1e6 (in ξ/c_s)",
+            ));
+        }
+        if let Dt::Fixed(dt) = self.dt {
+            if !(dt > 0.0 && dt.is_finite()) {
+                return Err(out_of_range(
+                    "dt",
+                    dt,
+                    "\"auto\" or a positive time step (in ξ/c_s)",
+                ));
+            }
+        }
+        if !(self.dt_factor > 0.0 && self.dt_factor <= 1.0) {
+            return Err(out_of_range(
+                "dt_factor",
+                self.dt_factor,
+                "0 < dt_factor ≤ 1",
+            ));
+        }
+        if !(self.seed_length > 0.0 && self.seed_length <= 0.9) {
+            return Err(out_of_range(
+                "seed_length",
+                self.seed_length,
+                "0 < seed_length ≤ 0.9 (fraction of lx)",
+            ));
+        }
+        if !(self.seed_offset.abs() < 0.25 * self.ly) {
+            return Err(out_of_range(
+                "seed_offset",
+                self.seed_offset,
+                format!("|seed_offset| < ly/4 = {}", 0.25 * self.ly),
+            ));
+        }
+        if !(self.noise >= 0.0 && self.noise <= 0.5) {
+            return Err(out_of_range("noise", self.noise, "0 ≤ noise ≤ 0.5"));
+        }
+        if !(self.noise_band >= 0.0 && self.noise_band.is_finite()) {
+            return Err(out_of_range(
+                "noise_band",
+                self.noise_band,
+                "noise_band ≥ 0 (in ξ)",
+            ));
+        }
+        if !(self.g_floor > 0.0 && self.g_floor <= 0.1) {
+            return Err(out_of_range("g_floor", self.g_floor, "0 < g_floor ≤ 0.1"));
+        }
+        if !(self.drag_gamma >= 0.0 && self.drag_gamma <= 1e4) {
+            return Err(out_of_range(
+                "drag_gamma",
+                self.drag_gamma,
+                "0 ≤ drag_gamma ≤ 1e4 (in c_s/ξ)",
+            ));
+        }
+        if !(self.drag_g_thr >= 0.0 && self.drag_g_thr < 1.0) {
+            return Err(out_of_range(
+                "drag_g_thr",
+                self.drag_g_thr,
+                "0 ≤ drag_g_thr < 1",
+            ));
+        }
+        if !(self.relax_time >= 0.0 && self.relax_time <= 1e4) {
+            return Err(out_of_range(
+                "relax_time",
+                self.relax_time,
+                "0 ≤ relax_time ≤ 1e4 (in ξ/c_s)",
+            ));
+        }
+        if !(self.energy_growth_tol > 0.0) {
+            return Err(out_of_range(
+                "energy_growth_tol",
+                self.energy_growth_tol,
+                "energy_growth_tol > 0",
+            ));
+        }
+        self.observe.validate()?;
+        Ok(())
+    }
+}
+
+/// Re-export for observers' validation.
+pub(crate) fn range_error(
+    key: &'static str,
+    value: impl fmt::Display,
+    allowed: impl Into<String>,
+) -> SceneError {
+    out_of_range(key, value, allowed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_round_trip_through_toml() {
+        let s = Scene::default();
+        let back = Scene::from_toml_with_sets(&s.to_toml(), &[]).unwrap();
+        assert_eq!(s, back);
+    }
+
+    #[test]
+    fn unknown_key_is_refused_by_name() {
+        let e = Scene::from_toml_with_sets("lxx = 3\n", &[]).unwrap_err();
+        assert!(e.to_string().contains("lxx"), "{e}");
+    }
+
+    #[test]
+    fn sets_override_and_number_spellings_agree() {
+        let a = Scene::from_toml_with_sets("", &["material=svk".into()]).unwrap();
+        assert_eq!(
+            a.to_toml()
+                .contains("material = \"saint-venant-kirchhoff\""),
+            true
+        );
+        let a = Scene::from_toml_with_sets("", &["t_end=3e2".into()]).unwrap();
+        let b = Scene::from_toml_with_sets("t_end = 300\n", &[]).unwrap();
+        assert_eq!(a.canonical_json(), b.canonical_json());
+        let c = Scene::from_toml_with_sets("", &["dt=0.05".into()]).unwrap();
+        assert_eq!(c.dt, Dt::Fixed(0.05));
+        let d = Scene::from_toml_with_sets("dt = \"auto\"", &[]).unwrap();
+        assert_eq!(d.dt, Dt::default());
+    }
+
+    #[test]
+    fn out_of_range_names_key_and_range() {
+        for (set, key) in [
+            ("e_c=0", "e_c"),
+            ("w_over_gamma0=-1", "w_over_gamma0"),
+            ("lx=2", "lx"),
+            ("h=1.0", "h"),
+            ("beta=0", "beta"),
+        ] {
+            let e = Scene::from_toml_with_sets("", &[set.into()]).unwrap_err();
+            match &e {
+                SceneError::OutOfRange { key: k, .. } => assert_eq!(*k, key),
+                other => panic!("{set}: {other}"),
+            }
+        }
+        let e = Scene::from_toml_with_sets("material = \"rubber\"", &[]).unwrap_err();
+        assert!(e.to_string().contains("rubber"), "{e}");
+    }
+}

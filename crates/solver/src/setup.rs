@@ -1,0 +1,146 @@
+//! What follows from a scene before the first step: the applied strain ε₀ solved from W/Γ0 with the
+//! material's own energy, the grid size, the model constants κ and χ, and the time steps chosen
+//! from every stability limit (SPEC §1, §5).
+
+use crate::material::{Mat2, MaterialKind};
+use crate::scene::{Dt, Scene, SceneError};
+use serde::Serialize;
+
+/// Derived constants of a run, all in the units of SPEC §1.
+#[derive(Clone, Debug, Serialize)]
+pub struct Setup {
+    /// Applied strain ε₀ (u_y = ±ε₀ L_y/2 on the edges).
+    pub eps0: f64,
+    /// Γ0/μξ.
+    pub gamma0: f64,
+    /// Nodes along x and y.
+    pub nx: usize,
+    pub ny: usize,
+    /// Gradient coefficient κ = 2 e_c ξ².
+    pub kappa: f64,
+    /// Phase-field mobility χ = 1/(2 e_c β).
+    pub chi: f64,
+    /// The mechanical step Δt.
+    pub dt: f64,
+    /// The wave stability limit for Δt at the applied strain.
+    pub dt_limit: f64,
+    /// φ sub-steps per mechanical step (explicit diffusion limit).
+    pub n_sub: usize,
+    /// Tangent wave-speed factor of the law at the applied strain (1 for small strain).
+    pub stiffening: f64,
+}
+
+/// Solves L_y · e(diag(0, ε₀)) = (W/Γ0) · Γ0 for ε₀ by bisection (e is increasing in ε₀ for every law).
+pub fn solve_eps0(kind: MaterialKind, w_over_gamma0: f64, e_c: f64, ly: f64) -> Option<f64> {
+    let target = w_over_gamma0 * crate::phasefield::gamma0(e_c) / ly;
+    let f = |eps: f64| kind.energy(Mat2::new(0.0, 0.0, 0.0, eps)) - target;
+    let (mut a, mut b) = (0.0, 0.6);
+    if f(b) < 0.0 {
+        return None;
+    }
+    for _ in 0..200 {
+        let m = 0.5 * (a + b);
+        if f(m) < 0.0 {
+            a = m;
+        } else {
+            b = m;
+        }
+    }
+    Some(0.5 * (a + b))
+}
+
+/// The largest ratio (tangent stiffness)/(linear stiffness) of the law along a few strain
+/// directions around H₀: the square of the factor by which its fastest wave outruns c_d = 2.
+fn stiffening_factor(kind: MaterialKind, h0: Mat2) -> f64 {
+    let dirs = [
+        Mat2::new(1.0, 0.0, 0.0, 0.0),
+        Mat2::new(0.0, 0.0, 0.0, 1.0),
+        Mat2::new(1.0, 0.0, 0.0, 1.0),
+        Mat2::new(0.0, 1.0, 1.0, 0.0),
+        Mat2::new(0.0, 1.0, 0.0, 0.0),
+    ];
+    let eps = 1e-6;
+    let mut k: f64 = 1.0;
+    for d in dirs {
+        let dp = (kind.stress(h0 + d * eps) - kind.stress(h0 - d * eps)) * (0.5 / eps);
+        let dl = (crate::material::linear_stress(d)).ddot(d);
+        k = k.max(dp.ddot(d) / dl);
+    }
+    k.sqrt()
+}
+
+impl Setup {
+    pub fn new(scene: &Scene) -> Result<Setup, SceneError> {
+        let eps0 = solve_eps0(scene.material, scene.w_over_gamma0, scene.e_c, scene.ly)
+            .ok_or_else(|| {
+                crate::scene::range_error(
+                    "w_over_gamma0",
+                    scene.w_over_gamma0,
+                    format!(
+                        "a loading reachable with strain below 60% in ly = {}",
+                        scene.ly
+                    ),
+                )
+            })?;
+        let nx = (scene.lx / scene.h).round() as usize + 1;
+        let ny = (scene.ly / scene.h).round() as usize + 1;
+        let kappa = 2.0 * scene.e_c;
+        let chi = 1.0 / (2.0 * scene.e_c * scene.beta);
+        let stiffening = stiffening_factor(scene.material, Mat2::new(0.0, 0.0, 0.0, eps0));
+        // Q1 cells, 2×2 quadrature, lumped mass: ω_max ≤ 2√(c_d² + c_s²)/h with c_d = 2, c_s = 1.
+        let dt_limit = scene.h / (5.0f64.sqrt() * stiffening);
+        let dt = match scene.dt {
+            Dt::Auto(_) => scene.dt_factor * dt_limit,
+            Dt::Fixed(dt) => {
+                if dt > dt_limit {
+                    return Err(crate::scene::range_error(
+                        "dt",
+                        dt,
+                        format!("dt ≤ {dt_limit:.5} (the wave stability limit h/(√5·{stiffening:.3}) for h = {})", scene.h),
+                    ));
+                }
+                dt
+            }
+        };
+        // Explicit φ diffusion: the Q1 Laplacian's largest eigenvalue is 4/h², so Δt_φ ≤ h²β/2.
+        let dt_phi_max = 0.9 * 0.5 * scene.h * scene.h * scene.beta;
+        let n_sub = if scene.freeze_phi {
+            1
+        } else {
+            (dt / dt_phi_max).ceil().max(1.0) as usize
+        };
+        Ok(Setup {
+            eps0,
+            gamma0: scene.gamma0(),
+            nx,
+            ny,
+            kappa,
+            chi,
+            dt,
+            dt_limit,
+            n_sub,
+            stiffening,
+        })
+    }
+
+    pub fn cells(&self) -> usize {
+        (self.nx - 1) * (self.ny - 1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eps0_reproduces_w() {
+        for kind in MaterialKind::ALL {
+            let e = solve_eps0(kind, 2.5, 0.1, 40.0).unwrap();
+            let w = 40.0 * kind.energy(Mat2::new(0.0, 0.0, 0.0, e));
+            assert!(
+                (w / crate::phasefield::gamma0(0.1) - 2.5).abs() < 1e-9,
+                "{kind}"
+            );
+        }
+    }
+}

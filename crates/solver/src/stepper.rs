@@ -1,0 +1,605 @@
+//! The time stepper: one step of the variational Q1 discretisation (SPEC §2, §5), generic over the
+//! material so each law gets its own loop.
+//!
+//! The discrete energy is U = Σ_cells Σ_q w_q [½κ|∇φ_q|² + g(φ_q)(e(H_q) − e_c)] with 2×2 Gauss
+//! points, T = ½ Σ_a |p_a|²/m_a with the mass lumped from the same quadrature,
+//! m_a = max(Σ_q w_q g(φ_q) N_a(x_q), g_floor A_a). Forces are −∂U/∂u_a; the φ residual is
+//! ∂(U − T)/∂φ_a, so D_q = e_q − e_c − ½|v|²_q carries the kinetic term. Leapfrog on (u, p):
+//! p ← p + Δt f(uⁿ, φⁿ); u ← u + Δt p/m. φ takes n_sub explicit sub-steps whose stabilising
+//! reaction part is implicit with its row sum (SPEC §9, item 1):
+//! φ_a ← φ_a − Δt_φ χ R_a / (A_a + Δt_φ χ Σ_q w_q max(0, g″(φ_q) D_q) N_a(x_q)).
+//!
+//! One pass does everything: node columns are split into fixed-width chunks run in parallel, and
+//! each chunk rolls a pair of cell-column buffers and gathers every node's sum from its four cells
+//! in a fixed order. The chunk width does not depend on the thread count, so results are
+//! bit-identical for any number of threads. New values go to a second set of fields (double
+//! buffering), since neighbouring chunks read the old ones.
+
+use crate::grid::{Grid, Quadrature};
+use crate::material::{Mat2, Material};
+use crate::phasefield::{d2g, dg, g};
+use crate::state::{Fields, State};
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Node columns per parallel chunk (fixed, for determinism across thread counts).
+const CHUNK: usize = 16;
+
+/// The per-run constants of a step.
+#[derive(Clone, Copy, Debug)]
+pub struct StepParams {
+    pub e_c: f64,
+    pub kappa: f64,
+    pub chi: f64,
+    pub dt: f64,
+    pub n_sub: usize,
+    pub kinetic_term: bool,
+    pub irreversible: bool,
+    pub freeze_phi: bool,
+    pub g_floor: f64,
+    pub drag_gamma: f64,
+    pub drag_g_thr: f64,
+    pub eps0: f64,
+    /// Extra velocity damping rate (only during the relaxation phase), in c_s/ξ.
+    pub damping: f64,
+}
+
+/// Why a step failed. Cells are (column, row) in the grid frame.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Failure {
+    NonFinite { cell: (usize, usize) },
+    NonPositiveJacobian { cell: (usize, usize), j: f64 },
+    EnergyGrowth { total: f64, initial: f64 },
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Failure::NonFinite { cell } => {
+                write!(f, "non-finite energy or stress in cell {cell:?}")
+            }
+            Failure::NonPositiveJacobian { cell, j } => {
+                write!(
+                    f,
+                    "det F = {j:.4} ≤ 0 in intact material (φ ≥ ½), cell {cell:?}"
+                )
+            }
+            Failure::EnergyGrowth { total, initial } => {
+                write!(f, "total energy grew from {initial:.6e} to {total:.6e}")
+            }
+        }
+    }
+}
+
+/// What one step measured, summed in a fixed order.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct StepStats {
+    /// Σ w g(φ) e(H) at uⁿ, φⁿ.
+    pub elastic: f64,
+    /// Σ w [½κ|∇φ|² + e_c(1 − g(φ))] at φⁿ.
+    pub surface: f64,
+    /// ½ Σ |p|²/m, averaged over the two half steps around tⁿ.
+    pub kinetic: f64,
+    /// Energy dissipated by the φ dynamics in this step, Σ_a A_a (Δφ_a)²/(χ Δt_φ).
+    pub dissipated: f64,
+    /// Kinetic energy taken by the drag on nearly massless nodes in this step.
+    pub drag: f64,
+    /// Smallest det F over quadrature points with φ ≥ ½, and over all points.
+    pub min_j_intact: f64,
+    pub min_j: f64,
+    /// Where the smallest det F is (cell column, row).
+    pub min_j_cell: (usize, usize),
+    /// The fastest node: its speed |v|, mass per area m/A, φ and (column, row).
+    pub vmax: f64,
+    pub vmax_mass: f64,
+    pub vmax_phi: f64,
+    pub vmax_node: (usize, usize),
+    /// Nodes whose φ < ½ tried to increase (held by the irreversibility).
+    pub healed: u64,
+    /// Cells where the TNH regulariser or the NH J-extension acted is not tracked here.
+    #[serde(skip)]
+    pub failure: Option<Failure>,
+}
+
+impl StepStats {
+    fn empty() -> Self {
+        StepStats {
+            min_j_intact: f64::INFINITY,
+            min_j: f64::INFINITY,
+            ..Default::default()
+        }
+    }
+    fn merge(&mut self, o: &StepStats) {
+        self.elastic += o.elastic;
+        self.surface += o.surface;
+        self.kinetic += o.kinetic;
+        self.dissipated += o.dissipated;
+        self.drag += o.drag;
+        self.min_j_intact = self.min_j_intact.min(o.min_j_intact);
+        if o.min_j < self.min_j {
+            self.min_j = o.min_j;
+            self.min_j_cell = o.min_j_cell;
+        }
+        if o.vmax > self.vmax {
+            self.vmax = o.vmax;
+            self.vmax_mass = o.vmax_mass;
+            self.vmax_phi = o.vmax_phi;
+            self.vmax_node = o.vmax_node;
+        }
+        self.healed += o.healed;
+        if self.failure.is_none() {
+            self.failure = o.failure.clone();
+        }
+    }
+}
+
+/// What a cell gives each of its four corners.
+#[derive(Clone, Copy, Default)]
+struct CellOut {
+    fx: [f64; 4],
+    fy: [f64; 4],
+    m: [f64; 4],
+    r: [f64; 4],
+    pos: [f64; 4],
+}
+
+/// Per-chunk scratch, kept between steps.
+struct Scratch {
+    left: Vec<CellOut>,
+    right: Vec<CellOut>,
+    stats: StepStats,
+    /// (elastic, surface, kinetic) of each node column of the chunk: the treadmill's bookkeeping.
+    col_energy: Vec<[f64; 3]>,
+}
+
+/// The stepper: the double buffer, the stored D_q for sub-steps, and the scratch.
+pub struct Stepper<M: Material> {
+    pub mat: M,
+    pub p: StepParams,
+    quad: Quadrature,
+    next: Fields,
+    /// D_q per cell (for φ sub-steps), indexed like nodes of columns 0..nx−1 without the top row.
+    dstore: Vec<[f64; 4]>,
+    scratch: Vec<Scratch>,
+}
+
+/// The φ update of one node (shared by the first sub-step and the rest).
+#[inline(always)]
+fn phi_update(
+    phi: f64,
+    res: f64,
+    pos: f64,
+    area: f64,
+    dtp: f64,
+    chi: f64,
+    irreversible: bool,
+) -> (f64, f64, u64) {
+    let mut new = phi - dtp * chi * res / (area + dtp * chi * pos);
+    new = new.clamp(0.0, 1.0);
+    let mut healed = 0;
+    if irreversible && phi < 0.5 && new > phi {
+        new = phi;
+        healed = 1;
+    }
+    let d = new - phi;
+    (new, area * d * d / (chi * dtp), healed)
+}
+
+impl<M: Material> Stepper<M> {
+    pub fn new(mat: M, p: StepParams, grid: Grid) -> Self {
+        let nchunks = grid.nx.div_ceil(CHUNK);
+        let cells_per_col = grid.ny - 1;
+        let scratch = (0..nchunks)
+            .map(|_| Scratch {
+                left: vec![CellOut::default(); cells_per_col],
+                right: vec![CellOut::default(); cells_per_col],
+                stats: StepStats::empty(),
+                col_energy: vec![[0.0; 3]; CHUNK],
+            })
+            .collect();
+        let dstore = if p.n_sub > 1 {
+            vec![[0.0; 4]; grid.nx * cells_per_col]
+        } else {
+            Vec::new()
+        };
+        Stepper {
+            mat,
+            p,
+            quad: Quadrature::new(grid.h),
+            next: Fields::zeros(grid.nodes()),
+            dstore,
+            scratch,
+        }
+    }
+
+    /// (elastic, surface, kinetic) of node column 0 (plus its cells), from the last step.
+    pub fn left_column_energy(&self) -> [f64; 3] {
+        self.scratch[0].col_energy[0]
+    }
+
+    /// Advances the state by one Δt. Returns the step's measurements; a failure is in
+    /// `stats.failure` and leaves the state at the new (bad) values for diagnosis.
+    pub fn step(&mut self, s: &mut State) -> StepStats {
+        let grid = s.grid;
+        let ny = grid.ny;
+        let cw = CHUNK * ny;
+        let cells_per_col = ny - 1;
+        let mat = self.mat;
+        let p = self.p;
+        let q = self.quad;
+        let cur = &s.f;
+        let store_d = p.n_sub > 1 && !p.freeze_phi;
+        let dchunks: Vec<&mut [[f64; 4]]> = if store_d {
+            self.dstore.chunks_mut(CHUNK * cells_per_col).collect()
+        } else {
+            self.scratch.iter().map(|_| &mut [][..]).collect()
+        };
+        let nx = &mut self.next;
+        (
+            nx.ux.par_chunks_mut(cw),
+            nx.uy.par_chunks_mut(cw),
+            nx.px.par_chunks_mut(cw),
+            nx.py.par_chunks_mut(cw),
+            nx.phi.par_chunks_mut(cw),
+            nx.mass.par_chunks_mut(cw),
+            self.scratch.par_iter_mut(),
+            dchunks.into_par_iter(),
+        )
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(k, (oux, ouy, opx, opy, ophi, omass, sc, dst))| {
+                let i0 = k * CHUNK;
+                let i1 = (i0 + CHUNK).min(grid.nx);
+                sc.stats = StepStats::empty();
+                let mut scratch_e = [0.0; 2];
+                let mut st = StepStats::empty();
+                if i0 > 0 {
+                    cell_column(
+                        &mat,
+                        &q,
+                        &p,
+                        cur,
+                        grid,
+                        i0 - 1,
+                        &mut sc.left,
+                        None,
+                        &mut scratch_e,
+                        &mut st,
+                    );
+                } else {
+                    sc.left.fill(CellOut::default());
+                }
+                for i in i0..i1 {
+                    let mut e = [0.0; 2];
+                    if i + 1 < grid.nx {
+                        let d = if store_d {
+                            Some(&mut dst[(i - i0) * cells_per_col..(i - i0 + 1) * cells_per_col])
+                        } else {
+                            None
+                        };
+                        cell_column(
+                            &mat,
+                            &q,
+                            &p,
+                            cur,
+                            grid,
+                            i,
+                            &mut sc.right,
+                            d,
+                            &mut e,
+                            &mut st,
+                        );
+                    } else {
+                        sc.right.fill(CellOut::default());
+                    }
+                    let mut ke_col = 0.0;
+                    for j in 0..ny {
+                        let a = grid.idx(i, j);
+                        let l = a - i0 * ny;
+                        let (lo, hi) = (&sc.left, &sc.right);
+                        let gather = |f: fn(&CellOut) -> &[f64; 4]| -> f64 {
+                            let mut s = 0.0;
+                            if j > 0 {
+                                s += f(&lo[j - 1])[3];
+                            }
+                            if j < cells_per_col {
+                                s += f(&lo[j])[1];
+                            }
+                            if j > 0 {
+                                s += f(&hi[j - 1])[2];
+                            }
+                            if j < cells_per_col {
+                                s += f(&hi[j])[0];
+                            }
+                            s
+                        };
+                        let fx = gather(|c| &c.fx);
+                        let fy = gather(|c| &c.fy);
+                        let msum = gather(|c| &c.m);
+                        let area = grid.area(i, j);
+                        let m = msum.max(p.g_floor * area);
+                        // Momentum with the implicit drag on nearly massless nodes (SPEC §9, item 3).
+                        let ratio = m / area;
+                        let r = if ratio < p.drag_g_thr {
+                            let t = 1.0 - ratio / p.drag_g_thr;
+                            t * t
+                        } else {
+                            0.0
+                        };
+                        let (px0, py0) = (cur.px[a], cur.py[a]);
+                        let right_edge = i + 1 == grid.nx;
+                        let fixed_y = j == 0 || j + 1 == ny || right_edge;
+                        // Dirichlet components take no force: u_y on the top and bottom edges,
+                        // all of u on the right edge.
+                        let sx = if right_edge { 0.0 } else { px0 + p.dt * fx };
+                        let sy = if fixed_y { 0.0 } else { py0 + p.dt * fy };
+                        let damp = 1.0 / (1.0 + p.dt * (p.drag_gamma * r + p.damping));
+                        let (npx, npy) = (sx * damp, sy * damp);
+                        st.drag +=
+                            0.5 * ((sx * sx + sy * sy) - (npx * npx + npy * npy)).max(0.0) / m;
+                        let ke = 0.25 * (px0 * px0 + py0 * py0 + npx * npx + npy * npy) / m;
+                        st.kinetic += ke;
+                        ke_col += ke;
+                        oux[l] = cur.ux[a] + p.dt * npx / m;
+                        ouy[l] = cur.uy[a] + p.dt * npy / m;
+                        opx[l] = npx;
+                        opy[l] = npy;
+                        omass[l] = m;
+                        let sp2 = (npx * npx + npy * npy) / (m * m);
+                        if sp2 > st.vmax * st.vmax {
+                            st.vmax = sp2.sqrt();
+                            st.vmax_mass = ratio;
+                            st.vmax_phi = cur.phi[a];
+                            st.vmax_node = (i, j);
+                        }
+                        // φ: the first sub-step, with φⁿ and D at uⁿ.
+                        ophi[l] = if p.freeze_phi || right_edge {
+                            cur.phi[a]
+                        } else {
+                            let res = gather(|c| &c.r);
+                            let pos = gather(|c| &c.pos);
+                            let dtp = p.dt / p.n_sub as f64;
+                            let (new, diss, healed) =
+                                phi_update(cur.phi[a], res, pos, area, dtp, p.chi, p.irreversible);
+                            st.dissipated += diss;
+                            st.healed += healed;
+                            new
+                        };
+                    }
+                    sc.col_energy[i - i0] = [e[0], e[1], ke_col];
+                    std::mem::swap(&mut sc.left, &mut sc.right);
+                }
+                sc.stats = st;
+            });
+        std::mem::swap(&mut s.f, &mut self.next);
+        let mut stats = StepStats::empty();
+        for sc in &self.scratch {
+            stats.merge(&sc.stats);
+        }
+        // The elastic and surface sums come from the columns each chunk owns.
+        stats.elastic = 0.0;
+        stats.surface = 0.0;
+        for sc in &self.scratch {
+            for e in &sc.col_energy {
+                stats.elastic += e[0];
+                stats.surface += e[1];
+            }
+        }
+        for _ in 1..p.n_sub {
+            if p.freeze_phi {
+                break;
+            }
+            let (d, h) = self.phi_substep(s);
+            stats.dissipated += d;
+            stats.healed += h;
+        }
+        s.t += p.dt;
+        s.step += 1;
+        stats
+    }
+
+    /// One more explicit φ sub-step with the stored D_q (u and v frozen). Returns (dissipated, healed).
+    fn phi_substep(&mut self, s: &mut State) -> (f64, u64) {
+        let grid = s.grid;
+        let ny = grid.ny;
+        let cw = CHUNK * ny;
+        let cells_per_col = ny - 1;
+        let p = self.p;
+        let q = self.quad;
+        let phi = &s.f.phi;
+        let dstore = &self.dstore;
+        let out: Vec<(f64, u64)> = self
+            .next
+            .phi
+            .par_chunks_mut(cw)
+            .zip(self.scratch.par_iter_mut())
+            .enumerate()
+            .map(|(k, (ophi, sc))| {
+                let i0 = k * CHUNK;
+                let i1 = (i0 + CHUNK).min(grid.nx);
+                let (mut diss, mut healed) = (0.0, 0u64);
+                if i0 > 0 {
+                    phi_cell_column(&q, &p, phi, dstore, grid, i0 - 1, &mut sc.left);
+                } else {
+                    sc.left.fill(CellOut::default());
+                }
+                for i in i0..i1 {
+                    if i + 1 < grid.nx {
+                        phi_cell_column(&q, &p, phi, dstore, grid, i, &mut sc.right);
+                    } else {
+                        sc.right.fill(CellOut::default());
+                    }
+                    for j in 0..ny {
+                        let a = grid.idx(i, j);
+                        let l = a - i0 * ny;
+                        if i + 1 == grid.nx {
+                            ophi[l] = phi[a];
+                            continue;
+                        }
+                        let (lo, hi) = (&sc.left, &sc.right);
+                        let mut res = 0.0;
+                        let mut pos = 0.0;
+                        if j > 0 {
+                            res += lo[j - 1].r[3];
+                            pos += lo[j - 1].pos[3];
+                        }
+                        if j < cells_per_col {
+                            res += lo[j].r[1];
+                            pos += lo[j].pos[1];
+                        }
+                        if j > 0 {
+                            res += hi[j - 1].r[2];
+                            pos += hi[j - 1].pos[2];
+                        }
+                        if j < cells_per_col {
+                            res += hi[j].r[0];
+                            pos += hi[j].pos[0];
+                        }
+                        let dtp = p.dt / p.n_sub as f64;
+                        let (new, d, h) = phi_update(
+                            phi[a],
+                            res,
+                            pos,
+                            grid.area(i, j),
+                            dtp,
+                            p.chi,
+                            p.irreversible,
+                        );
+                        ophi[l] = new;
+                        diss += d;
+                        healed += h;
+                    }
+                    std::mem::swap(&mut sc.left, &mut sc.right);
+                }
+                (diss, healed)
+            })
+            .collect();
+        std::mem::swap(&mut s.f.phi, &mut self.next.phi);
+        out.iter().fold((0.0, 0), |(d, h), (a, b)| (d + a, h + b))
+    }
+}
+
+/// φ at a quadrature point, clamped for g.
+#[inline(always)]
+fn interp(w: &[f64; 4], v: &[f64; 4]) -> f64 {
+    w[0] * v[0] + w[1] * v[1] + w[2] * v[2] + w[3] * v[3]
+}
+
+/// Everything one cell column c (between node columns c and c+1) gives its corners.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn cell_column<M: Material>(
+    mat: &M,
+    q: &Quadrature,
+    p: &StepParams,
+    f: &Fields,
+    grid: Grid,
+    c: usize,
+    out: &mut [CellOut],
+    mut dstore: Option<&mut [[f64; 4]]>,
+    energy: &mut [f64; 2],
+    st: &mut StepStats,
+) {
+    let ny = grid.ny;
+    for (r, o) in out.iter_mut().enumerate() {
+        let a0 = c * ny + r;
+        let ids = [a0, a0 + ny, a0 + 1, a0 + ny + 1];
+        let ux = ids.map(|a| f.ux[a]);
+        let uy = ids.map(|a| f.uy[a]);
+        let ph = ids.map(|a| f.phi[a]);
+        let v2 = if p.kinetic_term {
+            ids.map(|a| {
+                let m = f.mass[a];
+                (f.px[a] * f.px[a] + f.py[a] * f.py[a]) / (m * m)
+            })
+        } else {
+            [0.0; 4]
+        };
+        *o = CellOut::default();
+        let mut dq = [0.0; 4];
+        for k in 0..4 {
+            let (n, gx, gy) = (&q.n[k], &q.gx[k], &q.gy[k]);
+            let h = Mat2::new(
+                interp(gx, &ux),
+                interp(gy, &ux),
+                interp(gx, &uy),
+                interp(gy, &uy),
+            );
+            let phq = interp(n, &ph).clamp(0.0, 1.0);
+            let (phx, phy) = (interp(gx, &ph), interp(gy, &ph));
+            let gq = g(phq);
+            let (e, pk) = mat.energy_stress(h);
+            let jdet = 1.0 + h.xx + h.yy + h.det();
+            if !(e.is_finite() && pk.xx.is_finite() && pk.yy.is_finite()) && st.failure.is_none() {
+                st.failure = Some(Failure::NonFinite { cell: (c, r) });
+            }
+            if jdet < st.min_j {
+                st.min_j = jdet;
+                st.min_j_cell = (c, r);
+            }
+            if phq >= 0.5 {
+                st.min_j_intact = st.min_j_intact.min(jdet);
+                if jdet <= 0.0 && st.failure.is_none() {
+                    st.failure = Some(Failure::NonPositiveJacobian {
+                        cell: (c, r),
+                        j: jdet,
+                    });
+                }
+            }
+            let wg = q.w * gq;
+            for a in 0..4 {
+                o.fx[a] -= wg * (pk.xx * gx[a] + pk.xy * gy[a]);
+                o.fy[a] -= wg * (pk.yx * gx[a] + pk.yy * gy[a]);
+                o.m[a] += wg * n[a];
+            }
+            energy[0] += wg * e;
+            energy[1] += q.w * (0.5 * p.kappa * (phx * phx + phy * phy) + p.e_c * (1.0 - gq));
+            if !p.freeze_phi {
+                let d = e - p.e_c - 0.5 * interp(n, &v2);
+                dq[k] = d;
+                let (g1, g2) = (dg(phq), d2g(phq) * d);
+                for a in 0..4 {
+                    o.r[a] += q.w * (p.kappa * (phx * gx[a] + phy * gy[a]) + g1 * d * n[a]);
+                    o.pos[a] += q.w * g2.max(0.0) * n[a];
+                }
+            }
+        }
+        if let Some(ds) = dstore.as_deref_mut() {
+            ds[r] = dq;
+        }
+    }
+}
+
+/// The φ residual and the implicit weight of one cell column, with D_q from the last force pass.
+#[inline(always)]
+fn phi_cell_column(
+    q: &Quadrature,
+    p: &StepParams,
+    phi: &[f64],
+    dstore: &[[f64; 4]],
+    grid: Grid,
+    c: usize,
+    out: &mut [CellOut],
+) {
+    let ny = grid.ny;
+    let cells_per_col = ny - 1;
+    for (r, o) in out.iter_mut().enumerate() {
+        let a0 = c * ny + r;
+        let ph = [phi[a0], phi[a0 + ny], phi[a0 + 1], phi[a0 + ny + 1]];
+        let dq = dstore[c * cells_per_col + r];
+        o.r = [0.0; 4];
+        o.pos = [0.0; 4];
+        for k in 0..4 {
+            let (n, gx, gy) = (&q.n[k], &q.gx[k], &q.gy[k]);
+            let phq = interp(n, &ph).clamp(0.0, 1.0);
+            let (phx, phy) = (interp(gx, &ph), interp(gy, &ph));
+            let d = dq[k];
+            let (g1, g2) = (dg(phq), d2g(phq) * d);
+            for a in 0..4 {
+                o.r[a] += q.w * (p.kappa * (phx * gx[a] + phy * gy[a]) + g1 * d * n[a]);
+                o.pos[a] += q.w * g2.max(0.0) * n[a];
+            }
+        }
+    }
+}
