@@ -118,3 +118,9 @@ pub trait Observer: Send {
         Ok(())
     }
 }
+
+/// The observers a scene enables through `[observe]`, added by [`crate::run`] before any the caller
+/// passes. A disabled observer is not built, so it costs nothing.
+pub fn builtin_observers(_scene: &Scene) -> Vec<Box<dyn Observer>> {
+    Vec::new()
+}
