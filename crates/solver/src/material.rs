@@ -133,6 +133,13 @@ pub trait Material: Copy + Send + Sync + 'static {
     fn energy_stress(&self, h: Mat2) -> (f64, Mat2) {
         (self.energy(h), self.stress(h))
     }
+    /// A cheap upper estimate of the largest tangent modulus at H relative to the one at H = 0.
+    /// Its square root is the factor by which the fastest wave outruns c_d, so the stable time
+    /// step shrinks by that factor (the adaptive step of SPEC §5 uses it).
+    #[inline]
+    fn stiffening(&self, _h: Mat2) -> f64 {
+        1.0
+    }
     /// The nonlinear part of the energy, e_nl = e − e_le.
     #[inline]
     fn energy_nonlinear(&self, h: Mat2) -> f64 {
@@ -222,11 +229,33 @@ impl Material for NeoHookean {
         let e = 0.5 * (f.ddot(f) + fj - 3.0);
         (e, f + f.cofactor() * (0.5 * dfj))
     }
+    /// Hessian of ½|F|² + ½f(J) is bounded by 1 + ½f″(J)|F|² + ½|f′(J)| (∂²J/∂F² has
+    /// eigenvalues ±1); at F = I this is 8.
+    #[inline]
+    fn stiffening(&self, h: Mat2) -> f64 {
+        let f = h + Mat2::IDENTITY;
+        let j = f.det().max(self.j_ext);
+        let r = 1.0 / (j * j);
+        (1.0 + 3.0 * r * r * f.ddot(f) + r / j) / 8.0
+    }
 }
 
 /// `saint-venant-kirchhoff`: e = ½λ̃ tr²(E) + μ tr(E²), E = ½(FᵀF − I); P = F S, S = λ̃ tr(E) I + 2μE.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct SaintVenantKirchhoff;
+
+impl SaintVenantKirchhoff {
+    /// F, C = FᵀF, the Green–Lagrange strain E and the second Piola–Kirchhoff stress S.
+    #[inline]
+    fn kinematics(h: Mat2) -> (Mat2, Mat2, Mat2, Mat2) {
+        let f = h + Mat2::IDENTITY;
+        let c = f.transpose().matmul(f);
+        let e = (c - Mat2::IDENTITY) * 0.5;
+        let t = e.trace();
+        let s = Mat2::new(2.0 * (t + e.xx), 2.0 * e.xy, 2.0 * e.yx, 2.0 * (t + e.yy));
+        (f, c, e, s)
+    }
+}
 
 impl Material for SaintVenantKirchhoff {
     const NAME: &'static str = "saint-venant-kirchhoff";
@@ -240,13 +269,20 @@ impl Material for SaintVenantKirchhoff {
     }
     #[inline]
     fn energy_stress(&self, h: Mat2) -> (f64, Mat2) {
-        let f = h + Mat2::IDENTITY;
-        let c = f.transpose().matmul(f);
-        let e = (c - Mat2::IDENTITY) * 0.5;
+        let (f, _, e, s) = Self::kinematics(h);
         let t = e.trace();
-        let energy = t * t + e.ddot(e); // ½·2·tr² + tr(E²) with λ̃ = 2, μ = 1
-        let s = Mat2::new(2.0 * (t + e.xx), 2.0 * e.xy, 2.0 * e.yx, 2.0 * (t + e.yy));
-        (energy, f.matmul(s))
+        (t * t + e.ddot(e), f.matmul(s)) // ½·2·tr² + tr(E²) with λ̃ = 2, μ = 1
+    }
+    /// The tangent is F·ℂ·Fᵀ + S⊗I: bounded by 6 λ_max(FᵀF) + λ_max(S); 6 at H = 0.
+    #[inline]
+    fn stiffening(&self, h: Mat2) -> f64 {
+        let (_, c, _, s) = Self::kinematics(h);
+        // Largest eigenvalue of a symmetric 2×2 tensor.
+        let lmax = |m: Mat2| {
+            let d = 0.5 * (m.xx - m.yy);
+            0.5 * m.trace() + (d * d + m.xy * m.xy).sqrt()
+        };
+        ((6.0 * lmax(c) + lmax(s)) / 6.0).max(1.0)
     }
 }
 
@@ -268,6 +304,12 @@ impl TruncatedNeoHookean {
         let ci = -1.5 * a * a - 1.5 * s - 0.5 * a * a * a + 4.5 * a * s;
         let ch = 2.0 * (-1.5 * a + 2.25 * a * a + 0.75 * s);
         linear_stress(h) + Mat2::IDENTITY * ci + h.transpose() * ch
+    }
+    /// The cubic and quartic terms add Hessians of size ~|H| and ~|H|² (coefficients from Eq. 2).
+    #[inline]
+    fn stiffening_estimate(h: Mat2) -> f64 {
+        let n = h.norm();
+        1.0 + 1.5 * n + 2.5 * n * n
     }
     /// True where the regulariser replaces the stress (H:P < 0).
     #[inline]
@@ -295,6 +337,10 @@ impl Material for TruncatedNeoHookean {
         } else {
             p
         }
+    }
+    #[inline]
+    fn stiffening(&self, h: Mat2) -> f64 {
+        Self::stiffening_estimate(h)
     }
 }
 

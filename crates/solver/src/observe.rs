@@ -62,7 +62,12 @@ pub struct TipSample {
     pub dissipated: f64,
     /// Cumulative energy taken by the drag on nearly massless nodes.
     pub drag: f64,
-    /// elastic + kinetic + surface + dissipated + drag + what the treadmill dropped.
+    /// Cumulative energy (elastic + surface + kinetic) of the columns the treadmill dropped.
+    pub dropped: f64,
+    /// Cumulative elastic energy of the pre-strained columns the treadmill appended (W·h each).
+    pub injected: f64,
+    /// elastic + kinetic + surface + dissipated + drag + dropped − injected: conserved up to the
+    /// discretisation error (no boundary does work).
     pub total: f64,
     pub min_j: f64,
     pub healed: u64,
@@ -70,10 +75,10 @@ pub struct TipSample {
 
 impl TipSample {
     pub const CSV_HEADER: &'static str =
-        "t,x_tip,y_tip,v,shift,elastic,kinetic,surface,dissipated,drag,total,min_j,healed";
+        "t,x_tip,y_tip,v,shift,elastic,kinetic,surface,dissipated,drag,dropped,injected,total,min_j,healed";
     pub fn csv_row(&self) -> String {
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.t,
             self.x_tip,
             self.y_tip,
@@ -84,6 +89,8 @@ impl TipSample {
             self.surface,
             self.dissipated,
             self.drag,
+            self.dropped,
+            self.injected,
             self.total,
             self.min_j,
             self.healed

@@ -61,7 +61,9 @@ pub struct RunResult {
     pub wall_seconds: f64,
     pub eps0: f64,
     pub gamma0: f64,
+    /// The initial Δt and the smallest the adaptive step took.
     pub dt: f64,
+    pub dt_min: f64,
     pub n_sub: usize,
     pub t_final: f64,
     /// Final tip, lab frame.

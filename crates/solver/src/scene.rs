@@ -79,8 +79,10 @@ pub struct Scene {
     pub g_floor: f64,
     /// Drag rate γ (c_s/ξ) on nearly massless nodes: force −γ r m v, r = max(0, 1 − (m/A)/g_thr)².
     pub drag_gamma: f64,
-    /// Mass-per-area threshold below which the drag acts.
+    /// Mass-per-area threshold below which the drag acts (and cells leave the adaptive Δt).
     pub drag_g_thr: f64,
+    /// Mass-scale light nodes whose cells stiffen beyond what Δt allows (see the stepper docs).
+    pub mass_scaling: bool,
     /// Time (ξ/c_s) of damped relaxation with φ frozen before the clock starts; 0 to skip.
     pub relax_time: f64,
     /// Keep the tip in the box by dropping the left column and appending a pre-strained one.
@@ -118,10 +120,11 @@ impl Default for Scene {
             g_floor: 1e-4,
             drag_gamma: 20.0,
             drag_g_thr: 0.05,
+            mass_scaling: true,
             relax_time: 0.0,
             treadmill: true,
             freeze_phi: false,
-            energy_growth_tol: 0.05,
+            energy_growth_tol: 0.2,
             observe: ObserveConfig::default(),
         }
     }

@@ -24,8 +24,13 @@ pub struct Setup {
     pub dt: f64,
     /// The wave stability limit for Δt at the applied strain.
     pub dt_limit: f64,
-    /// φ sub-steps per mechanical step (explicit diffusion limit).
+    /// φ sub-steps per mechanical step at the initial Δt (explicit diffusion limit).
     pub n_sub: usize,
+    /// The explicit φ diffusion limit: the Q1 Laplacian's largest eigenvalue is 4/h², so
+    /// Δt_φ ≤ h²β/2; 0.9 of it is used.
+    pub dt_phi_max: f64,
+    /// Δt before the stiffening of the law at the applied strain: dt_factor·h/√5, or the user's dt.
+    pub dt_base: f64,
     /// Tangent wave-speed factor of the law at the applied strain (1 for small strain).
     pub stiffening: f64,
 }
@@ -49,26 +54,6 @@ pub fn solve_eps0(kind: MaterialKind, w_over_gamma0: f64, e_c: f64, ly: f64) -> 
     Some(0.5 * (a + b))
 }
 
-/// The largest ratio (tangent stiffness)/(linear stiffness) of the law along a few strain
-/// directions around H₀: the square of the factor by which its fastest wave outruns c_d = 2.
-fn stiffening_factor(kind: MaterialKind, h0: Mat2) -> f64 {
-    let dirs = [
-        Mat2::new(1.0, 0.0, 0.0, 0.0),
-        Mat2::new(0.0, 0.0, 0.0, 1.0),
-        Mat2::new(1.0, 0.0, 0.0, 1.0),
-        Mat2::new(0.0, 1.0, 1.0, 0.0),
-        Mat2::new(0.0, 1.0, 0.0, 0.0),
-    ];
-    let eps = 1e-6;
-    let mut k: f64 = 1.0;
-    for d in dirs {
-        let dp = (kind.stress(h0 + d * eps) - kind.stress(h0 - d * eps)) * (0.5 / eps);
-        let dl = (crate::material::linear_stress(d)).ddot(d);
-        k = k.max(dp.ddot(d) / dl);
-    }
-    k.sqrt()
-}
-
 impl Setup {
     pub fn new(scene: &Scene) -> Result<Setup, SceneError> {
         let eps0 = solve_eps0(scene.material, scene.w_over_gamma0, scene.e_c, scene.ly)
@@ -86,7 +71,13 @@ impl Setup {
         let ny = (scene.ly / scene.h).round() as usize + 1;
         let kappa = 2.0 * scene.e_c;
         let chi = 1.0 / (2.0 * scene.e_c * scene.beta);
-        let stiffening = stiffening_factor(scene.material, Mat2::new(0.0, 0.0, 0.0, eps0));
+        let h0 = Mat2::new(0.0, 0.0, 0.0, eps0);
+        let stiffening =
+            crate::with_material!(scene.material, |m| crate::material::Material::stiffening(
+                &m, h0
+            ))
+            .max(1.0)
+            .sqrt();
         // Q1 cells, 2×2 quadrature, lumped mass: ω_max ≤ 2√(c_d² + c_s²)/h with c_d = 2, c_s = 1.
         let dt_limit = scene.h / (5.0f64.sqrt() * stiffening);
         let dt = match scene.dt {
@@ -102,7 +93,10 @@ impl Setup {
                 dt
             }
         };
-        // Explicit φ diffusion: the Q1 Laplacian's largest eigenvalue is 4/h², so Δt_φ ≤ h²β/2.
+        let dt_base = match scene.dt {
+            Dt::Auto(_) => scene.dt_factor * scene.h / 5.0f64.sqrt(),
+            Dt::Fixed(dt) => dt,
+        };
         let dt_phi_max = 0.9 * 0.5 * scene.h * scene.h * scene.beta;
         let n_sub = if scene.freeze_phi {
             1
@@ -119,6 +113,8 @@ impl Setup {
             dt,
             dt_limit,
             n_sub,
+            dt_phi_max,
+            dt_base,
             stiffening,
         })
     }

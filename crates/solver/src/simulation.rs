@@ -67,13 +67,17 @@ pub fn step_params(scene: &Scene, setup: &Setup) -> StepParams {
         kappa: setup.kappa,
         chi: setup.chi,
         dt: setup.dt,
+        dt_prev: setup.dt,
         n_sub: setup.n_sub,
+        dt_phi_max: setup.dt_phi_max,
         kinetic_term: scene.kinetic_term,
         irreversible: scene.irreversible,
         freeze_phi: scene.freeze_phi,
         g_floor: scene.g_floor,
         drag_gamma: scene.drag_gamma,
         drag_g_thr: scene.drag_g_thr,
+        mass_scaling: scene.mass_scaling,
+        s_allow: (setup.dt_base / setup.dt).powi(2),
         eps0: setup.eps0,
         damping: 0.0,
     }
@@ -118,6 +122,12 @@ fn drive<M: Material>(
     let mut dissipated = 0.0;
     let mut drag = 0.0;
     let mut dropped = 0.0;
+    // Each treadmill shift appends a pre-strained column of energy W·h, W = L_y·e(H₀).
+    let w_per_length =
+        grid.ly() * mat.energy(crate::material::Mat2::new(0.0, 0.0, 0.0, setup.eps0));
+    let mut injected = 0.0;
+    let mut dt_min = setup.dt;
+    let dt_wave = grid.h / 5.0f64.sqrt();
     let mut healed = 0u64;
     let mut min_j = f64::INFINITY;
     let mut initial_total: Option<f64> = None;
@@ -127,7 +137,7 @@ fn drive<M: Material>(
     let tip_every = scene.observe.tip_every as u64;
     let cancel = opts.cancel.clone();
 
-    while state.t < scene.t_end - 0.5 * setup.dt {
+    while state.t < scene.t_end - 0.5 * stepper.p.dt {
         if cancel.as_ref().is_some_and(|c| c.load(Ordering::Relaxed)) {
             status = Status::Interrupted;
             reason = Some("interrupted".into());
@@ -138,7 +148,24 @@ fn drive<M: Material>(
         drag += st.drag;
         healed += st.healed;
         min_j = min_j.min(st.min_j_intact);
-        let total = st.elastic + st.kinetic + st.surface + dissipated + drag + dropped;
+        let total = st.elastic + st.kinetic + st.surface + dissipated + drag + dropped - injected;
+        // The adaptive step: the fastest wave speeds up by √stiffening where the law stiffens.
+        let root = st.stiffening.max(1.0).sqrt();
+        let target = match scene.dt {
+            crate::scene::Dt::Auto(_) => setup.dt_base / root,
+            crate::scene::Dt::Fixed(dt) => dt.min(0.9 * dt_wave / root),
+        };
+        let dt_now = stepper.p.dt;
+        let dt_next = if target < dt_now {
+            target
+        } else if target > 1.05 * dt_now {
+            target.min(1.02 * dt_now)
+        } else {
+            dt_now
+        };
+        stepper.p.set_dt(dt_next);
+        stepper.p.s_allow = (setup.dt_base / dt_next).powi(2).max(1.0);
+        dt_min = dt_min.min(dt_next);
         let total0 = *initial_total.get_or_insert(total);
         if let Some(f) = st.failure.clone() {
             failure = Some((f, state.step));
@@ -177,6 +204,8 @@ fn drive<M: Material>(
                 surface: st.surface,
                 dissipated,
                 drag,
+                dropped,
+                injected,
                 total,
                 min_j: st.min_j,
                 healed,
@@ -199,8 +228,8 @@ fn drive<M: Material>(
                     if scene.treadmill {
                         let mut tx = t.x;
                         while tx > 0.5 * grid.lx() + grid.h {
-                            let e = stepper.left_column_energy();
-                            dropped += e[0] + e[1] + e[2];
+                            dropped += stepper.left_column_energy();
+                            injected += w_per_length * grid.h;
                             state.shift_left();
                             tx -= grid.h;
                         }
@@ -250,6 +279,7 @@ fn drive<M: Material>(
         eps0: setup.eps0,
         gamma0: setup.gamma0,
         dt: setup.dt,
+        dt_min,
         n_sub: setup.n_sub,
         t_final: state.t,
         x_tip: last.map(|s| s.x_tip).filter(|x| x.is_finite()),

@@ -111,6 +111,13 @@ impl State {
         ] {
             v.copy_within(ny..n, 0);
         }
+        // The new left edge lost the half of its lumped mass that sat in the dropped cells; keep its
+        // velocity, not its momentum (the driver books the lost half of its kinetic energy).
+        for j in 0..ny {
+            f.px[j] *= 0.5;
+            f.py[j] *= 0.5;
+            f.mass[j] *= 0.5;
+        }
         let i = self.grid.nx - 1;
         for j in 0..ny {
             let a = self.grid.idx(i, j);

@@ -9,6 +9,13 @@
 //! reaction part is implicit with its row sum (SPEC §9, item 1):
 //! φ_a ← φ_a − Δt_φ χ R_a / (A_a + Δt_φ χ Σ_q w_q max(0, g″(φ_q) D_q) N_a(x_q)).
 //!
+//! The step adapts to the material's stiffening (the driver lowers Δt to Δt_base/√s over cells
+//! that carry load, g ≥ drag_g_thr). Light cells are left out of that — a wide-open broken band
+//! of a stiffening law would otherwise stall the run — and instead their nodes are mass-scaled:
+//! m_a ≥ Σ_q w_q g(φ_q) N_a s_c / s_allow, with s_c the cell's stiffening and
+//! s_allow = (Δt_base/Δt)², which keeps ω Δt inside the stability limit. Broken material has no
+//! physical inertia to speak of, so this only slows the motion of nodes that carry no load.
+//!
 //! One pass does everything: node columns are split into fixed-width chunks run in parallel, and
 //! each chunk rolls a pair of cell-column buffers and gathers every node's sum from its four cells
 //! in a fixed order. The chunk width does not depend on the thread count, so results are
@@ -31,17 +38,39 @@ pub struct StepParams {
     pub e_c: f64,
     pub kappa: f64,
     pub chi: f64,
+    /// This step's Δt, and the previous one (the kick spans their mean).
     pub dt: f64,
+    pub dt_prev: f64,
+    /// φ sub-steps this step; [`StepParams::set_dt`] keeps it at ⌈Δt/Δt_φ,max⌉.
     pub n_sub: usize,
+    /// The explicit φ diffusion limit Δt_φ,max.
+    pub dt_phi_max: f64,
     pub kinetic_term: bool,
     pub irreversible: bool,
     pub freeze_phi: bool,
     pub g_floor: f64,
     pub drag_gamma: f64,
     pub drag_g_thr: f64,
+    /// Mass scaling of light material: m_a ≥ Σ w g N_a s_c / s_allow (see [`Stepper::step`]).
+    pub mass_scaling: bool,
+    /// The stiffening the current Δt tolerates, (Δt_base/Δt)².
+    pub s_allow: f64,
     pub eps0: f64,
     /// Extra velocity damping rate (only during the relaxation phase), in c_s/ξ.
     pub damping: f64,
+}
+
+impl StepParams {
+    /// Changes Δt for the next step, and the φ sub-steps with it.
+    pub fn set_dt(&mut self, dt: f64) {
+        self.dt_prev = self.dt;
+        self.dt = dt;
+        self.n_sub = if self.freeze_phi {
+            1
+        } else {
+            (dt / self.dt_phi_max).ceil().max(1.0) as usize
+        };
+    }
 }
 
 /// Why a step failed. Cells are (column, row) in the grid frame.
@@ -81,7 +110,7 @@ pub struct StepStats {
     pub surface: f64,
     /// ½ Σ |p|²/m, averaged over the two half steps around tⁿ.
     pub kinetic: f64,
-    /// Energy dissipated by the φ dynamics in this step, Σ_a A_a (Δφ_a)²/(χ Δt_φ).
+    /// Energy released by the φ dynamics in this step, −Σ_a R_a Δφ_a over the sub-steps.
     pub dissipated: f64,
     /// Kinetic energy taken by the drag on nearly massless nodes in this step.
     pub drag: f64,
@@ -97,6 +126,8 @@ pub struct StepStats {
     pub vmax_node: (usize, usize),
     /// Nodes whose φ < ½ tried to increase (held by the irreversibility).
     pub healed: u64,
+    /// Largest [`Material::stiffening`] over cells that carry load (g ≥ drag_g_thr).
+    pub stiffening: f64,
     /// Cells where the TNH regulariser or the NH J-extension acted is not tracked here.
     #[serde(skip)]
     pub failure: Option<Failure>,
@@ -128,6 +159,7 @@ impl StepStats {
             self.vmax_node = o.vmax_node;
         }
         self.healed += o.healed;
+        self.stiffening = self.stiffening.max(o.stiffening);
         if self.failure.is_none() {
             self.failure = o.failure.clone();
         }
@@ -140,6 +172,8 @@ struct CellOut {
     fx: [f64; 4],
     fy: [f64; 4],
     m: [f64; 4],
+    /// Σ_q w g N_a × the cell's stiffening: the mass the corner needs to be stable at s = 1.
+    ms: [f64; 4],
     r: [f64; 4],
     pos: [f64; 4],
 }
@@ -182,8 +216,10 @@ fn phi_update(
         new = phi;
         healed = 1;
     }
-    let d = new - phi;
-    (new, area * d * d / (chi * dtp), healed)
+    // The energy this move releases, −(∂E/∂φ_a)Δφ_a with the residual R_a = ∂(U + T)/∂φ_a at
+    // fixed (u, p): exact to first order whatever the denominator, the clamp or the
+    // irreversibility made of Δφ.
+    (new, -res * (new - phi), healed)
 }
 
 impl<M: Material> Stepper<M> {
@@ -198,10 +234,10 @@ impl<M: Material> Stepper<M> {
                 col_energy: vec![[0.0; 3]; CHUNK],
             })
             .collect();
-        let dstore = if p.n_sub > 1 {
-            vec![[0.0; 4]; grid.nx * cells_per_col]
-        } else {
+        let dstore = if p.freeze_phi {
             Vec::new()
+        } else {
+            vec![[0.0; 4]; grid.nx * cells_per_col]
         };
         Stepper {
             mat,
@@ -213,9 +249,12 @@ impl<M: Material> Stepper<M> {
         }
     }
 
-    /// (elastic, surface, kinetic) of node column 0 (plus its cells), from the last step.
-    pub fn left_column_energy(&self) -> [f64; 3] {
-        self.scratch[0].col_energy[0]
+    /// The energy the treadmill drops with the left column, from the last step: the elastic and
+    /// surface energy of cell column 0, the kinetic energy of node column 0, and half of node
+    /// column 1's (the half of its mass that sat in the dropped cells).
+    pub fn left_column_energy(&self) -> f64 {
+        let [e0, e1] = [self.scratch[0].col_energy[0], self.scratch[0].col_energy[1]];
+        e0[0] + e0[1] + e0[2] + 0.5 * e1[2]
     }
 
     /// Advances the state by one Δt. Returns the step's measurements; a failure is in
@@ -230,6 +269,7 @@ impl<M: Material> Stepper<M> {
         let q = self.quad;
         let cur = &s.f;
         let store_d = p.n_sub > 1 && !p.freeze_phi;
+        let dt_kick = 0.5 * (p.dt + p.dt_prev);
         let dchunks: Vec<&mut [[f64; 4]]> = if store_d {
             self.dstore.chunks_mut(CHUNK * cells_per_col).collect()
         } else {
@@ -252,6 +292,7 @@ impl<M: Material> Stepper<M> {
                 let i0 = k * CHUNK;
                 let i1 = (i0 + CHUNK).min(grid.nx);
                 sc.stats = StepStats::empty();
+                sc.col_energy.fill([0.0; 3]);
                 let mut scratch_e = [0.0; 2];
                 let mut st = StepStats::empty();
                 if i0 > 0 {
@@ -318,7 +359,12 @@ impl<M: Material> Stepper<M> {
                         let fy = gather(|c| &c.fy);
                         let msum = gather(|c| &c.m);
                         let area = grid.area(i, j);
-                        let m = msum.max(p.g_floor * area);
+                        let mut m = msum.max(p.g_floor * area);
+                        if p.mass_scaling {
+                            // Light cells that stiffen (a wide-open broken band) are not in the
+                            // adaptive Δt; their nodes get the mass that keeps ω Δt stable.
+                            m = m.max(gather(|c| &c.ms) / p.s_allow);
+                        }
                         // Momentum with the implicit drag on nearly massless nodes (SPEC §9, item 3).
                         let ratio = m / area;
                         let r = if ratio < p.drag_g_thr {
@@ -332,8 +378,8 @@ impl<M: Material> Stepper<M> {
                         let fixed_y = j == 0 || j + 1 == ny || right_edge;
                         // Dirichlet components take no force: u_y on the top and bottom edges,
                         // all of u on the right edge.
-                        let sx = if right_edge { 0.0 } else { px0 + p.dt * fx };
-                        let sy = if fixed_y { 0.0 } else { py0 + p.dt * fy };
+                        let sx = if right_edge { 0.0 } else { px0 + dt_kick * fx };
+                        let sy = if fixed_y { 0.0 } else { py0 + dt_kick * fy };
                         let damp = 1.0 / (1.0 + p.dt * (p.drag_gamma * r + p.damping));
                         let (npx, npy) = (sx * damp, sy * damp);
                         st.drag +=
@@ -518,6 +564,8 @@ fn cell_column<M: Material>(
         };
         *o = CellOut::default();
         let mut dq = [0.0; 4];
+        let mut hsum = Mat2::ZERO;
+        let mut gsum = 0.0;
         for k in 0..4 {
             let (n, gx, gy) = (&q.n[k], &q.gx[k], &q.gy[k]);
             let h = Mat2::new(
@@ -548,6 +596,8 @@ fn cell_column<M: Material>(
                 }
             }
             let wg = q.w * gq;
+            hsum = hsum + h;
+            gsum += gq;
             for a in 0..4 {
                 o.fx[a] -= wg * (pk.xx * gx[a] + pk.xy * gy[a]);
                 o.fy[a] -= wg * (pk.yx * gx[a] + pk.yy * gy[a]);
@@ -567,6 +617,15 @@ fn cell_column<M: Material>(
         }
         if let Some(ds) = dstore.as_deref_mut() {
             ds[r] = dq;
+        }
+        let stiff = mat.stiffening(hsum * 0.25);
+        if gsum >= 4.0 * p.drag_g_thr {
+            st.stiffening = st.stiffening.max(stiff);
+        }
+        if p.mass_scaling {
+            for a in 0..4 {
+                o.ms[a] = o.m[a] * stiff;
+            }
         }
     }
 }
