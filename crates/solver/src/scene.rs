@@ -103,14 +103,14 @@ impl Default for Scene {
             material: MaterialKind::NeoHookean,
             e_c: 0.1,
             w_over_gamma0: 2.0,
-            beta: 1.0,
+            beta: 0.3,
             lx: 80.0,
             ly: 40.0,
             h: 0.25,
             t_end: 100.0,
             seed: 1,
             dt: Dt::default(),
-            dt_factor: 0.85,
+            dt_factor: 0.65,
             seed_length: 1.0 / 3.0,
             seed_offset: 0.0,
             noise: 1e-3,
@@ -157,21 +157,26 @@ fn out_of_range(
     }
 }
 
-/// One line from a toml/serde error: "unknown field `foo`, expected one of …" becomes short.
+/// One line from a toml/serde error. The caret drawing is dropped; an unknown field keeps its
+/// name but not serde's list of every key (`--help` has them); an unknown variant keeps its list.
 fn short_parse_error(e: impl fmt::Display) -> SceneError {
     let s = e.to_string();
-    let line = s
+    let mut parts: Vec<String> = s
         .lines()
-        .filter(|l| !l.trim().is_empty() && !l.trim_start().starts_with('|'))
-        .last()
-        .unwrap_or("")
-        .trim()
-        .to_string();
-    let line = match line.find(", expected one of") {
-        Some(k) => format!("{} (see `pfrac run --help` for the keys)", &line[..k]),
-        None => line,
-    };
-    SceneError::Parse(line)
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with('|') && !l.starts_with("TOML parse error"))
+        .filter(|l| !l.chars().next().is_some_and(|c| c.is_ascii_digit()))
+        .map(str::to_string)
+        .collect();
+    for p in parts.iter_mut() {
+        if p.starts_with("unknown field") {
+            if let Some(k) = p.find(", expected") {
+                p.truncate(k);
+                p.push_str(" (see `pfrac run --help` for the keys)");
+            }
+        }
+    }
+    SceneError::Parse(parts.join(" "))
 }
 
 /// Parses `value` of a `--set key=value` as a TOML value; bare words become strings.

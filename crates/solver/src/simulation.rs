@@ -67,7 +67,8 @@ pub fn step_params(scene: &Scene, setup: &Setup) -> StepParams {
         kappa: setup.kappa,
         chi: setup.chi,
         dt: setup.dt,
-        dt_prev: setup.dt,
+        // The state starts with p at t = 0, not t = −Δt/2: the first kick is a half kick.
+        dt_prev: 0.0,
         n_sub: setup.n_sub,
         dt_phi_max: setup.dt_phi_max,
         kinetic_term: scene.kinetic_term,
@@ -112,6 +113,7 @@ fn drive<M: Material>(
             stepper.step(&mut state);
         }
         stepper.p = saved;
+        stepper.p.dt_prev = 0.0;
         state.t = 0.0;
         state.step = 0;
         state.f.px.fill(0.0);

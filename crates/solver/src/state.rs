@@ -91,6 +91,27 @@ impl State {
         }
     }
 
+    /// An intact strip (φ = 1) under the uniform pre-strain u = (0, ε₀y), at rest: the starting
+    /// point of tests and benchmarks that place their own perturbation.
+    pub fn intact(grid: Grid, eps0: f64) -> State {
+        let mut f = Fields::zeros(grid.nodes());
+        for i in 0..grid.nx {
+            for j in 0..grid.ny {
+                let a = grid.idx(i, j);
+                f.uy[a] = eps0 * grid.y(j);
+                f.mass[a] = grid.area(i, j);
+            }
+        }
+        State {
+            grid,
+            f,
+            t: 0.0,
+            step: 0,
+            shift: 0,
+            eps0,
+        }
+    }
+
     /// Lab-frame x of a grid-frame x.
     pub fn lab_x(&self, x_grid: f64) -> f64 {
         x_grid + self.shift as f64 * self.grid.h

@@ -195,10 +195,19 @@ pub struct Stepper<M: Material> {
     next: Fields,
     /// D_q per cell (for φ sub-steps), indexed like nodes of columns 0..nx−1 without the top row.
     dstore: Vec<[f64; 4]>,
+    /// Per node column, the rows [lo, hi) the φ sub-steps update.
+    active: Vec<(usize, usize)>,
     scratch: Vec<Scratch>,
 }
 
-/// The φ update of one node (shared by the first sub-step and the rest).
+/// The semi-implicit increment Δφ_a = −Δt_φ χ R_a / (A_a + Δt_φ χ Σ_q w_q max(0, g″D_q) N_a).
+#[inline(always)]
+fn phi_increment(res: f64, pos: f64, area: f64, dtp: f64, chi: f64) -> f64 {
+    -dtp * chi * res / (area + dtp * chi * pos)
+}
+
+/// The φ update of one node (shared by the first sub-step and the rest): the increment, the
+/// clamp to [0, 1] and the irreversibility. Returns (φ, energy released, healed?).
 #[inline(always)]
 fn phi_update(
     phi: f64,
@@ -209,8 +218,7 @@ fn phi_update(
     chi: f64,
     irreversible: bool,
 ) -> (f64, f64, u64) {
-    let mut new = phi - dtp * chi * res / (area + dtp * chi * pos);
-    new = new.clamp(0.0, 1.0);
+    let mut new = (phi + phi_increment(res, pos, area, dtp, chi)).clamp(0.0, 1.0);
     let mut healed = 0;
     if irreversible && phi < 0.5 && new > phi {
         new = phi;
@@ -245,6 +253,7 @@ impl<M: Material> Stepper<M> {
             quad: Quadrature::new(grid.h),
             next: Fields::zeros(grid.nodes()),
             dstore,
+            active: Vec::with_capacity(grid.nx),
             scratch,
         }
     }
@@ -338,22 +347,8 @@ impl<M: Material> Stepper<M> {
                     for j in 0..ny {
                         let a = grid.idx(i, j);
                         let l = a - i0 * ny;
-                        let (lo, hi) = (&sc.left, &sc.right);
-                        let gather = |f: fn(&CellOut) -> &[f64; 4]| -> f64 {
-                            let mut s = 0.0;
-                            if j > 0 {
-                                s += f(&lo[j - 1])[3];
-                            }
-                            if j < cells_per_col {
-                                s += f(&lo[j])[1];
-                            }
-                            if j > 0 {
-                                s += f(&hi[j - 1])[2];
-                            }
-                            if j < cells_per_col {
-                                s += f(&hi[j])[0];
-                            }
-                            s
+                        let gather = |f: fn(&CellOut) -> &[f64; 4]| {
+                            corner_sum(&sc.left, &sc.right, j, |c, k| f(c)[k])
                         };
                         let fx = gather(|c| &c.fx);
                         let fy = gather(|c| &c.fy);
@@ -432,6 +427,9 @@ impl<M: Material> Stepper<M> {
                 stats.surface += e[1];
             }
         }
+        if p.n_sub > 1 && !p.freeze_phi {
+            self.find_active(grid, &s.f.phi);
+        }
         for _ in 1..p.n_sub {
             if p.freeze_phi {
                 break;
@@ -442,10 +440,47 @@ impl<M: Material> Stepper<M> {
         }
         s.t += p.dt;
         s.step += 1;
+        self.p.dt_prev = p.dt;
         stats
     }
 
-    /// One more explicit φ sub-step with the stored D_q (u and v frozen). Returns (dissipated, healed).
+    /// The rows of each node column where φ can change in a sub-step: nodes with φ < 1 − 10⁻⁹,
+    /// dilated by one column and two rows. Elsewhere φ = 1 exactly and g′(1) = 0, so φ stays put;
+    /// the band grows by a column per step, faster than any tip moves (v Δt < h).
+    fn find_active(&mut self, grid: Grid, phi: &[f64]) {
+        let ny = grid.ny;
+        let raw: Vec<(usize, usize)> = phi
+            .par_chunks(ny)
+            .map(|col| {
+                let lo = col.iter().position(|&v| v < 1.0 - 1e-9);
+                match lo {
+                    Some(lo) => (
+                        lo,
+                        ny - col.iter().rev().position(|&v| v < 1.0 - 1e-9).unwrap_or(0),
+                    ),
+                    None => (ny, 0),
+                }
+            })
+            .collect();
+        self.active.clear();
+        for i in 0..grid.nx {
+            let (mut lo, mut hi) = raw[i];
+            for k in [i.wrapping_sub(1), i + 1] {
+                if let Some(&(l, h)) = raw.get(k) {
+                    lo = lo.min(l);
+                    hi = hi.max(h);
+                }
+            }
+            self.active.push(if lo < hi {
+                (lo.saturating_sub(2), (hi + 2).min(ny))
+            } else {
+                (0, 0)
+            });
+        }
+    }
+
+    /// One more explicit φ sub-step with the stored D_q (u and v frozen), on the active rows only.
+    /// Returns (dissipated, healed).
     fn phi_substep(&mut self, s: &mut State) -> (f64, u64) {
         let grid = s.grid;
         let ny = grid.ny;
@@ -455,6 +490,15 @@ impl<M: Material> Stepper<M> {
         let q = self.quad;
         let phi = &s.f.phi;
         let dstore = &self.dstore;
+        let active = &self.active;
+        // Cell rows of cell column c that node columns c and c+1 need.
+        let cell_rows = |c: usize| -> (usize, usize) {
+            let (a, b) = (active[c], active.get(c + 1).copied().unwrap_or((0, 0)));
+            let lo = if a.0 < a.1 { a.0 } else { b.0 }.min(if b.0 < b.1 { b.0 } else { a.0 });
+            let hi = a.1.max(b.1);
+            (lo.saturating_sub(1), hi.min(cells_per_col))
+        };
+        let dtp = p.dt / p.n_sub as f64;
         let out: Vec<(f64, u64)> = self
             .next
             .phi
@@ -466,43 +510,45 @@ impl<M: Material> Stepper<M> {
                 let i1 = (i0 + CHUNK).min(grid.nx);
                 let (mut diss, mut healed) = (0.0, 0u64);
                 if i0 > 0 {
-                    phi_cell_column(&q, &p, phi, dstore, grid, i0 - 1, &mut sc.left);
-                } else {
-                    sc.left.fill(CellOut::default());
+                    phi_cell_column(
+                        &q,
+                        &p,
+                        phi,
+                        dstore,
+                        grid,
+                        i0 - 1,
+                        cell_rows(i0 - 1),
+                        &mut sc.left,
+                    );
                 }
                 for i in i0..i1 {
-                    if i + 1 < grid.nx {
-                        phi_cell_column(&q, &p, phi, dstore, grid, i, &mut sc.right);
-                    } else {
-                        sc.right.fill(CellOut::default());
+                    let col = i * ny..(i + 1) * ny;
+                    ophi[col.start - i0 * ny..col.end - i0 * ny].copy_from_slice(&phi[col]);
+                    let (lo, hi) = active[i];
+                    if i + 1 == grid.nx || lo >= hi {
+                        std::mem::swap(&mut sc.left, &mut sc.right);
+                        if i + 1 < grid.nx {
+                            phi_cell_column(
+                                &q,
+                                &p,
+                                phi,
+                                dstore,
+                                grid,
+                                i,
+                                cell_rows(i),
+                                &mut sc.left,
+                            );
+                        }
+                        continue;
                     }
-                    for j in 0..ny {
+                    phi_cell_column(&q, &p, phi, dstore, grid, i, cell_rows(i), &mut sc.right);
+                    if i == 0 {
+                        sc.left.fill(CellOut::default());
+                    }
+                    for j in lo..hi {
                         let a = grid.idx(i, j);
-                        let l = a - i0 * ny;
-                        if i + 1 == grid.nx {
-                            ophi[l] = phi[a];
-                            continue;
-                        }
-                        let (lo, hi) = (&sc.left, &sc.right);
-                        let mut res = 0.0;
-                        let mut pos = 0.0;
-                        if j > 0 {
-                            res += lo[j - 1].r[3];
-                            pos += lo[j - 1].pos[3];
-                        }
-                        if j < cells_per_col {
-                            res += lo[j].r[1];
-                            pos += lo[j].pos[1];
-                        }
-                        if j > 0 {
-                            res += hi[j - 1].r[2];
-                            pos += hi[j - 1].pos[2];
-                        }
-                        if j < cells_per_col {
-                            res += hi[j].r[0];
-                            pos += hi[j].pos[0];
-                        }
-                        let dtp = p.dt / p.n_sub as f64;
+                        let res = corner_sum(&sc.left, &sc.right, j, |c, k| c.r[k]);
+                        let pos = corner_sum(&sc.left, &sc.right, j, |c, k| c.pos[k]);
                         let (new, d, h) = phi_update(
                             phi[a],
                             res,
@@ -512,7 +558,7 @@ impl<M: Material> Stepper<M> {
                             p.chi,
                             p.irreversible,
                         );
-                        ophi[l] = new;
+                        ophi[a - i0 * ny] = new;
                         diss += d;
                         healed += h;
                     }
@@ -524,6 +570,27 @@ impl<M: Material> Stepper<M> {
         std::mem::swap(&mut s.f.phi, &mut self.next.phi);
         out.iter().fold((0.0, 0), |(d, h), (a, b)| (d + a, h + b))
     }
+}
+
+/// The sum over the four cells around node row j of a node column: `lo` is the cell column to
+/// its left, `hi` to its right; missing cells (edges) give nothing. The order is fixed.
+#[inline(always)]
+fn corner_sum(lo: &[CellOut], hi: &[CellOut], j: usize, f: impl Fn(&CellOut, usize) -> f64) -> f64 {
+    let n = lo.len();
+    let mut s = 0.0;
+    if j > 0 {
+        s += f(&lo[j - 1], 3);
+    }
+    if j < n {
+        s += f(&lo[j], 1);
+    }
+    if j > 0 {
+        s += f(&hi[j - 1], 2);
+    }
+    if j < n {
+        s += f(&hi[j], 0);
+    }
+    s
 }
 
 /// φ at a quadrature point, clamped for g.
@@ -631,7 +698,9 @@ fn cell_column<M: Material>(
 }
 
 /// The φ residual and the implicit weight of one cell column, with D_q from the last force pass.
+/// Only cell rows `rows` are computed; the others keep stale values nobody reads.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn phi_cell_column(
     q: &Quadrature,
     p: &StepParams,
@@ -639,11 +708,13 @@ fn phi_cell_column(
     dstore: &[[f64; 4]],
     grid: Grid,
     c: usize,
+    rows: (usize, usize),
     out: &mut [CellOut],
 ) {
     let ny = grid.ny;
     let cells_per_col = ny - 1;
-    for (r, o) in out.iter_mut().enumerate() {
+    for r in rows.0..rows.1 {
+        let o = &mut out[r];
         let a0 = c * ny + r;
         let ph = [phi[a0], phi[a0 + ny], phi[a0 + 1], phi[a0 + ny + 1]];
         let dq = dstore[c * cells_per_col + r];
@@ -660,5 +731,64 @@ fn phi_cell_column(
                 o.pos[a] += q.w * g2.max(0.0) * n[a];
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One unclamped φ sub-step at the centre node of a uniform patch with φ = φ0 and a wide-open D;
+    /// `diag` replaces the row-sum weight by the diagonal Σ_q w g″D N_a² (4/9 of it here).
+    fn centre_update(phi0: f64, d: f64, s: f64, diag: bool) -> f64 {
+        let grid = Grid::new(9, 9, 0.25);
+        let q = Quadrature::new(grid.h);
+        let p = StepParams {
+            e_c: 0.1,
+            kappa: 0.2,
+            chi: 1.0,
+            dt: s,
+            dt_prev: s,
+            n_sub: 1,
+            dt_phi_max: s,
+            kinetic_term: true,
+            irreversible: false,
+            freeze_phi: false,
+            g_floor: 1e-4,
+            drag_gamma: 20.0,
+            drag_g_thr: 0.05,
+            mass_scaling: true,
+            s_allow: 1.0,
+            eps0: 0.0,
+            damping: 0.0,
+        };
+        let phi = vec![phi0; grid.nodes()];
+        let dstore = vec![[d; 4]; grid.nx * (grid.ny - 1)];
+        let mut lo = vec![CellOut::default(); grid.ny - 1];
+        let mut hi = lo.clone();
+        phi_cell_column(&q, &p, &phi, &dstore, grid, 3, (0, grid.ny - 1), &mut lo);
+        phi_cell_column(&q, &p, &phi, &dstore, grid, 4, (0, grid.ny - 1), &mut hi);
+        let res = corner_sum(&lo, &hi, 4, |c, k| c.r[k]);
+        let mut pos = corner_sum(&lo, &hi, 4, |c, k| c.pos[k]);
+        if diag {
+            pos *= 4.0 / 9.0;
+        }
+        phi0 + phi_increment(res, pos, grid.area(4, 4), s, p.chi)
+    }
+
+    #[test]
+    fn row_sum_weight_keeps_the_wide_open_phi_update_stable() {
+        // Linear growth factor of a smooth φ perturbation where Δt χ g″(φ) D = 40 (the mouth of
+        // a wide-open crack), at φ = ⅓ where g‴ = 0: the row sum gives 1/(1 + 40), the diagonal
+        // 1 − 40/(1 + 160/9) = −1.13, a period-2 blow-up (SPEC §9, item 1).
+        let (phi0, d) = (1.0 / 3.0, 1.0);
+        let s = 40.0 / d2g(phi0);
+        let factor = |diag| {
+            let e = 1e-7;
+            (centre_update(phi0 + e, d, s, diag) - centre_update(phi0 - e, d, s, diag)) / (2.0 * e)
+        };
+        let (row, diag) = (factor(false), factor(true));
+        assert!((row - 1.0 / 41.0).abs() < 0.01, "row-sum factor {row}");
+        assert!(diag < -1.0, "diagonal factor {diag}");
     }
 }

@@ -1,0 +1,451 @@
+//! The solver's physics checks (issue 2): constitutive laws against their energies, wave speeds,
+//! energy conservation and convergence order of the elastodynamic scheme, determinism across
+//! thread counts, the failure modes of SPEC §9, and the propagation threshold in a small box.
+
+use pfrac_solver::grid::Grid;
+use pfrac_solver::material::{
+    linear_energy, linear_stress, Linear, Mat2, Material, MaterialKind, NeoHookean,
+    SaintVenantKirchhoff, TruncatedNeoHookean,
+};
+use pfrac_solver::simulation::step_params;
+use pfrac_solver::state::State;
+use pfrac_solver::stepper::Stepper;
+use pfrac_solver::{run, RunOptions, Scene, Setup, Status};
+use proptest::prelude::*;
+
+fn mat2() -> impl Strategy<Value = Mat2> {
+    (-0.3..0.3f64, -0.3..0.3f64, -0.3..0.3f64, -0.3..0.3f64)
+        .prop_map(|(a, b, c, d)| Mat2::new(a, b, c, d))
+}
+
+/// Central finite-difference gradient of e at H.
+fn fd_gradient(e: impl Fn(Mat2) -> f64, h: Mat2) -> Mat2 {
+    let d = 1e-6;
+    let comp = |k: usize| {
+        let mut u = [0.0; 4];
+        u[k] = d;
+        let dh = Mat2::new(u[0], u[1], u[2], u[3]);
+        (e(h + dh) - e(h - dh)) / (2.0 * d)
+    };
+    Mat2::new(comp(0), comp(1), comp(2), comp(3))
+}
+
+fn assert_stress_is_gradient<M: Material>(m: M, h: Mat2) {
+    let fd = fd_gradient(|x| m.energy(x), h);
+    let p = m.stress(h);
+    assert!(
+        (fd - p).norm() < 1e-6 * (1.0 + p.norm()),
+        "{}: P = {p:?}, FD = {fd:?} at {h:?}",
+        M::NAME
+    );
+}
+
+proptest! {
+    #[test]
+    fn every_law_stress_is_energy_gradient(h in mat2()) {
+        assert_stress_is_gradient(Linear, h);
+        assert_stress_is_gradient(NeoHookean::default(), h);
+        assert_stress_is_gradient(SaintVenantKirchhoff, h);
+        // TNH: the unregularised stress is the gradient of Eq. 2; the regulariser only acts
+        // where H:P < 0.
+        let fd = fd_gradient(|x| TruncatedNeoHookean.energy(x), h);
+        prop_assert!((fd - TruncatedNeoHookean.stress_raw(h)).norm() < 1e-6);
+        if !TruncatedNeoHookean.is_regularised(h) {
+            prop_assert_eq!(TruncatedNeoHookean.stress(h), TruncatedNeoHookean.stress_raw(h));
+        } else {
+            prop_assert_eq!(TruncatedNeoHookean.stress(h), linear_stress(h));
+        }
+    }
+
+    #[test]
+    fn linear_parts_agree_and_nonlinear_parts_are_higher_order(h in mat2()) {
+        // e = e_le + e_nl with the same e_le for every law: e_nl(sH)/s² → 0 as s → 0.
+        for kind in MaterialKind::ALL {
+            let s = 1e-3;
+            let small = h * s;
+            let enl = kind.energy(small) - linear_energy(small);
+            prop_assert!(enl.abs() <= 50.0 * s * s * s * (1.0 + h.norm().powi(3)), "{kind}: {enl}");
+        }
+    }
+
+    #[test]
+    fn truncated_neo_hookean_agrees_with_neo_hookean_to_fourth_order(h in mat2()) {
+        // |e_NH − e_TNH| = O(|H|⁵): a fourth-order mismatch c|H|⁴ would break the bound at small H.
+        let d = |x: Mat2| NeoHookean::default().energy(x) - TruncatedNeoHookean.energy(x);
+        for s in [0.1, 0.01] {
+            let x = h * s;
+            prop_assert!(d(x).abs() <= 10.0 * x.norm().powi(5) + 1e-15, "{:e} at |H| = {}", d(x), x.norm());
+        }
+    }
+}
+
+#[test]
+fn neo_hookean_quadratic_part_is_linear_elasticity() {
+    // The second derivative of e_NH at H = 0 equals that of e_le along every direction.
+    for dir in [
+        Mat2::new(1.0, 0.0, 0.0, 0.0),
+        Mat2::new(0.3, -0.7, 0.2, 0.5),
+        Mat2::new(0.0, 1.0, 1.0, 0.0),
+    ] {
+        let s = 1e-4;
+        let nh = NeoHookean::default().energy(dir * s) / (s * s);
+        let le = linear_energy(dir * s) / (s * s);
+        assert!((nh - le).abs() < 1e-3, "{nh} vs {le}");
+    }
+}
+
+#[test]
+fn uniaxial_curves_soften_for_nh_and_stiffen_for_svk() {
+    use pfrac_solver::material::uniaxial_stress;
+    let e = 0.3;
+    let lin = uniaxial_stress(MaterialKind::Linear, e).unwrap();
+    let nh = uniaxial_stress(MaterialKind::NeoHookean, e).unwrap();
+    let svk = uniaxial_stress(MaterialKind::SaintVenantKirchhoff, e).unwrap();
+    // Linear plane-strain uniaxial modulus with λ = 2μ: E' = 4μ(λ+μ)/(λ+2μ) = 3μ.
+    assert!((lin - 3.0 * e).abs() < 1e-9, "{lin}");
+    assert!(nh < lin && svk > lin, "nh {nh} lin {lin} svk {svk}");
+    let small = uniaxial_stress(MaterialKind::NeoHookean, 1e-4).unwrap();
+    assert!((small / 1e-4 - 3.0).abs() < 1e-2);
+}
+
+/// A bare elastodynamic problem: an intact box of the given size, linear law, φ frozen.
+fn elastic_problem(lx: f64, ly: f64, h: f64, dt_factor: f64) -> (Stepper<Linear>, State) {
+    let scene = Scene {
+        material: MaterialKind::Linear,
+        lx,
+        ly,
+        h,
+        dt_factor,
+        freeze_phi: true,
+        w_over_gamma0: 1e-6,
+        ..Scene::default()
+    };
+    let setup = Setup::new(&scene).unwrap();
+    let grid = Grid::new(setup.nx, setup.ny, h);
+    let mut p = step_params(&scene, &setup);
+    p.eps0 = 0.0;
+    p.dt = dt_factor * h / 5.0f64.sqrt();
+    p.dt_prev = 0.0;
+    (Stepper::new(Linear, p, grid), State::intact(grid, 0.0))
+}
+
+/// Time of the peak of a sampled signal, refined by a parabola through the top three samples.
+fn peak_time(ts: &[f64], vs: &[f64]) -> f64 {
+    let k = (1..vs.len() - 1)
+        .max_by(|&a, &b| vs[a].total_cmp(&vs[b]))
+        .unwrap();
+    let (a, b, c) = (vs[k - 1], vs[k], vs[k + 1]);
+    let s = 0.5 * (a - c) / (a - 2.0 * b + c);
+    ts[k] + s * (ts[k + 1] - ts[k])
+}
+
+#[test]
+fn p_and_s_wave_speeds_are_2_and_1() {
+    // P: u_x = f(x) travels along x at c_d = 2. S: u_x = f(y) travels along y at c_s = 1.
+    for (kind, speed) in [("p", 2.0), ("s", 1.0)] {
+        let (mut st, mut s) = elastic_problem(60.0, 60.0, 0.25, 0.5);
+        let g = s.grid;
+        let (c, w, a) = (30.0, 1.5, 1e-3);
+        for i in 0..g.nx {
+            for j in 0..g.ny {
+                let r = if kind == "p" { g.x(i) - c } else { g.y(j) };
+                s.f.ux[g.idx(i, j)] = a * (-(r * r) / (w * w)).exp();
+            }
+        }
+        // Probe at distance 12 from the centre along the travel direction.
+        let d = 12.0;
+        let probe = if kind == "p" {
+            g.idx(((c + d) / g.h).round() as usize, g.ny / 2)
+        } else {
+            g.idx(g.nx / 2, ((d + 30.0) / g.h).round() as usize)
+        };
+        let (mut ts, mut vs) = (vec![], vec![]);
+        while s.t < 1.6 * d / speed {
+            st.step(&mut s);
+            ts.push(s.t);
+            vs.push(s.f.ux[probe]);
+        }
+        // Half the pulse goes each way: its peak arrives at d/c.
+        let measured = d / peak_time(&ts, &vs);
+        eprintln!("{kind}-wave speed {measured:.5} (expected {speed})");
+        assert!(
+            (measured / speed - 1.0).abs() < 0.01,
+            "{kind}: {measured} vs {speed}"
+        );
+    }
+}
+
+/// Total energy of a frozen-φ run sampled every step: (max − min)/mean.
+fn energy_spread(dt_factor: f64) -> f64 {
+    let (mut st, mut s) = elastic_problem(20.0, 20.0, 0.25, dt_factor);
+    let g = s.grid;
+    for i in 0..g.nx {
+        for j in 0..g.ny {
+            let (x, y) = (g.x(i) - 10.0, g.y(j));
+            let a = g.idx(i, j);
+            let b = 2e-3 * (-(x * x + y * y) / 4.0).exp();
+            s.f.ux[a] = b;
+            s.f.uy[a] = 0.5 * b;
+        }
+    }
+    let (mut lo, mut hi, mut sum, mut n) = (f64::MAX, f64::MIN, 0.0, 0.0);
+    while s.t < 15.0 {
+        let e = st.step(&mut s);
+        let tot = e.elastic + e.kinetic;
+        lo = lo.min(tot);
+        hi = hi.max(tot);
+        sum += tot;
+        n += 1.0;
+    }
+    (hi - lo) / (sum / n)
+}
+
+#[test]
+fn frozen_phi_energy_error_is_bounded_and_second_order_in_dt() {
+    let (a, b) = (energy_spread(0.8), energy_spread(0.4));
+    assert!(a < 2e-2, "spread {a}");
+    let order = (a / b).log2();
+    eprintln!("energy spread {a:.3e} at dt_factor 0.8, {b:.3e} at 0.4: order {order:.3}");
+    assert!(
+        order > 1.8 && order < 2.3,
+        "spread {a} → {b}: order {order}"
+    );
+}
+
+#[test]
+fn checkerboard_displacement_has_positive_energy() {
+    let (mut st, s) = elastic_problem(10.0, 10.0, 0.25, 0.5);
+    let g = s.grid;
+    for (ux, uy) in [(1.0, 0.0), (0.0, 1.0), (1.0, 1.0), (1.0, -1.0)] {
+        let mut c = s.clone();
+        for i in 0..g.nx {
+            for j in 0..g.ny {
+                let sgn = if (i + j) % 2 == 0 { 1e-3 } else { -1e-3 };
+                c.f.ux[g.idx(i, j)] = ux * sgn;
+                c.f.uy[g.idx(i, j)] = uy * sgn;
+            }
+        }
+        let e = st.step(&mut c).elastic;
+        assert!(e > 1e-8, "checkerboard ({ux},{uy}) has energy {e}");
+    }
+}
+
+/// u_x at the nodes shared by all resolutions (a 1ξ lattice) after t = 2 for grid spacing h. The
+/// box is wide enough that no wave reaches an edge (whose corners would spoil the order).
+fn smooth_solution(h: f64) -> Vec<f64> {
+    let (mut st, mut s) = elastic_problem(40.0, 40.0, h, 0.4);
+    let g = s.grid;
+    for i in 0..g.nx {
+        for j in 0..g.ny {
+            let (x, y) = (g.x(i) - 20.0, g.y(j));
+            let a = g.idx(i, j);
+            s.f.ux[a] = 1e-3 * (-(x * x + y * y) / 8.0).exp();
+            s.f.uy[a] = 1e-3 * (x * y / 8.0) * (-(x * x + y * y) / 8.0).exp();
+        }
+    }
+    // The step is proportional to h; land exactly on t = 2.
+    let n = (2.0 / st.p.dt).ceil();
+    st.p.dt = 2.0 / n;
+    for _ in 0..n as usize {
+        st.step(&mut s);
+    }
+    let k = (1.0 / h).round() as usize;
+    let mut out = vec![];
+    for i in (0..g.nx).step_by(k) {
+        for j in (0..g.ny).step_by(k) {
+            out.push(s.f.ux[g.idx(i, j)]);
+        }
+    }
+    out
+}
+
+#[test]
+fn smooth_elastodynamics_converges_at_second_order_in_h() {
+    let (a, b, c) = (
+        smooth_solution(0.5),
+        smooth_solution(0.25),
+        smooth_solution(0.125),
+    );
+    let err = |x: &[f64], y: &[f64]| {
+        x.iter()
+            .zip(y)
+            .map(|(p, q)| (p - q).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let (e1, e2) = (err(&a, &c), err(&b, &c));
+    // Richardson: with a second-order scheme e(h)/e(h/2) → 4 · (1 − 1/4)/(1 − 1/16)... ≈ 5 against h/4.
+    let order = ((e1 / e2) * (3.0 / 4.0) / (15.0 / 16.0)).log2();
+    eprintln!("h-convergence: errors {e1:.3e} {e2:.3e}, order {order:.3}");
+    assert!(
+        order > 1.8 && order < 2.4,
+        "errors {e1:e} {e2:e}: order {order}"
+    );
+}
+
+fn small_scene(sets: &[&str]) -> Scene {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    Scene::from_toml_with_sets("lx = 40\nly = 20\nt_end = 20\n", &sets).unwrap()
+}
+
+#[test]
+fn output_is_bit_identical_with_one_and_two_threads() {
+    let scene = small_scene(&["t_end=6", "w_over_gamma0=2.5"]);
+    let go = |n| {
+        run(
+            &scene,
+            RunOptions {
+                threads: Some(n),
+                ..Default::default()
+            },
+            vec![],
+        )
+        .unwrap()
+    };
+    let (a, b) = (go(1), go(2));
+    assert_eq!(a.state.f, b.state.f);
+    assert_eq!(a.tips, b.tips);
+    assert!(a.state.t > 5.9);
+}
+
+#[test]
+fn crack_does_not_advance_below_threshold_and_runs_above() {
+    // A damped relaxation with φ frozen lets the seed open quasi-statically first; without it
+    // the sudden release of the pre-strained seed pushes its tip on by about 2ξ, and the waves
+    // left ringing in so small a box make it creep.
+    let below = run(
+        &small_scene(&["w_over_gamma0=0.9", "relax_time=15"]),
+        RunOptions::default(),
+        vec![],
+    )
+    .unwrap();
+    let above = run(
+        &small_scene(&["w_over_gamma0=2.0", "relax_time=15"]),
+        RunOptions::default(),
+        vec![],
+    )
+    .unwrap();
+    let advance =
+        |o: &pfrac_solver::RunOutput| o.tips.last().unwrap().x_tip - o.tips.first().unwrap().x_tip;
+    assert_eq!(below.result.status, Status::Completed);
+    assert_eq!(above.result.status, Status::Completed);
+    let late = |o: &pfrac_solver::RunOutput| {
+        let t = o.tips.last().unwrap();
+        let k = o.tips.iter().position(|s| s.t >= 0.5 * t.t).unwrap();
+        (t.x_tip - o.tips[k].x_tip) / (t.t - o.tips[k].t)
+    };
+    assert!(
+        advance(&below) < 0.25,
+        "advanced {} at W/Γ0 = 0.9",
+        advance(&below)
+    );
+    assert!(
+        late(&below).abs() < 0.01,
+        "still moving at {} at W/Γ0 = 0.9",
+        late(&below)
+    );
+    assert!(
+        advance(&above) > 8.0,
+        "advanced only {} at W/Γ0 = 2.0",
+        advance(&above)
+    );
+}
+
+// ---- The failure modes of SPEC §9, each with the mechanism that handles it. ----
+
+#[test]
+fn crack_face_nodes_get_quadrature_lumped_mass_and_the_open_seed_is_stable() {
+    // The seed's centre nodes have φ = 0, so a nodal lumping g(φ_a)A_a gives them no mass at all;
+    // the quadrature lumping gives them the mass of the partly intact material around them.
+    let scene = small_scene(&["freeze_phi=true", "w_over_gamma0=2.5", "t_end=30"]);
+    let out = run(&scene, RunOptions::default(), vec![]).unwrap();
+    assert_eq!(
+        out.result.status,
+        Status::Completed,
+        "{:?}",
+        out.result.reason
+    );
+    let g = out.state.grid;
+    let centre = g.idx(10, (g.ny - 1) / 2);
+    assert_eq!(out.state.f.phi[centre], 0.0);
+    assert!(
+        out.state.f.mass[centre] > 10.0 * scene.g_floor * g.area(10, 0),
+        "{}",
+        out.state.f.mass[centre]
+    );
+    assert!(out.result.min_j > 0.5);
+}
+
+#[test]
+fn broken_band_needs_the_drag_and_stays_stable_with_it() {
+    // Without the drag on nearly massless nodes the broken band's centre nodes run away and a
+    // cell collapses within a few time units (SPEC §9, item 3); with it the run is clean.
+    let with = run(&small_scene(&["t_end=20"]), RunOptions::default(), vec![]).unwrap();
+    let without = run(
+        &small_scene(&["t_end=20", "drag_gamma=0"]),
+        RunOptions::default(),
+        vec![],
+    )
+    .unwrap();
+    assert_eq!(
+        with.result.status,
+        Status::Completed,
+        "{:?}",
+        with.result.reason
+    );
+    assert_eq!(without.result.status, Status::Diverged);
+    assert!(without.result.reason.is_some());
+}
+
+#[test]
+fn irreversibility_keeps_the_seed_from_healing() {
+    // Below threshold the seed would heal and vanish (φ recovers); with φ < ½ held it stays.
+    let kept = run(
+        &small_scene(&["w_over_gamma0=0.5", "t_end=10"]),
+        RunOptions::default(),
+        vec![],
+    )
+    .unwrap();
+    let healed = run(
+        &small_scene(&["w_over_gamma0=0.5", "t_end=10", "irreversible=false"]),
+        RunOptions::default(),
+        vec![],
+    )
+    .unwrap();
+    assert!(kept.result.x_tip.is_some_and(|x| x > 12.0));
+    assert!(
+        healed.result.x_tip.is_none(),
+        "seed still there: {:?}",
+        healed.result.x_tip
+    );
+}
+
+#[test]
+fn stiffening_laws_stay_stable_with_the_adaptive_step() {
+    // SVK and TNH stiffen in the opened band; the adaptive Δt and mass scaling keep them stable.
+    for m in ["saint-venant-kirchhoff", "truncated-neo-hookean"] {
+        let scene = small_scene(&[
+            &format!("material=\"{m}\""),
+            "t_end=15",
+            "w_over_gamma0=2.0",
+        ]);
+        let out = run(&scene, RunOptions::default(), vec![]).unwrap();
+        assert_eq!(
+            out.result.status,
+            Status::Completed,
+            "{m}: {:?}",
+            out.result.reason
+        );
+        assert!(
+            out.result.dt_min < out.result.dt,
+            "{m}: the step never adapted"
+        );
+    }
+}
+
+#[test]
+fn a_fixed_dt_above_the_limit_is_refused_by_name() {
+    let scene = small_scene(&["dt=0.5"]);
+    let e = Setup::new(&scene).unwrap_err();
+    assert!(e.to_string().starts_with("dt = 0.5"), "{e}");
+}
