@@ -1,6 +1,7 @@
 //! The `pfrac` command: parses arguments, maps errors to exit codes (0 ok, 1 failure, 2 bad input),
 //! and hands each subcommand to its module.
 
+mod cmd_bench;
 mod cmd_material;
 mod cmd_run;
 
@@ -21,6 +22,8 @@ struct Cli {
 enum Command {
     /// Run one scene and write scene.toml, tip.csv and result.json to --out.
     Run(cmd_run::RunArgs),
+    /// Measure the stepping loop: Mcell/s per material and thread count, and the STREAM bound.
+    Bench(cmd_bench::BenchArgs),
     /// Material laws: the uniaxial stress–strain curve (Fig. 1d).
     #[command(subcommand)]
     Material(cmd_material::MaterialCmd),
@@ -47,6 +50,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
         Command::Run(a) => cmd_run::main(a),
+        Command::Bench(a) => cmd_bench::main(a),
         Command::Material(c) => cmd_material::main(c),
     };
     match r {
