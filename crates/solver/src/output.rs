@@ -46,3 +46,41 @@ pub fn write_run_dir(
     let json = serde_json::to_string_pretty(result).expect("result serialises");
     write_atomic(&dir.join("result.json"), json.as_bytes())
 }
+
+/// Streams the tip log to `tip.csv` while a run goes on, so a long run can be watched (and a
+/// killed one leaves its trajectory); [`write_run_dir`] rewrites the file whole at the end.
+pub struct TipStream {
+    path: std::path::PathBuf,
+    file: Option<std::io::BufWriter<std::fs::File>>,
+    written: usize,
+    every: u64,
+}
+
+impl TipStream {
+    /// Appends new rows every `every` steps.
+    pub fn new(path: &Path, every: u64) -> Self {
+        TipStream { path: path.to_path_buf(), file: None, written: 0, every: every.max(1) }
+    }
+}
+
+impl crate::observe::Observer for TipStream {
+    fn name(&self) -> &'static str {
+        "tip-stream"
+    }
+    fn schedule(&self) -> crate::observe::Schedule {
+        crate::observe::Schedule::Steps(self.every)
+    }
+    fn observe(&mut self, view: &crate::observe::View<'_>) -> Result<(), String> {
+        if self.file.is_none() {
+            let mut f = std::fs::File::create(&self.path).map_err(|e| format!("{}: {e}", self.path.display()))?;
+            writeln!(f, "{}", TipSample::CSV_HEADER).map_err(|e| e.to_string())?;
+            self.file = Some(std::io::BufWriter::new(f));
+        }
+        let f = self.file.as_mut().expect("opened above");
+        for s in &view.tips[self.written..] {
+            writeln!(f, "{}", s.csv_row()).map_err(|e| e.to_string())?;
+        }
+        self.written = view.tips.len();
+        f.flush().map_err(|e| e.to_string())
+    }
+}
