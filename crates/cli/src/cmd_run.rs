@@ -72,8 +72,10 @@ pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
         }));
     }
     std::fs::create_dir_all(&a.out)?;
-    let stream = output::TipStream::new(&a.out.join("tip.csv"), 100 * scene.observe.tip_every as u64);
-    let out = pfrac_solver::run(&scene, opts, vec![Box::new(stream)]).map_err(|e| BadInput(e.to_string()))?;
+    let stream =
+        output::TipStream::new(&a.out.join("tip.csv"), 100 * scene.observe.tip_every as u64);
+    let out = pfrac_solver::run(&scene, opts, vec![Box::new(stream)])
+        .map_err(|e| BadInput(e.to_string()))?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }

@@ -4,6 +4,7 @@
 mod cmd_bench;
 mod cmd_material;
 mod cmd_run;
+mod cmd_study;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -24,6 +25,9 @@ enum Command {
     Run(cmd_run::RunArgs),
     /// Measure the stepping loop: Mcell/s per material and thread count, and the STREAM bound.
     Bench(cmd_bench::BenchArgs),
+    /// Studies that say how far a run can be trusted (stability suite).
+    #[command(subcommand)]
+    Study(cmd_study::StudyCmd),
     /// Material laws: the uniaxial stress–strain curve (Fig. 1d).
     #[command(subcommand)]
     Material(cmd_material::MaterialCmd),
@@ -51,6 +55,7 @@ fn main() -> ExitCode {
     let r = match cli.command {
         Command::Run(a) => cmd_run::main(a),
         Command::Bench(a) => cmd_bench::main(a),
+        Command::Study(c) => cmd_study::main(c),
         Command::Material(c) => cmd_material::main(c),
     };
     match r {

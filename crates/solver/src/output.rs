@@ -59,7 +59,12 @@ pub struct TipStream {
 impl TipStream {
     /// Appends new rows every `every` steps.
     pub fn new(path: &Path, every: u64) -> Self {
-        TipStream { path: path.to_path_buf(), file: None, written: 0, every: every.max(1) }
+        TipStream {
+            path: path.to_path_buf(),
+            file: None,
+            written: 0,
+            every: every.max(1),
+        }
     }
 }
 
@@ -72,7 +77,8 @@ impl crate::observe::Observer for TipStream {
     }
     fn observe(&mut self, view: &crate::observe::View<'_>) -> Result<(), String> {
         if self.file.is_none() {
-            let mut f = std::fs::File::create(&self.path).map_err(|e| format!("{}: {e}", self.path.display()))?;
+            let mut f = std::fs::File::create(&self.path)
+                .map_err(|e| format!("{}: {e}", self.path.display()))?;
             writeln!(f, "{}", TipSample::CSV_HEADER).map_err(|e| e.to_string())?;
             self.file = Some(std::io::BufWriter::new(f));
         }
