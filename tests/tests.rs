@@ -1,1 +1,3 @@
+mod checkpoint;
+mod common;
 mod solver;

@@ -3,6 +3,7 @@
 use crate::BadInput;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use pfrac_solver::simulation::CheckpointPolicy;
 use pfrac_solver::{output, RunOptions, Scene, Status};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -42,6 +43,13 @@ pub struct RunArgs {
     /// Override a key: --set w_over_gamma0=2.5 --set observe.tip_every=5 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     sets: Vec<String>,
+    /// Minutes of wall time between checkpoints (DIR/checkpoint.pfck); 0 turns time-based
+    /// checkpoints off. Running the same command again resumes from the checkpoint, bit for bit.
+    #[arg(long, default_value_t = 10.0)]
+    checkpoint_minutes: f64,
+    /// Steps between checkpoints; 0 (the default) checkpoints by time only.
+    #[arg(long, default_value_t = 0)]
+    checkpoint_steps: u64,
 }
 
 pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
@@ -51,8 +59,22 @@ pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
         .map_err(|e| BadInput(format!("{}: {e}", a.scene.display())))?;
     pfrac_solver::Setup::new(&scene)
         .map_err(|e| BadInput(format!("{}: {e}", a.scene.display())))?;
+    if !(a.checkpoint_minutes >= 0.0 && a.checkpoint_minutes.is_finite()) {
+        return Err(BadInput(format!(
+            "--checkpoint-minutes {}: allowed ≥ 0",
+            a.checkpoint_minutes
+        ))
+        .into());
+    }
+    let checkpoint =
+        (a.checkpoint_minutes > 0.0 || a.checkpoint_steps > 0).then(|| CheckpointPolicy {
+            path: a.out.join("checkpoint.pfck"),
+            every_steps: a.checkpoint_steps,
+            every_seconds: 60.0 * a.checkpoint_minutes,
+        });
     let mut opts = RunOptions {
         threads: a.threads,
+        checkpoint,
         ..Default::default()
     };
     let bar = if std::io::stderr().is_terminal() {

@@ -2,6 +2,7 @@
 //! Bouchbinder, PRL 121, 134301 (2018)) — materials, scene, discretisation, stepping, observers.
 //! No async, no SQL, no CLI.
 
+pub mod checkpoint;
 pub mod grid;
 pub mod material;
 pub mod observe;

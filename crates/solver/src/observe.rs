@@ -74,6 +74,57 @@ pub struct TipSample {
 }
 
 impl TipSample {
+    /// Writes the sample bit for bit (checkpoints).
+    pub fn save(&self, w: &mut crate::checkpoint::Writer) {
+        for v in [
+            self.t,
+            self.x_tip,
+            self.y_tip,
+            self.v,
+            self.elastic,
+            self.kinetic,
+            self.surface,
+            self.dissipated,
+            self.drag,
+            self.dropped,
+            self.injected,
+            self.total,
+            self.min_j,
+        ] {
+            w.f64(v);
+        }
+        w.u64(self.shift);
+        w.u64(self.healed);
+    }
+    /// Reads what [`TipSample::save`] wrote.
+    pub fn load(
+        r: &mut crate::checkpoint::Reader<'_>,
+    ) -> Result<Self, crate::checkpoint::CheckpointError> {
+        let mut f = [0.0; 13];
+        for x in f.iter_mut() {
+            *x = r.f64()?;
+        }
+        let [t, x_tip, y_tip, v, elastic, kinetic, surface, dissipated, drag, dropped, injected, total, min_j] =
+            f;
+        Ok(TipSample {
+            t,
+            x_tip,
+            y_tip,
+            v,
+            shift: r.u64()?,
+            elastic,
+            kinetic,
+            surface,
+            dissipated,
+            drag,
+            dropped,
+            injected,
+            total,
+            min_j,
+            healed: r.u64()?,
+        })
+    }
+
     pub const CSV_HEADER: &'static str =
         "t,x_tip,y_tip,v,shift,elastic,kinetic,surface,dissipated,drag,dropped,injected,total,min_j,healed";
     pub fn csv_row(&self) -> String {
@@ -120,6 +171,16 @@ pub trait Observer: Send {
     fn name(&self) -> &'static str;
     fn schedule(&self) -> Schedule;
     fn observe(&mut self, view: &View<'_>) -> Result<(), String>;
+    /// Writes the observer's state into a checkpoint (observers that keep samples must, so that a
+    /// resumed run ends bit for bit as an uninterrupted one).
+    fn save(&self, _w: &mut crate::checkpoint::Writer) {}
+    /// Reads back what [`Observer::save`] wrote.
+    fn load(
+        &mut self,
+        _r: &mut crate::checkpoint::Reader<'_>,
+    ) -> Result<(), crate::checkpoint::CheckpointError> {
+        Ok(())
+    }
     /// Called once at the end; fills the fields of the result the observer owns.
     fn finish(&mut self, _view: &View<'_>, _result: &mut RunResult) -> Result<(), String> {
         Ok(())

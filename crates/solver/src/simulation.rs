@@ -2,6 +2,7 @@
 //! keeps the energy ledger, runs the observers on their schedules, and turns a blow-up into a
 //! recorded failure instead of a panic.
 
+use crate::checkpoint::CheckpointError;
 use crate::material::Material;
 use crate::observe::{Observer, Schedule, TipSample, View};
 use crate::result::{Observables, RunResult, Status, RESULT_SCHEMA_VERSION};
@@ -26,6 +27,18 @@ pub struct RunOptions {
     pub cancel: Option<Arc<AtomicBool>>,
     /// Called at every tip sample with (t, t_end).
     pub progress: Option<Box<dyn Fn(f64, f64) + Send + Sync>>,
+    /// Write checkpoints, and resume from the file when it holds one of this scene.
+    pub checkpoint: Option<CheckpointPolicy>,
+}
+
+/// Where and how often a run writes its checkpoint.
+#[derive(Clone, Debug)]
+pub struct CheckpointPolicy {
+    pub path: std::path::PathBuf,
+    /// Every so many steps (0: never by steps).
+    pub every_steps: u64,
+    /// Every so many seconds of wall time (0: never by time).
+    pub every_seconds: f64,
 }
 
 /// Everything a run produced.
@@ -36,18 +49,61 @@ pub struct RunOutput {
     pub setup: Setup,
 }
 
-/// Runs a validated scene to its end with the given observers.
+/// Runs a validated scene to its end with the scene's built-in observers and `extra` ones; with a
+/// checkpoint policy it resumes from the checkpoint file when that holds this scene (and warns
+/// and starts afresh when it holds anything else).
 pub fn run(
     scene: &Scene,
     opts: RunOptions,
-    observers: Vec<Box<dyn Observer>>,
+    extra: Vec<Box<dyn Observer>>,
 ) -> Result<RunOutput, SceneError> {
     scene.validate()?;
     let setup = Setup::new(scene)?;
+    let mut observers = crate::observe::builtin_observers(scene);
+    observers.extend(extra);
     let go = || {
         crate::with_material!(scene.material, |m| {
-            let mut sim = Simulation::new(m, scene.clone(), setup.clone(), observers);
+            let policy = opts.checkpoint.clone();
+            let restored = policy.as_ref().filter(|p| p.path.exists()).and_then(|p| {
+                let restore = std::fs::read(&p.path)
+                    .map_err(|e| e.to_string())
+                    .and_then(|bytes| {
+                        Simulation::restore(m, scene.clone(), setup.clone(), &bytes)
+                            .map_err(|e| e.to_string())
+                    });
+                match restore {
+                    Ok(sim) => Some(sim),
+                    Err(e) => {
+                        tracing::warn!(
+                            "checkpoint {}: {e}; starting from scratch",
+                            p.path.display()
+                        );
+                        None
+                    }
+                }
+            });
+            let mut sim = match restored {
+                Some(mut sim) => {
+                    sim.set_observers(observers);
+                    let bytes = sim.pending_observer_state.take().unwrap_or_default();
+                    match sim.load_observers(&bytes) {
+                        Ok(()) => sim,
+                        Err(e) => {
+                            tracing::warn!("checkpoint observers: {e}; starting from scratch");
+                            let observers = sim.take_observers();
+                            Simulation::new(m, scene.clone(), setup.clone(), observers)
+                        }
+                    }
+                }
+                None => Simulation::new(m, scene.clone(), setup.clone(), observers),
+            };
             sim.progress = opts.progress;
+            let mut last_save = (Instant::now(), sim.state.step);
+            let save = |sim: &Simulation<_>, p: &CheckpointPolicy| {
+                if let Err(e) = crate::output::write_atomic(&p.path, &sim.checkpoint()) {
+                    tracing::warn!("checkpoint {}: {e}", p.path.display());
+                }
+            };
             while sim.step() == Control::Continue {
                 if opts
                     .cancel
@@ -56,6 +112,25 @@ pub fn run(
                 {
                     sim.interrupt();
                     break;
+                }
+                if let Some(p) = &policy {
+                    let by_steps =
+                        p.every_steps > 0 && sim.state.step >= last_save.1 + p.every_steps;
+                    let by_time = p.every_seconds > 0.0
+                        && last_save.0.elapsed().as_secs_f64() >= p.every_seconds;
+                    if by_steps || by_time {
+                        save(&sim, p);
+                        last_save = (Instant::now(), sim.state.step);
+                    }
+                }
+            }
+            if let Some(p) = &policy {
+                // An interrupted run keeps its checkpoint to resume from; a finished one has no
+                // further use for it.
+                if sim.status == Status::Interrupted {
+                    save(&sim, p);
+                } else {
+                    let _ = std::fs::remove_file(&p.path);
                 }
             }
             sim.finish()
@@ -142,16 +217,30 @@ pub struct Simulation<M: Material> {
     status: Status,
     reason: Option<String>,
     start: Instant,
+    /// Wall seconds spent before the last resume.
+    wall_before: f64,
+    /// Observer state read from a checkpoint, applied once the observers are attached.
+    pending_observer_state: Option<Vec<u8>>,
 }
 
 impl<M: Material> Simulation<M> {
     /// The initial state of the scene, after the optional damped relaxation with φ frozen.
     pub fn new(mat: M, scene: Scene, setup: Setup, observers: Vec<Box<dyn Observer>>) -> Self {
+        Self::build(mat, scene, setup, observers, true)
+    }
+
+    fn build(
+        mat: M,
+        scene: Scene,
+        setup: Setup,
+        observers: Vec<Box<dyn Observer>>,
+        relax: bool,
+    ) -> Self {
         let start = Instant::now();
         let grid = crate::grid::Grid::new(setup.nx, setup.ny, scene.h);
         let mut state = State::initial(&scene, grid, setup.eps0);
         let mut stepper = Stepper::new(mat, step_params(&scene, &setup), grid);
-        if scene.relax_time > 0.0 {
+        if relax && scene.relax_time > 0.0 {
             // Damping near critical for the lowest vertical mode of the strip.
             let saved = stepper.p;
             stepper.p.freeze_phi = true;
@@ -186,7 +275,162 @@ impl<M: Material> Simulation<M> {
             status: Status::Completed,
             reason: None,
             start,
+            wall_before: 0.0,
+            pending_observer_state: None,
         }
+    }
+
+    /// Replaces the observers (they must be the ones the checkpoint was written with, in order).
+    pub fn set_observers(&mut self, observers: Vec<Box<dyn Observer>>) {
+        self.observers = observers;
+    }
+
+    fn take_observers(&mut self) -> Vec<Box<dyn Observer>> {
+        std::mem::take(&mut self.observers)
+    }
+
+    /// Identity of the run a checkpoint belongs to: the canonical scene and the solver version.
+    fn identity(scene: &Scene) -> String {
+        format!("{}\n{}", scene.canonical_json(), SOLVER_VERSION)
+    }
+
+    /// The full state as a checkpoint file (see [`crate::checkpoint`]).
+    pub fn checkpoint(&self) -> Vec<u8> {
+        use crate::checkpoint::Writer;
+        let mut w = Writer::default();
+        w.str(&Self::identity(&self.scene));
+        let s = &self.state;
+        w.u64(s.grid.nx as u64);
+        w.u64(s.grid.ny as u64);
+        w.f64(s.t);
+        w.u64(s.step);
+        w.u64(s.shift);
+        for f in [&s.f.ux, &s.f.uy, &s.f.px, &s.f.py, &s.f.phi, &s.f.mass] {
+            w.f64s(f);
+        }
+        let p = &self.stepper.p;
+        w.f64(p.dt);
+        w.f64(p.dt_prev);
+        w.u64(p.n_sub as u64);
+        w.f64(p.s_allow);
+        let l = &self.ledger;
+        for v in [
+            l.dissipated,
+            l.drag,
+            l.dropped,
+            l.injected,
+            self.dt_min,
+            self.min_j,
+        ] {
+            w.f64(v);
+        }
+        w.u64(self.healed);
+        w.u64(self.initial_total.is_some() as u64);
+        w.f64(self.initial_total.unwrap_or(0.0));
+        w.f64(self.wall_before + self.start.elapsed().as_secs_f64());
+        w.u64(self.tips.len() as u64);
+        for t in &self.tips {
+            t.save(&mut w);
+        }
+        let mut obs = Writer::default();
+        obs.u64(self.observers.len() as u64);
+        for o in &self.observers {
+            obs.str(o.name());
+            let mut one = Writer::default();
+            o.save(&mut one);
+            obs.bytes(&one.buf);
+        }
+        w.bytes(&obs.buf);
+        crate::checkpoint::seal(&w.buf)
+    }
+
+    /// A run rebuilt from a checkpoint of this scene; its observers' state is applied when they
+    /// are attached. Any mismatch is an error, never a silent load.
+    pub fn restore(
+        mat: M,
+        scene: Scene,
+        setup: Setup,
+        file: &[u8],
+    ) -> Result<Self, CheckpointError> {
+        let body = crate::checkpoint::unseal(file)?;
+        let mut r = crate::checkpoint::Reader::new(body);
+        let id = r.str()?;
+        let (their_scene, their_version) = id.rsplit_once('\n').ok_or(CheckpointError::Corrupt)?;
+        if their_version != SOLVER_VERSION {
+            return Err(CheckpointError::OtherSolver(
+                their_version.into(),
+                SOLVER_VERSION.into(),
+            ));
+        }
+        if their_scene != scene.canonical_json() {
+            return Err(CheckpointError::OtherScene);
+        }
+        let mut sim = Self::build(mat, scene, setup, Vec::new(), false);
+        let (nx, ny) = (r.u64()? as usize, r.u64()? as usize);
+        if (nx, ny) != (sim.state.grid.nx, sim.state.grid.ny) {
+            return Err(CheckpointError::Shape(format!("grid {nx}×{ny}")));
+        }
+        let s = &mut sim.state;
+        s.t = r.f64()?;
+        s.step = r.u64()?;
+        s.shift = r.u64()?;
+        for f in [
+            &mut s.f.ux,
+            &mut s.f.uy,
+            &mut s.f.px,
+            &mut s.f.py,
+            &mut s.f.phi,
+            &mut s.f.mass,
+        ] {
+            r.f64s_into(f)?;
+        }
+        let p = &mut sim.stepper.p;
+        p.dt = r.f64()?;
+        p.dt_prev = r.f64()?;
+        p.n_sub = r.u64()? as usize;
+        p.s_allow = r.f64()?;
+        let l = &mut sim.ledger;
+        l.dissipated = r.f64()?;
+        l.drag = r.f64()?;
+        l.dropped = r.f64()?;
+        l.injected = r.f64()?;
+        sim.dt_min = r.f64()?;
+        sim.min_j = r.f64()?;
+        sim.healed = r.u64()?;
+        let has_total = r.u64()? == 1;
+        let total = r.f64()?;
+        sim.initial_total = has_total.then_some(total);
+        sim.wall_before = r.f64()?;
+        let n = r.u64()? as usize;
+        sim.tips = (0..n)
+            .map(|_| TipSample::load(&mut r))
+            .collect::<Result<_, _>>()?;
+        sim.pending_observer_state = Some(r.bytes()?.to_vec());
+        Ok(sim)
+    }
+
+    /// Applies observer state read by [`Simulation::restore`].
+    fn load_observers(&mut self, bytes: &[u8]) -> Result<(), CheckpointError> {
+        let mut r = crate::checkpoint::Reader::new(bytes);
+        let n = r.u64()? as usize;
+        if n != self.observers.len() {
+            return Err(CheckpointError::Shape(format!(
+                "{n} observers saved, {} now",
+                self.observers.len()
+            )));
+        }
+        for o in self.observers.iter_mut() {
+            let name = r.str()?;
+            if name != o.name() {
+                return Err(CheckpointError::Shape(format!(
+                    "observer {name} saved where {} is",
+                    o.name()
+                )));
+            }
+            let mut one = crate::checkpoint::Reader::new(r.bytes()?);
+            o.load(&mut one)?;
+        }
+        Ok(())
     }
 
     /// Stops the run as `interrupted`.
@@ -373,7 +617,7 @@ impl<M: Material> Simulation<M> {
                 tracing::warn!("observer {} failed at the end: {e}", o.name());
             }
         }
-        result.wall_seconds = self.start.elapsed().as_secs_f64();
+        result.wall_seconds = self.wall_before + self.start.elapsed().as_secs_f64();
         RunOutput {
             result,
             tips: self.tips,

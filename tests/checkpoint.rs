@@ -1,0 +1,156 @@
+//! Checkpoints with real processes: a run killed with SIGKILL and started again resumes from its
+//! checkpoint and ends bit for bit as the uninterrupted run; a corrupt or foreign checkpoint is
+//! refused with a warning and the run starts from scratch.
+
+use crate::common::pfrac;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const SCENE: &str = "lx = 30\nly = 16\nt_end = 14\nw_over_gamma0 = 2.5\n";
+
+fn run_to_end(scene: &Path, out: &Path) -> std::process::Output {
+    Command::new(pfrac())
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--threads",
+            "1",
+        ])
+        .args(["--checkpoint-steps", "20"])
+        .output()
+        .expect("pfrac runs")
+}
+
+/// result.json without its wall time.
+fn result_without_wall(dir: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("result.json")).unwrap()).unwrap();
+    v.as_object_mut().unwrap().remove("wall_seconds");
+    v
+}
+
+#[test]
+fn a_run_killed_twice_resumes_bit_for_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("s.toml");
+    std::fs::write(&scene, SCENE).unwrap();
+    let clean = tmp.path().join("clean");
+    assert!(run_to_end(&scene, &clean).status.success());
+
+    let killed = tmp.path().join("killed");
+    let ck = killed.join("checkpoint.pfck");
+    for round in 0..2 {
+        let mut child = Command::new(pfrac())
+            .args([
+                "run",
+                scene.to_str().unwrap(),
+                "--out",
+                killed.to_str().unwrap(),
+                "--threads",
+                "1",
+            ])
+            .args(["--checkpoint-steps", "20"])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        // Wait for a (new) checkpoint, let it run on a little, then SIGKILL mid-step.
+        let before = std::fs::metadata(&ck).and_then(|m| m.modified()).ok();
+        let t0 = Instant::now();
+        loop {
+            let now = std::fs::metadata(&ck).and_then(|m| m.modified()).ok();
+            if now.is_some() && now != before {
+                break;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "round {round}: no checkpoint appeared"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        std::thread::sleep(Duration::from_millis(150 * (round + 1)));
+        let _ = nix::sys::signal::kill(
+            nix::unistd::Pid::from_raw(child.id() as i32),
+            nix::sys::signal::Signal::SIGKILL,
+        );
+        let status = child.wait().unwrap();
+        assert!(
+            !status.success(),
+            "round {round}: the run finished before it was killed"
+        );
+        assert!(!killed.join("result.json").exists());
+    }
+    let out = run_to_end(&scene, &killed);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!ck.exists(), "a finished run removes its checkpoint");
+    assert_eq!(result_without_wall(&clean), result_without_wall(&killed));
+    assert_eq!(
+        std::fs::read_to_string(clean.join("tip.csv")).unwrap(),
+        std::fs::read_to_string(killed.join("tip.csv")).unwrap()
+    );
+}
+
+#[test]
+fn corrupt_or_foreign_checkpoints_are_refused_and_the_run_starts_afresh() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("s.toml");
+    std::fs::write(&scene, "lx = 20\nly = 10\nt_end = 2\n").unwrap();
+    let clean = tmp.path().join("clean");
+    assert!(run_to_end(&scene, &clean).status.success());
+    for (name, bytes) in [
+        ("garbage", b"not a checkpoint".to_vec()),
+        ("truncated", b"PFRACCKP\x01\0\0\0\xff\xff".to_vec()),
+    ] {
+        let dir = tmp.path().join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("checkpoint.pfck"), bytes).unwrap();
+        let out = run_to_end(&scene, &dir);
+        assert!(out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("starting from scratch"), "{name}: {err}");
+        assert_eq!(
+            result_without_wall(&clean),
+            result_without_wall(&dir),
+            "{name}"
+        );
+    }
+    // A checkpoint of another scene (other W/Γ0), left by a run that was killed.
+    let other = tmp.path().join("other.toml");
+    std::fs::write(&other, "lx = 20\nly = 10\nt_end = 2\nw_over_gamma0 = 2.2\n").unwrap();
+    let dir = tmp.path().join("foreign");
+    let mut child = Command::new(pfrac())
+        .args([
+            "run",
+            other.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--checkpoint-steps",
+            "5",
+        ])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while !dir.join("checkpoint.pfck").exists() && t0.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(
+        dir.join("checkpoint.pfck").exists(),
+        "the other scene left no checkpoint"
+    );
+    let out = run_to_end(&scene, &dir);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("another scene") && err.contains("starting from scratch"),
+        "{err}"
+    );
+    assert_eq!(result_without_wall(&clean), result_without_wall(&dir));
+}
