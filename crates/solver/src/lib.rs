@@ -2,6 +2,10 @@
 //! Bouchbinder, PRL 121, 134301 (2018)) — materials, scene, discretisation, stepping, observers.
 //! No async, no SQL, no CLI.
 
+pub mod analysis;
+pub mod budget;
+pub mod classify;
+pub mod ell;
 pub mod grid;
 pub mod material;
 pub mod observe;

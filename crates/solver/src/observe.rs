@@ -16,6 +16,14 @@ pub struct ObserveConfig {
     pub tip_every: u32,
     /// Window (ξ/c_s) of the backward difference that smooths v = dx_tip/dt.
     pub v_window: f64,
+    /// Time (ξ/c_s) between looks for tip splitting in the φ field; 0 looks only at the end.
+    pub split_every: f64,
+    /// Time (ξ/c_s) between samples of ℓ over the final window; 0 switches ℓ off.
+    pub ell_every: f64,
+    /// Half-side (ξ) of the square around the tip where the nonlinear region of ℓ is sought.
+    pub ell_radius: f64,
+    /// Radius (ξ) around the tip within which the nonlinear region must start.
+    pub ell_seed_radius: f64,
 }
 
 impl Default for ObserveConfig {
@@ -23,6 +31,10 @@ impl Default for ObserveConfig {
         ObserveConfig {
             tip_every: 10,
             v_window: 2.0,
+            split_every: 5.0,
+            ell_every: 2.0,
+            ell_radius: 25.0,
+            ell_seed_radius: 2.0,
         }
     }
 }
@@ -41,6 +53,32 @@ impl ObserveConfig {
                 "observe.v_window",
                 self.v_window,
                 "0 < v_window ≤ 1000 (ξ/c_s)",
+            ));
+        }
+        for (key, v) in [
+            ("observe.split_every", self.split_every),
+            ("observe.ell_every", self.ell_every),
+        ] {
+            if !(v >= 0.0 && v <= 1e6) {
+                return Err(crate::scene::range_error(
+                    key,
+                    v,
+                    "0 ≤ every ≤ 1e6 (ξ/c_s; 0 = off)",
+                ));
+            }
+        }
+        if !(self.ell_radius > 0.0 && self.ell_radius <= 1e4) {
+            return Err(crate::scene::range_error(
+                "observe.ell_radius",
+                self.ell_radius,
+                "0 < ell_radius ≤ 1e4 (ξ)",
+            ));
+        }
+        if !(self.ell_seed_radius > 0.0 && self.ell_seed_radius <= self.ell_radius) {
+            return Err(crate::scene::range_error(
+                "observe.ell_seed_radius",
+                self.ell_seed_radius,
+                "0 < ell_seed_radius ≤ ell_radius (ξ)",
             ));
         }
         Ok(())
@@ -120,7 +158,27 @@ pub trait Observer: Send {
 }
 
 /// The observers a scene enables through `[observe]`, added by [`crate::run`] before any the caller
-/// passes. A disabled observer is not built, so it costs nothing.
-pub fn builtin_observers(_scene: &Scene) -> Vec<Box<dyn Observer>> {
-    Vec::new()
+/// passes. A disabled observer is not built, so it costs nothing. Always on: the energy budget
+/// and Γ (O(L_y) work per look), the split check (O(cells) every `split_every`) and the classifier
+/// (at the end only, after the split check it reads). ℓ is on unless `ell_every = 0`.
+pub fn builtin_observers(scene: &Scene) -> Vec<Box<dyn Observer>> {
+    let o = &scene.observe;
+    let mut v: Vec<Box<dyn Observer>> = vec![Box::new(crate::budget::BudgetObserver::new(
+        o.tip_every as u64,
+    ))];
+    v.push(Box::new(crate::classify::SplitObserver::new(
+        o.split_every,
+        scene.classify.min_branch_length,
+    )));
+    if o.ell_every > 0.0 {
+        v.push(Box::new(crate::ell::EllObserver::new(
+            o.ell_every,
+            o.ell_radius,
+            o.ell_seed_radius,
+        )));
+    }
+    v.push(Box::new(crate::classify::ClassifyObserver::new(
+        scene.classify.clone(),
+    )));
+    v
 }

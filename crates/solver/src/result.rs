@@ -29,19 +29,45 @@ impl Status {
 }
 
 /// What the paper measures from a run (SPEC §6–§7). Lengths in ξ, speeds in c_s, energies in μξ.
+/// Filled by the built-in observers (`crate::observe::builtin_observers`); null where a quantity
+/// does not exist.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Observables {
+    /// The class (SPEC §7): arrested, straight, oscillatory, tip-split, inconclusive; null for a
+    /// run that did not complete.
     pub outcome: Option<String>,
+    /// symmetric or asymmetric, with tip-split only.
     pub split_kind: Option<String>,
+    /// Mean speed over the final window.
     pub v_steady: Option<f64>,
+    /// Speed at the onset of oscillations, v_c.
     pub v_onset: Option<f64>,
+    /// Oscillation wavelength λ (y_tip against x_tip); null below `min_periods_wavelength` periods.
     pub wavelength: Option<f64>,
+    /// Half peak-to-peak of the detrended y_tip over the final window.
     pub amplitude: Option<f64>,
+    /// Periods of the oscillation seen (counted from crossings of the mean path).
     pub periods: Option<f64>,
+    /// ℓ = √A for r ≥ 0.5 and r ≥ 0.3, mean over the final window; null when not local to the tip.
     pub ell_05: Option<f64>,
     pub ell_03: Option<f64>,
+    /// Γ(v) = energy consumed at the tip per unit advance over the final window (μξ).
     pub gamma_measured: Option<f64>,
+    /// Propagation distance d = x_tip(end) − x_tip(0).
     pub distance: Option<f64>,
+    /// Distance d at the onset of oscillations.
+    pub onset_distance: Option<f64>,
+    /// Why the classifier decided as it did, in words.
+    pub outcome_reason: Option<String>,
+    /// The first split seen in the φ field (time, lab x and y of the split point, branches).
+    pub split: Option<crate::classify::SplitEvent>,
+    /// How many samples ℓ is the mean of.
+    pub ell_samples: Option<u32>,
+    /// The energies at the end (μξ).
+    pub energy: Option<crate::budget::EnergyBudget>,
+    /// The thresholds the class was decided with.
+    pub classify: Option<crate::classify::ClassifyConfig>,
 }
 
 /// `result.json`.

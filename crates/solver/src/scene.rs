@@ -2,6 +2,7 @@
 //! units, `--set key=value` overrides, validation with errors that name the key and the allowed
 //! range, and the canonical form that campaigns hash.
 
+use crate::classify::ClassifyConfig;
 use crate::material::MaterialKind;
 use crate::observe::ObserveConfig;
 use serde::{Deserialize, Serialize};
@@ -92,6 +93,8 @@ pub struct Scene {
     pub energy_growth_tol: f64,
     /// Observers and their schedules.
     pub observe: ObserveConfig,
+    /// Thresholds of the trace analysis and the classifier (SPEC §7).
+    pub classify: ClassifyConfig,
 }
 
 impl Default for Scene {
@@ -123,6 +126,7 @@ impl Default for Scene {
             freeze_phi: false,
             energy_growth_tol: 0.05,
             observe: ObserveConfig::default(),
+            classify: ClassifyConfig::default(),
         }
     }
 }
@@ -386,6 +390,7 @@ impl Scene {
             ));
         }
         self.observe.validate()?;
+        self.classify.validate()?;
         Ok(())
     }
 }

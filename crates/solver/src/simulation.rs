@@ -44,6 +44,8 @@ pub fn run(
 ) -> Result<RunOutput, SceneError> {
     scene.validate()?;
     let setup = Setup::new(scene)?;
+    let mut observers = observers;
+    observers.splice(0..0, crate::observe::builtin_observers(scene));
     let go = || {
         crate::with_material!(scene.material, |m| drive(
             m, scene, &setup, &opts, observers

@@ -1,0 +1,440 @@
+//! What a tip trace measures (SPEC §6): the propagation distance, v(d), the steady velocity over
+//! the final window, and the oscillation of y_tip as a function of x_tip — amplitude, wavelength,
+//! the number of periods seen, the onset distance and the velocity at onset v_c. Pure functions on
+//! [`TipSample`]s; no state, no plotting.
+//!
+//! The oscillation is read off the advancing front (samples where x_tip exceeds every earlier
+//! x_tip). The mean path is first piecewise linear: a least-squares line y = a + b x over the
+//! final window and over each stretch of the same length before it, so a slow drift of the crack
+//! is not an oscillation. Once the final window gives a wavelength λ₀, its line is refitted
+//! together with the wave (a fractional period would tilt a plain line) and before it the mean
+//! path becomes a moving average over λ₀. The residual r = y − mean path is cut into half-periods by its crossings of zero with hysteresis ±θ,
+//! θ = hysteresis_fraction · amp_threshold, so that noise and grid locking (|r| ≲ h/2) make no
+//! crossings. The crossings that end in the final window and are evenly spaced (within
+//! gap_factor of the median half-period) form the oscillation:
+//! - amplitude A = ½ (max r − min r) over the final window (SPEC §6);
+//! - periods = (n − 1)/2 for n crossings in the chain;
+//! - wavelength λ = 2 (x_last − x_first)/(n − 1), reported only with ≥ min_periods_wavelength
+//!   periods, so a λ from half a period is never reported;
+//! - onset: the first point of the front, searched from one wavelength before the chain's first
+//!   crossing, where the residual's half peak-to-peak over the preceding half wavelength reaches
+//!   θ; reported as a distance d from x_tip(0), and v_c = v at that point of the front. The mean
+//!   path is uncertain within λ/2 of the onset, so the onset is resolved to about λ/4.
+
+use crate::classify::ClassifyConfig;
+use crate::observe::TipSample;
+use serde::{Deserialize, Serialize};
+
+/// The measurements of one trace. Lengths in ξ, speeds in c_s; `None` where a quantity does not
+/// exist.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TraceAnalysis {
+    /// d = x_tip(end) − x_tip(0).
+    pub distance: Option<f64>,
+    /// Mean speed over the final window, Δx_tip/Δt.
+    pub v_steady: Option<f64>,
+    /// Propagation within the final window.
+    pub window_distance: f64,
+    /// Start time of the final window.
+    pub window_start: f64,
+    pub amplitude: Option<f64>,
+    pub wavelength: Option<f64>,
+    pub periods: Option<f64>,
+    pub onset_distance: Option<f64>,
+    pub v_onset: Option<f64>,
+    /// The tip was not found at the end (no broken material left).
+    pub tip_lost: bool,
+}
+
+/// The curve v(d) of Fig. 1c: (d = x_tip − x_tip(0), v) for every sample with a tip.
+pub fn velocity_curve(tips: &[TipSample]) -> Vec<(f64, f64)> {
+    let Some(x0) = tips.iter().map(|s| s.x_tip).find(|x| x.is_finite()) else {
+        return Vec::new();
+    };
+    tips.iter()
+        .filter(|s| s.x_tip.is_finite())
+        .map(|s| (s.x_tip - x0, s.v))
+        .collect()
+}
+
+/// The start time of the final window: (1 − fraction) of the way from the first to the last sample.
+pub fn window_start(tips: &[TipSample], fraction: f64) -> f64 {
+    match (tips.first(), tips.last()) {
+        (Some(a), Some(b)) => b.t - fraction * (b.t - a.t),
+        _ => 0.0,
+    }
+}
+
+/// Least-squares line y = a + b x.
+pub fn linear_fit(x: &[f64], y: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    if x.is_empty() {
+        return (0.0, 0.0);
+    }
+    let mx = x.iter().sum::<f64>() / n;
+    let my = y.iter().sum::<f64>() / n;
+    let (mut sxy, mut sxx) = (0.0, 0.0);
+    for (a, b) in x.iter().zip(y) {
+        sxy += (a - mx) * (b - my);
+        sxx += (a - mx) * (a - mx);
+    }
+    let b = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+    (my - b * mx, b)
+}
+
+/// The line of a least-squares fit y = c0 + c1 x + a sin kx + b cos kx: the mean path of a
+/// wave of known wavenumber k, free of the tilt a plain line picks up from a fractional period.
+pub fn line_under_wave(x: &[f64], y: &[f64], k: f64) -> Option<(f64, f64)> {
+    if x.len() < 5 {
+        return None;
+    }
+    let x0 = x[0];
+    let mut m = [[0.0f64; 5]; 4];
+    for (&xi, &yi) in x.iter().zip(y) {
+        let b = [1.0, xi - x0, (k * xi).sin(), (k * xi).cos()];
+        for r in 0..4 {
+            for c in 0..4 {
+                m[r][c] += b[r] * b[c];
+            }
+            m[r][4] += b[r] * yi;
+        }
+    }
+    // Gaussian elimination with partial pivoting on the 4×4 normal equations.
+    for col in 0..4 {
+        let p = (col..4).max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))?;
+        m.swap(col, p);
+        if m[col][col].abs() < 1e-12 {
+            return None;
+        }
+        for r in 0..4 {
+            if r != col {
+                let f = m[r][col] / m[col][col];
+                for c in col..5 {
+                    m[r][c] -= f * m[col][c];
+                }
+            }
+        }
+    }
+    let c1 = m[1][4] / m[1][1];
+    let c0 = m[0][4] / m[0][0] - c1 * x0;
+    Some((c0, c1))
+}
+
+/// Positions of the zero crossings of r(x) that carry it from below −θ to above +θ or back.
+/// Each is interpolated linearly at the last sign change before the band was left.
+pub fn crossings(x: &[f64], r: &[f64], theta: f64) -> Vec<f64> {
+    let mut out = Vec::new();
+    let mut state = 0i8;
+    let mut last_zero: Option<f64> = None;
+    for k in 0..r.len() {
+        if k > 0 && (r[k - 1] <= 0.0) != (r[k] <= 0.0) {
+            let t = r[k - 1] / (r[k - 1] - r[k]);
+            last_zero = Some(x[k - 1] + t * (x[k] - x[k - 1]));
+        }
+        let side = if r[k] > theta {
+            1
+        } else if r[k] < -theta {
+            -1
+        } else {
+            0
+        };
+        if side != 0 && side != state {
+            if state != 0 {
+                if let Some(z) = last_zero {
+                    out.push(z);
+                }
+            }
+            state = side;
+        }
+    }
+    out
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// The front: samples whose x_tip exceeds every earlier one (the crack's advancing path).
+fn front(tips: &[TipSample]) -> Vec<TipSample> {
+    let mut out: Vec<TipSample> = Vec::new();
+    for s in tips.iter().filter(|s| s.x_tip.is_finite() && s.y_tip.is_finite()) {
+        if out.last().map_or(true, |p| s.x_tip > p.x_tip) {
+            out.push(*s);
+        }
+    }
+    out
+}
+
+/// Analyses a tip trace with the thresholds of `cfg` (module docs).
+pub fn analyze_trace(tips: &[TipSample], cfg: &ClassifyConfig) -> TraceAnalysis {
+    let mut a = TraceAnalysis {
+        tip_lost: tips.last().is_some_and(|s| !s.x_tip.is_finite()),
+        ..Default::default()
+    };
+    let finite: Vec<&TipSample> = tips.iter().filter(|s| s.x_tip.is_finite()).collect();
+    let (Some(first), Some(last)) = (finite.first(), finite.last()) else {
+        return a;
+    };
+    a.distance = Some(last.x_tip - first.x_tip);
+    let t0 = window_start(tips, cfg.window_fraction);
+    a.window_start = t0;
+    let win: Vec<&TipSample> = finite.iter().copied().filter(|s| s.t >= t0).collect();
+    if win.len() >= 2 {
+        let (p, q) = (win[0], win[win.len() - 1]);
+        if q.t > p.t {
+            a.v_steady = Some((q.x_tip - p.x_tip) / (q.t - p.t));
+        }
+        a.window_distance = (q.x_tip - p.x_tip).max(0.0);
+    }
+    if a.tip_lost {
+        return a;
+    }
+    let fr = front(tips);
+    let fw: Vec<&TipSample> = fr.iter().filter(|s| s.t >= t0).collect();
+    if fw.len() < 4 {
+        return a;
+    }
+    let xw: Vec<f64> = fw.iter().map(|s| s.x_tip).collect();
+    let yw: Vec<f64> = fw.iter().map(|s| s.y_tip).collect();
+    let half_ptp = |c0: f64, c1: f64| {
+        let (lo, hi) = xw
+            .iter()
+            .zip(&yw)
+            .map(|(x, y)| y - (c0 + c1 * x))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
+                (lo.min(r), hi.max(r))
+            });
+        0.5 * (hi - lo)
+    };
+    let x: Vec<f64> = fr.iter().map(|s| s.x_tip).collect();
+    let theta = cfg.hysteresis_fraction * cfg.amp_threshold;
+    // The mean path along the whole front: piecewise, one least-squares line per stretch as long
+    // as the final window, going back from the end (one line extrapolated back would make
+    // crossings of its own). The final window's line is fitted together with the wave once a
+    // wavelength is known, so a fractional period does not tilt it.
+    let span = (xw[xw.len() - 1] - xw[0]).max(1e-9);
+    let x_end = xw[xw.len() - 1];
+    let segment = |xv: f64| (((x_end - xv) / span).floor().max(0.0)) as usize;
+    let n_seg = segment(x[0]) + 1;
+    let mut lines = vec![(0.0, 0.0); n_seg];
+    for (k, line) in lines.iter_mut().enumerate() {
+        let (sx, sy): (Vec<f64>, Vec<f64>) = fr
+            .iter()
+            .filter(|s| segment(s.x_tip) == k)
+            .map(|s| (s.x_tip, s.y_tip))
+            .unzip();
+        *line = if sx.len() >= 2 {
+            linear_fit(&sx, &sy)
+        } else {
+            (sy.first().copied().unwrap_or(0.0), 0.0)
+        };
+    }
+    let resid = |lines: &[(f64, f64)]| -> Vec<f64> {
+        fr.iter()
+            .map(|s| {
+                let (c0, c1) = lines[segment(s.x_tip)];
+                s.y_tip - (c0 + c1 * s.x_tip)
+            })
+            .collect()
+    };
+    let mut r = resid(&lines);
+    let mut cr = crossings(&x, &r, theta);
+    let w: Vec<f64> = cr.iter().copied().filter(|&c| c >= xw[0]).collect();
+    if w.len() >= 3 {
+        // With a wavelength known: the final window's line fitted together with the wave, and
+        // elsewhere a moving average over one wavelength (which removes the wave exactly and
+        // follows a drift without the bias a line gets from a partial oscillation).
+        let lambda0 = 2.0 * (w[w.len() - 1] - w[0]) / (w.len() - 1) as f64;
+        if let Some(l) = line_under_wave(&xw, &yw, 2.0 * std::f64::consts::PI / lambda0) {
+            lines[0] = l;
+        }
+        let line_r = resid(&lines);
+        let (mut lo, mut hi, mut sum) = (0usize, 0usize, 0.0);
+        for k in 0..x.len() {
+            while hi < x.len() && x[hi] <= x[k] + 0.5 * lambda0 {
+                sum += fr[hi].y_tip;
+                hi += 1;
+            }
+            while x[lo] < x[k] - 0.5 * lambda0 {
+                sum -= fr[lo].y_tip;
+                lo += 1;
+            }
+            let full = x[k] - 0.5 * lambda0 >= x[0] && x[k] + 0.5 * lambda0 <= x_end;
+            r[k] = if full && segment(x[k]) > 0 {
+                fr[k].y_tip - sum / (hi - lo) as f64
+            } else {
+                line_r[k]
+            };
+        }
+        cr = crossings(&x, &r, theta);
+    }
+    let (c0, c1) = lines[0];
+    let amplitude = half_ptp(c0, c1);
+    a.amplitude = Some(amplitude);
+    let x_win = xw[0];
+    let n_win = cr.iter().filter(|&&c| c >= x_win).count();
+    if n_win == 0 || amplitude < cfg.amp_threshold {
+        a.periods = Some(0.5 * n_win.saturating_sub(1) as f64);
+        return a;
+    }
+    // The chain: walk back from the last crossing while half-periods stay near the median of
+    // those in the final window.
+    let halves: Vec<f64> = cr.windows(2).map(|w| w[1] - w[0]).collect();
+    let mut in_win: Vec<f64> = cr
+        .windows(2)
+        .filter(|w| w[0] >= x_win)
+        .map(|w| w[1] - w[0])
+        .collect();
+    if in_win.is_empty() {
+        in_win = halves.iter().rev().take(1).copied().collect();
+    }
+    let mut start = cr.len() - 1;
+    if !in_win.is_empty() {
+        let med = median(&mut in_win);
+        while start > 0 {
+            let s = halves[start - 1];
+            if s > cfg.gap_factor * med || s < med / cfg.gap_factor {
+                break;
+            }
+            start -= 1;
+        }
+    }
+    let chain = &cr[start..];
+    let n = chain.len();
+    let periods = 0.5 * (n - 1) as f64;
+    a.periods = Some(periods);
+    if n >= 2 {
+        let lambda = 2.0 * (chain[n - 1] - chain[0]) / (n - 1) as f64;
+        if periods >= cfg.min_periods_wavelength {
+            a.wavelength = Some(lambda);
+        }
+        // Onset: the first point, from a wavelength before the chain, where the residual's
+        // half peak-to-peak over the preceding half wavelength reaches θ.
+        let from = chain[0] - lambda;
+        let x_on = (0..x.len())
+            .filter(|&k| x[k] >= from && x[k] <= chain[0])
+            .find(|&k| {
+                let (lo, hi) = (0..=k)
+                    .rev()
+                    .take_while(|&m| x[m] >= x[k] - 0.5 * lambda)
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), m| {
+                        (lo.min(r[m]), hi.max(r[m]))
+                    });
+                0.5 * (hi - lo) >= theta
+            })
+            .map(|k| x[k])
+            .unwrap_or(from);
+        a.onset_distance = Some((x_on - first.x_tip).max(0.0));
+        a.v_onset = fr
+            .iter()
+            .find(|s| s.x_tip >= x_on)
+            .or(fr.last())
+            .map(|s| s.v);
+    }
+    a
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A trace at speed v with y_tip = f(x), sampled every dt.
+    pub(crate) fn trace(v: f64, t_end: f64, dt: f64, f: impl Fn(f64) -> f64) -> Vec<TipSample> {
+        let n = (t_end / dt).round() as usize;
+        (0..=n)
+            .map(|k| {
+                let t = k as f64 * dt;
+                let x = 20.0 + v * t;
+                TipSample {
+                    t,
+                    x_tip: x,
+                    y_tip: f(x),
+                    v,
+                    ..Default::default()
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn sinusoid_wavelength_and_amplitude_within_two_percent() {
+        let cfg = ClassifyConfig::default();
+        for (lambda, amp) in [(17.0, 1.3), (31.4, 3.0), (44.0, 0.9)] {
+            let tips = trace(0.9, 400.0, 0.9, |x| {
+                0.1 + amp * (2.0 * std::f64::consts::PI * x / lambda + 0.3).sin()
+            });
+            let a = analyze_trace(&tips, &cfg);
+            let l = a.wavelength.unwrap();
+            let m = a.amplitude.unwrap();
+            assert!((l - lambda).abs() < 0.02 * lambda, "λ {l} vs {lambda}");
+            assert!((m - amp).abs() < 0.02 * amp, "A {m} vs {amp}");
+            assert!(a.periods.unwrap() > 5.0, "{a:?}");
+            assert!((a.v_steady.unwrap() - 0.9).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn onset_of_a_growing_oscillation_is_found_where_it_starts() {
+        // Straight until x = 150, then an oscillation of λ = 25, amplitude 2, at v = 0.9.
+        let tips = trace(0.9, 400.0, 0.5, |x| {
+            if x < 150.0 {
+                0.05 * (x * 7.0).sin()
+            } else {
+                2.0 * (2.0 * std::f64::consts::PI * (x - 150.0) / 25.0).sin()
+            }
+        });
+        let a = analyze_trace(&tips, &ClassifyConfig::default());
+        let d = a.onset_distance.unwrap();
+        // The onset is at x = 150, d = 130 from x(0) = 20; resolved to a quarter wavelength.
+        assert!((d - 130.0).abs() < 0.25 * 25.0, "{a:?}");
+        assert!((a.v_onset.unwrap() - 0.9).abs() < 1e-9);
+        assert!((a.wavelength.unwrap() - 25.0).abs() < 0.5);
+    }
+
+    #[test]
+    fn half_a_period_gives_no_wavelength() {
+        // One half-sine bump of 3 ξ over the final window.
+        let tips = trace(0.8, 100.0, 0.5, |x| {
+            if x > 80.0 {
+                3.0 * (std::f64::consts::PI * (x - 80.0) / 20.0).sin().max(0.0)
+            } else {
+                0.0
+            }
+        });
+        let a = analyze_trace(&tips, &ClassifyConfig::default());
+        assert!(a.amplitude.unwrap() > 0.5);
+        assert!(a.periods.unwrap() < 1.0, "{a:?}");
+        assert_eq!(a.wavelength, None);
+    }
+
+    #[test]
+    fn grid_locked_tip_has_no_crossings() {
+        // y_tip flickering between ±h/2 rows (h = 0.25) is not an oscillation.
+        let tips = trace(0.7, 200.0, 0.5, |x| {
+            if (x * 3.1).sin() > 0.0 {
+                0.125
+            } else {
+                -0.125
+            }
+        });
+        let a = analyze_trace(&tips, &ClassifyConfig::default());
+        assert!(a.amplitude.unwrap() < 0.2);
+        assert_eq!(a.periods, Some(0.0));
+        assert_eq!(a.wavelength, None);
+    }
+
+    #[test]
+    fn velocity_curve_is_relative_to_the_start() {
+        let tips = trace(0.5, 10.0, 1.0, |_| 0.0);
+        let c = velocity_curve(&tips);
+        assert_eq!(c.len(), 11);
+        assert_eq!(c[0].0, 0.0);
+        assert!((c[10].0 - 5.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,196 @@
+//! The energy budget of a run and the measured fracture energy Γ(v) (SPEC §6).
+//!
+//! The energy that reaches the tip is consumed in three ways: dissipated by the φ dynamics,
+//! taken by the drag on nearly massless nodes (numerical, but spent at the tip), and left in the
+//! wake as the surface energy of the broken band, Σ w [½κ|∇φ|² + e_c(1 − g)] (Γ0 per unit length
+//! for a band at rest). With the treadmill, the wake leaves the box at the left edge; the observer
+//! adds up the surface energy of the columns it drops (that of the current leftmost cell column
+//! times the number of columns dropped since its last look, which it takes at the treadmill's
+//! cadence). So the energy consumed is
+//!   C(t) = dissipated + drag + surface in the box + surface dropped,
+//! and Γ = ΔC/Δx_tip over the final window. A steady crack has Γ(v) = W (the energy released per
+//! unit advance): the straight branch measures Γ(v).
+
+use crate::grid::{Grid, Quadrature};
+use crate::observe::{Observer, Schedule, View};
+use crate::phasefield::g;
+use crate::result::RunResult;
+use crate::state::State;
+use serde::{Deserialize, Serialize};
+
+/// The energies at the end of a run (μξ per unit thickness).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EnergyBudget {
+    /// Σ w g(φ) e(H).
+    pub elastic: f64,
+    pub kinetic: f64,
+    /// Σ w ½κ|∇φ|², the gradient part of the surface energy.
+    pub gradient: f64,
+    /// Σ w e_c (1 − g(φ)), the rest of it.
+    pub degradation: f64,
+    /// Cumulative φ dissipation.
+    pub dissipated: f64,
+    /// Cumulative energy taken by the drag.
+    pub drag: f64,
+    /// Surface energy carried out of the box by the treadmill.
+    pub dropped_surface: f64,
+}
+
+/// (gradient, degradation) energies of cell columns c0..c1 (exclusive).
+pub fn surface_parts(
+    grid: &Grid,
+    phi: &[f64],
+    kappa: f64,
+    e_c: f64,
+    c0: usize,
+    c1: usize,
+) -> (f64, f64) {
+    let q = Quadrature::new(grid.h);
+    let (mut grad, mut deg) = (0.0, 0.0);
+    for c in c0..c1.min(grid.nx - 1) {
+        for r in 0..grid.ny - 1 {
+            let a0 = grid.idx(c, r);
+            let ph = [phi[a0], phi[a0 + grid.ny], phi[a0 + 1], phi[a0 + grid.ny + 1]];
+            for k in 0..4 {
+                let (mut p, mut px, mut py) = (0.0, 0.0, 0.0);
+                for a in 0..4 {
+                    p += q.n[k][a] * ph[a];
+                    px += q.gx[k][a] * ph[a];
+                    py += q.gy[k][a] * ph[a];
+                }
+                grad += q.w * 0.5 * kappa * (px * px + py * py);
+                deg += q.w * e_c * (1.0 - g(p.clamp(0.0, 1.0)));
+            }
+        }
+    }
+    (grad, deg)
+}
+
+/// Tracks the energy consumed at the tip and fills `gamma_measured` and `energy`.
+pub struct BudgetObserver {
+    every: u64,
+    last_shift: u64,
+    dropped_surface: f64,
+    /// (t, x_tip, C) at each look.
+    consumed: Vec<(f64, f64, f64)>,
+}
+
+impl BudgetObserver {
+    pub fn new(every: u64) -> Self {
+        BudgetObserver {
+            every,
+            last_shift: 0,
+            dropped_surface: 0.0,
+            consumed: Vec::new(),
+        }
+    }
+
+    fn column_surface(state: &State, kappa: f64, e_c: f64) -> f64 {
+        let (a, b) = surface_parts(&state.grid, &state.f.phi, kappa, e_c, 0, 1);
+        a + b
+    }
+}
+
+/// Γ = ΔC/Δx over the samples with t ≥ t0; `None` when the tip moved less than `min_dx`.
+pub fn gamma_over_window(consumed: &[(f64, f64, f64)], t0: f64, min_dx: f64) -> Option<f64> {
+    let w: Vec<&(f64, f64, f64)> = consumed
+        .iter()
+        .filter(|s| s.0 >= t0 && s.1.is_finite())
+        .collect();
+    let (a, b) = (w.first()?, w.last()?);
+    let dx = b.1 - a.1;
+    (dx >= min_dx).then(|| (b.2 - a.2) / dx)
+}
+
+impl Observer for BudgetObserver {
+    fn name(&self) -> &'static str {
+        "budget"
+    }
+    fn schedule(&self) -> Schedule {
+        Schedule::Steps(self.every)
+    }
+    fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
+        // The tip sample of this step was taken before the treadmill moved: its surface still
+        // holds the columns dropped just now, so C uses the dropped total from before them.
+        let before = self.dropped_surface;
+        let shift = view.state.shift;
+        if shift > self.last_shift {
+            let s = Self::column_surface(view.state, view.setup.kappa, view.scene.e_c);
+            self.dropped_surface += s * (shift - self.last_shift) as f64;
+            self.last_shift = shift;
+        }
+        if let Some(tip) = view.tips.last() {
+            if tip.t == view.state.t {
+                self.consumed.push((
+                    tip.t,
+                    tip.x_tip,
+                    tip.dissipated + tip.drag + tip.surface + before,
+                ));
+            }
+        }
+        Ok(())
+    }
+    fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), String> {
+        let t0 =
+            crate::analysis::window_start(view.tips, view.scene.classify.window_fraction);
+        result.observables.gamma_measured =
+            gamma_over_window(&self.consumed, t0, 4.0 * view.scene.h);
+        let (gradient, degradation) = surface_parts(
+            &view.state.grid,
+            &view.state.f.phi,
+            view.setup.kappa,
+            view.scene.e_c,
+            0,
+            view.state.grid.nx - 1,
+        );
+        let last = view.tips.last().copied().unwrap_or_default();
+        result.observables.energy = Some(EnergyBudget {
+            elastic: last.elastic,
+            kinetic: last.kinetic,
+            gradient,
+            degradation,
+            dissipated: last.dissipated,
+            drag: last.drag,
+            dropped_surface: self.dropped_surface,
+        });
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::phasefield::{gamma0, BandProfile};
+
+    #[test]
+    fn a_band_at_rest_carries_gamma0_per_unit_length() {
+        let e_c = 0.1;
+        let grid = Grid::new(41, 161, 0.125);
+        let p = BandProfile::new();
+        let mut phi = vec![1.0; grid.nodes()];
+        for i in 0..grid.nx {
+            for j in 0..grid.ny {
+                phi[grid.idx(i, j)] = p.at(grid.y(j));
+            }
+        }
+        let (a, b) = surface_parts(&grid, &phi, 2.0 * e_c, e_c, 0, grid.nx - 1);
+        let per_length = (a + b) / grid.lx();
+        assert!(
+            (per_length / gamma0(e_c) - 1.0).abs() < 0.01,
+            "{per_length}"
+        );
+    }
+
+    #[test]
+    fn gamma_is_the_slope_of_consumed_energy_over_the_window() {
+        let c: Vec<(f64, f64, f64)> = (0..100)
+            .map(|k| {
+                let t = k as f64;
+                (t, 0.5 * t, 7.0 + 0.3 * 0.5 * t)
+            })
+            .collect();
+        let g = gamma_over_window(&c, 50.0, 1.0).unwrap();
+        assert!((g - 0.3).abs() < 1e-12);
+        assert_eq!(gamma_over_window(&c, 99.5, 1.0), None);
+    }
+}

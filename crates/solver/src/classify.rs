@@ -1,0 +1,821 @@
+//! The classifier: which class a run falls in (SPEC §7), from its tip trace and its φ field, with
+//! every threshold a named, stored parameter (`[classify]` in a scene, copied into `result.json`).
+//!
+//! A run's physical outcome is kept apart from its execution status: a diverged or interrupted run
+//! gets no class. The rules, in order:
+//! 1. `tip-split` when the φ field, at some check during the run or at its end, held two separate
+//!    broken branches ahead of a split point, each longer than `min_branch_length`
+//!    ([`find_split`]); `symmetric` when the trace before the split was straight, `asymmetric` when
+//!    it oscillated.
+//! 2. `arrested` when the tip is gone (the seed healed) or the mean speed over the final window is
+//!    below `v_arrest` (a crack that stops, retracts, or never starts).
+//! 3. `inconclusive` when the final window saw less than `min_window_distance` of propagation
+//!    (too short to tell a straight crack from an oscillating one).
+//! 4. `straight` when the oscillation amplitude over the final window is below `amp_threshold`.
+//! 5. `oscillatory` when it is above and the oscillation ran for at least `min_periods` periods;
+//!    otherwise `inconclusive` (half a period, a single kink, or a slow wander).
+
+use crate::analysis::{analyze_trace, TraceAnalysis};
+use crate::grid::Grid;
+use crate::observe::{Observer, Schedule, TipSample, View};
+use crate::result::{RunResult, Status};
+use crate::scene::SceneError;
+use serde::{Deserialize, Serialize};
+
+/// What a run became (SPEC §7). Stable kebab-case strings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outcome {
+    Arrested,
+    Straight,
+    Oscillatory,
+    TipSplit,
+    Inconclusive,
+}
+
+impl Outcome {
+    pub const ALL: [Outcome; 5] = [
+        Outcome::Arrested,
+        Outcome::Straight,
+        Outcome::Oscillatory,
+        Outcome::TipSplit,
+        Outcome::Inconclusive,
+    ];
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Arrested => "arrested",
+            Outcome::Straight => "straight",
+            Outcome::Oscillatory => "oscillatory",
+            Outcome::TipSplit => "tip-split",
+            Outcome::Inconclusive => "inconclusive",
+        }
+    }
+    pub fn parse(s: &str) -> Option<Outcome> {
+        Outcome::ALL.into_iter().find(|o| o.as_str() == s)
+    }
+}
+
+/// How a tip split: from a straight crack or after oscillations (Fig. 4, Movies S1–S2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SplitKind {
+    Symmetric,
+    Asymmetric,
+}
+
+impl SplitKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SplitKind::Symmetric => "symmetric",
+            SplitKind::Asymmetric => "asymmetric",
+        }
+    }
+    pub fn parse(s: &str) -> Option<SplitKind> {
+        match s {
+            "symmetric" => Some(SplitKind::Symmetric),
+            "asymmetric" => Some(SplitKind::Asymmetric),
+            _ => None,
+        }
+    }
+}
+
+/// The thresholds of the trace analysis and the classifier (`[classify]` in a scene). Each has a
+/// default and a unit; all are stored with the result.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ClassifyConfig {
+    /// The final window, as a fraction of the run's time: v_steady, the amplitude, Γ and ℓ are
+    /// taken over t ≥ (1 − window_fraction)·t_end. Range (0, 1].
+    pub window_fraction: f64,
+    /// Mean speed over the final window below which the crack is `arrested` (c_s).
+    pub v_arrest: f64,
+    /// Least propagation over the final window to decide between straight and oscillatory (ξ).
+    /// The default is twice the smallest wavelength of the paper (α ξ, α = 13).
+    pub min_window_distance: f64,
+    /// Oscillation amplitude (half peak-to-peak of the detrended y_tip) above which a crack is not
+    /// straight (ξ). Must stay well above h/2, where a straight tip locks between node rows.
+    pub amp_threshold: f64,
+    /// Half-width of the hysteresis band of a crossing of the mean path, as a fraction of
+    /// amp_threshold: noise smaller than this is not a period.
+    pub hysteresis_fraction: f64,
+    /// Least number of periods of y_tip(x_tip) for `oscillatory` (SPEC §7: ≥ 2).
+    pub min_periods: f64,
+    /// Least number of periods for the wavelength to be reported at all (else null).
+    pub min_periods_wavelength: f64,
+    /// The chain of crossings that makes an oscillation breaks where one half-period differs from
+    /// the median by more than this factor (either way); the onset is at the chain's start.
+    pub gap_factor: f64,
+    /// Least length of each branch of a split, measured along x from the split point (ξ).
+    pub min_branch_length: f64,
+    /// Least periods before a split for it to count as `asymmetric` (after oscillations).
+    pub asymmetric_min_periods: f64,
+}
+
+impl Default for ClassifyConfig {
+    fn default() -> Self {
+        ClassifyConfig {
+            window_fraction: 0.25,
+            v_arrest: 0.05,
+            min_window_distance: 26.0,
+            amp_threshold: 0.5,
+            hysteresis_fraction: 0.5,
+            min_periods: 2.0,
+            min_periods_wavelength: 1.0,
+            gap_factor: 1.6,
+            min_branch_length: 5.0,
+            asymmetric_min_periods: 1.0,
+        }
+    }
+}
+
+impl ClassifyConfig {
+    pub fn validate(&self) -> Result<(), SceneError> {
+        use crate::scene::range_error;
+        let checks: [(&'static str, f64, bool, &str); 10] = [
+            (
+                "classify.window_fraction",
+                self.window_fraction,
+                self.window_fraction > 0.0 && self.window_fraction <= 1.0,
+                "0 < window_fraction ≤ 1",
+            ),
+            (
+                "classify.v_arrest",
+                self.v_arrest,
+                self.v_arrest >= 0.0 && self.v_arrest < 1.0,
+                "0 ≤ v_arrest < 1 (c_s)",
+            ),
+            (
+                "classify.min_window_distance",
+                self.min_window_distance,
+                self.min_window_distance >= 0.0 && self.min_window_distance.is_finite(),
+                "min_window_distance ≥ 0 (ξ)",
+            ),
+            (
+                "classify.amp_threshold",
+                self.amp_threshold,
+                self.amp_threshold > 0.0 && self.amp_threshold.is_finite(),
+                "amp_threshold > 0 (ξ)",
+            ),
+            (
+                "classify.hysteresis_fraction",
+                self.hysteresis_fraction,
+                self.hysteresis_fraction > 0.0 && self.hysteresis_fraction <= 1.0,
+                "0 < hysteresis_fraction ≤ 1",
+            ),
+            (
+                "classify.min_periods",
+                self.min_periods,
+                self.min_periods >= 0.5 && self.min_periods <= 1000.0,
+                "0.5 ≤ min_periods ≤ 1000",
+            ),
+            (
+                "classify.min_periods_wavelength",
+                self.min_periods_wavelength,
+                self.min_periods_wavelength >= 0.5 && self.min_periods_wavelength <= 1000.0,
+                "0.5 ≤ min_periods_wavelength ≤ 1000",
+            ),
+            (
+                "classify.gap_factor",
+                self.gap_factor,
+                self.gap_factor > 1.0 && self.gap_factor <= 10.0,
+                "1 < gap_factor ≤ 10",
+            ),
+            (
+                "classify.min_branch_length",
+                self.min_branch_length,
+                self.min_branch_length > 0.0 && self.min_branch_length.is_finite(),
+                "min_branch_length > 0 (ξ)",
+            ),
+            (
+                "classify.asymmetric_min_periods",
+                self.asymmetric_min_periods,
+                self.asymmetric_min_periods >= 0.0 && self.asymmetric_min_periods <= 1000.0,
+                "0 ≤ asymmetric_min_periods ≤ 1000",
+            ),
+        ];
+        for (key, v, ok, allowed) in checks {
+            if !ok {
+                return Err(range_error(key, v, allowed));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A split found in the φ field: where it starts and how long its shortest branch is.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Split {
+    /// Lab-frame x of the split point (the last column with a single broken band), ξ.
+    pub x: f64,
+    /// y of the band at the split point, ξ.
+    pub y: f64,
+    /// Extent along x of the shortest branch, ξ.
+    pub branch_length: f64,
+    /// Number of branches just ahead of the split point.
+    pub branches: usize,
+}
+
+/// A run of broken nodes (φ < ½) in one column: rows lo..=hi.
+#[derive(Clone, Copy, Debug)]
+struct Band {
+    lo: usize,
+    hi: usize,
+}
+
+/// Looks for tip splitting in a φ field (SPEC §7): broken material (φ < ½) is sliced into bands
+/// per node column and bands of neighbouring columns that touch (8-connectivity) are joined into
+/// connected cracks. A crack has split where it goes from one band in a column to two or more in
+/// each of the next columns over at least `min_branch_length` along x (so the shorter branch is at
+/// least that long), and the branches do not join up again (an intact island inside a wide band is
+/// not a split). A branch that died out short of the minimum length is not a split. `shift` is the treadmill's, for the lab frame.
+pub fn find_split(grid: &Grid, phi: &[f64], shift: u64, min_branch_length: f64) -> Option<Split> {
+    let (nx, ny) = (grid.nx, grid.ny);
+    let mut bands: Vec<Vec<Band>> = Vec::with_capacity(nx);
+    for i in 0..nx {
+        let mut col = Vec::new();
+        let mut j = 0;
+        while j < ny {
+            if phi[grid.idx(i, j)] < 0.5 {
+                let lo = j;
+                while j + 1 < ny && phi[grid.idx(i, j + 1)] < 0.5 {
+                    j += 1;
+                }
+                col.push(Band { lo, hi: j });
+            }
+            j += 1;
+        }
+        bands.push(col);
+    }
+    // Union–find over all bands; bands of neighbouring columns join when their rows touch.
+    let offsets: Vec<usize> = bands
+        .iter()
+        .scan(0, |acc, c| {
+            let o = *acc;
+            *acc += c.len();
+            Some(o)
+        })
+        .collect();
+    let total: usize = bands.iter().map(|c| c.len()).sum();
+    let mut parent: Vec<usize> = (0..total).collect();
+    fn root(p: &mut [usize], mut a: usize) -> usize {
+        while p[a] != a {
+            p[a] = p[p[a]];
+            a = p[a];
+        }
+        a
+    }
+    for i in 1..nx {
+        for (ka, a) in bands[i - 1].iter().enumerate() {
+            for (kb, b) in bands[i].iter().enumerate() {
+                if a.lo <= b.hi + 1 && b.lo <= a.hi + 1 {
+                    let (ra, rb) = (
+                        root(&mut parent, offsets[i - 1] + ka),
+                        root(&mut parent, offsets[i] + kb),
+                    );
+                    if ra != rb {
+                        parent[ra.max(rb)] = ra.min(rb);
+                    }
+                }
+            }
+        }
+    }
+    let comp: Vec<usize> = (0..total).map(|a| root(&mut parent, a)).collect();
+    // Per crack (component): the number of its bands in each column.
+    let mut best: Option<Split> = None;
+    let mut comps: Vec<usize> = comp.clone();
+    comps.sort_unstable();
+    comps.dedup();
+    let min_cols = (min_branch_length / grid.h).ceil().max(1.0) as usize;
+    for &c in &comps {
+        let count: Vec<usize> = (0..nx)
+            .map(|i| {
+                (0..bands[i].len())
+                    .filter(|&k| comp[offsets[i] + k] == c)
+                    .count()
+            })
+            .collect();
+        let mut i = 1;
+        while i < nx {
+            if count[i] >= 2 && count[i - 1] == 1 {
+                let a = i;
+                let mut b = i;
+                while b + 1 < nx && count[b + 1] >= 2 {
+                    b += 1;
+                }
+                // One band after the range: joined up again (an island) when two or more of
+                // the range's last bands touch it; otherwise a branch ended there.
+                let rejoins = b + 1 < nx && count[b + 1] == 1 && {
+                    let next: Vec<Band> = (0..bands[b + 1].len())
+                        .filter(|&k| comp[offsets[b + 1] + k] == c)
+                        .map(|k| bands[b + 1][k])
+                        .collect();
+                    let n = next[0];
+                    (0..bands[b].len())
+                        .filter(|&k| comp[offsets[b] + k] == c)
+                        .filter(|&k| {
+                            let m = bands[b][k];
+                            m.lo <= n.hi + 1 && n.lo <= m.hi + 1
+                        })
+                        .count()
+                        >= 2
+                };
+                let cols = b - a + 1;
+                if !rejoins && cols >= min_cols {
+                    let k = (0..bands[a - 1].len())
+                        .find(|&k| comp[offsets[a - 1] + k] == c)
+                        .expect("one band of this crack");
+                    let band = bands[a - 1][k];
+                    let s = Split {
+                        x: grid.x(a - 1) + shift as f64 * grid.h,
+                        y: 0.5 * (grid.y(band.lo) + grid.y(band.hi)),
+                        branch_length: cols as f64 * grid.h,
+                        branches: count[a],
+                    };
+                    if best.map_or(true, |p| s.x > p.x) {
+                        best = Some(s);
+                    }
+                }
+                i = b + 1;
+            } else {
+                i += 1;
+            }
+        }
+    }
+    best
+}
+
+/// The class of a run and why, with the trace analysis it was decided on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Classification {
+    pub outcome: Outcome,
+    pub split_kind: Option<SplitKind>,
+    pub reason: String,
+    pub trace: TraceAnalysis,
+}
+
+/// Classifies a completed run from its tip trace and the split (if one was found, with the time
+/// it was first seen). Pure: the rules are in the module docs.
+pub fn classify(
+    cfg: &ClassifyConfig,
+    tips: &[TipSample],
+    split: Option<(f64, Split)>,
+) -> Classification {
+    let trace = analyze_trace(tips, cfg);
+    if let Some((t_split, s)) = split {
+        let before: Vec<TipSample> = tips.iter().copied().filter(|p| p.t < t_split).collect();
+        let pre = analyze_trace(&before, cfg);
+        let oscillated = pre.amplitude.is_some_and(|a| a >= cfg.amp_threshold)
+            && pre.periods.is_some_and(|p| p >= cfg.asymmetric_min_periods);
+        let kind = if oscillated {
+            SplitKind::Asymmetric
+        } else {
+            SplitKind::Symmetric
+        };
+        return Classification {
+            outcome: Outcome::TipSplit,
+            split_kind: Some(kind),
+            reason: format!(
+                "{} branches at x = {:.1} (t = {:.1}), shortest {:.1} ≥ min_branch_length {}; {}",
+                s.branches,
+                s.x,
+                t_split,
+                s.branch_length,
+                cfg.min_branch_length,
+                if oscillated {
+                    "after oscillations"
+                } else {
+                    "from a straight crack"
+                }
+            ),
+            trace,
+        };
+    }
+    let decided = |outcome, reason: String| Classification {
+        outcome,
+        split_kind: None,
+        reason,
+        trace: trace.clone(),
+    };
+    if trace.tip_lost {
+        return decided(Outcome::Arrested, "no broken material left (healed)".into());
+    }
+    let Some(v) = trace.v_steady else {
+        return decided(
+            Outcome::Inconclusive,
+            "too few tip samples in the final window".into(),
+        );
+    };
+    if v < cfg.v_arrest {
+        return decided(
+            Outcome::Arrested,
+            format!("v_steady = {v:.3} < v_arrest = {}", cfg.v_arrest),
+        );
+    }
+    if trace.window_distance < cfg.min_window_distance {
+        return decided(
+            Outcome::Inconclusive,
+            format!(
+                "the final window saw {:.1} ξ of propagation < min_window_distance = {}",
+                trace.window_distance, cfg.min_window_distance
+            ),
+        );
+    }
+    let amp = trace.amplitude.unwrap_or(0.0);
+    if amp < cfg.amp_threshold {
+        return decided(
+            Outcome::Straight,
+            format!("amplitude {amp:.3} < amp_threshold = {}", cfg.amp_threshold),
+        );
+    }
+    let periods = trace.periods.unwrap_or(0.0);
+    if periods >= cfg.min_periods {
+        decided(
+            Outcome::Oscillatory,
+            format!(
+                "amplitude {amp:.3} ≥ {} over {periods:.1} ≥ {} periods",
+                cfg.amp_threshold, cfg.min_periods
+            ),
+        )
+    } else {
+        decided(
+            Outcome::Inconclusive,
+            format!(
+                "amplitude {amp:.3} ≥ {} but only {periods:.1} < {} periods",
+                cfg.amp_threshold, cfg.min_periods
+            ),
+        )
+    }
+}
+
+/// A split and the time it was first seen.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SplitEvent {
+    pub t: f64,
+    #[serde(flatten)]
+    pub at: Split,
+}
+
+/// Looks for a split in the φ field every `observe.split_every` and at the end; fills `split`.
+pub struct SplitObserver {
+    every: f64,
+    min_branch_length: f64,
+    first: Option<SplitEvent>,
+}
+
+impl SplitObserver {
+    pub fn new(every: f64, min_branch_length: f64) -> Self {
+        SplitObserver {
+            every,
+            min_branch_length,
+            first: None,
+        }
+    }
+    fn look(&mut self, state: &crate::state::State) {
+        if self.first.is_none() {
+            if let Some(at) = find_split(
+                &state.grid,
+                &state.f.phi,
+                state.shift,
+                self.min_branch_length,
+            ) {
+                self.first = Some(SplitEvent { t: state.t, at });
+            }
+        }
+    }
+}
+
+impl Observer for SplitObserver {
+    fn name(&self) -> &'static str {
+        "split"
+    }
+    fn schedule(&self) -> Schedule {
+        Schedule::Time(self.every)
+    }
+    fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
+        self.look(view.state);
+        Ok(())
+    }
+    fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), String> {
+        self.look(view.state);
+        result.observables.split = self.first;
+        Ok(())
+    }
+}
+
+/// Runs at the end only: the trace analysis and the class, from the tip log and the split that
+/// [`SplitObserver`] recorded (it must come before this one). A run that did not complete gets
+/// its measurements but no class: failures are not outcomes.
+pub struct ClassifyObserver {
+    cfg: ClassifyConfig,
+}
+
+impl ClassifyObserver {
+    pub fn new(cfg: ClassifyConfig) -> Self {
+        ClassifyObserver { cfg }
+    }
+}
+
+impl Observer for ClassifyObserver {
+    fn name(&self) -> &'static str {
+        "classify"
+    }
+    fn schedule(&self) -> Schedule {
+        Schedule::Steps(0)
+    }
+    fn observe(&mut self, _view: &View<'_>) -> Result<(), String> {
+        Ok(())
+    }
+    fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), String> {
+        let split = result.observables.split.map(|e| (e.t, e.at));
+        let c = classify(&self.cfg, view.tips, split);
+        let o = &mut result.observables;
+        o.v_steady = c.trace.v_steady;
+        o.v_onset = c.trace.v_onset;
+        o.wavelength = c.trace.wavelength;
+        o.amplitude = c.trace.amplitude;
+        o.periods = c.trace.periods;
+        o.distance = c.trace.distance;
+        o.onset_distance = c.trace.onset_distance;
+        o.classify = Some(self.cfg.clone());
+        match result.status {
+            Status::Completed => {
+                o.outcome = Some(c.outcome.as_str().to_string());
+                o.split_kind = c.split_kind.map(|k| k.as_str().to_string());
+                o.outcome_reason = Some(c.reason);
+            }
+            Status::Diverged | Status::Interrupted => {
+                o.outcome = None;
+                o.split_kind = None;
+                o.outcome_reason = Some(format!("no class: the run {}", result.status.as_str()));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    /// A trace sampled every dt to t_end: x(t) from `xf`, y_tip = `yf`(x).
+    fn trace(
+        t_end: f64,
+        dt: f64,
+        xf: impl Fn(f64) -> f64,
+        yf: impl Fn(f64) -> f64,
+    ) -> Vec<TipSample> {
+        let n = (t_end / dt).round() as usize;
+        let mut out: Vec<TipSample> = Vec::new();
+        for k in 0..=n {
+            let t = k as f64 * dt;
+            let x = xf(t);
+            let v = out
+                .iter()
+                .rev()
+                .find(|s| s.t <= t - 2.0)
+                .map(|b| (x - b.x_tip) / (t - b.t))
+                .unwrap_or(0.0);
+            out.push(TipSample {
+                t,
+                x_tip: x,
+                y_tip: yf(x),
+                v,
+                ..Default::default()
+            });
+        }
+        out
+    }
+
+    /// A small deterministic "noise" in [−1, 1].
+    fn wiggle(x: f64) -> f64 {
+        (x * 12.9898).sin() * (x * 4.1414).cos()
+    }
+
+    fn class(tips: &[TipSample]) -> Classification {
+        classify(&ClassifyConfig::default(), tips, None)
+    }
+
+    #[test]
+    fn outcome_strings_are_stable_and_round_trip() {
+        let names: Vec<&str> = Outcome::ALL.iter().map(|o| o.as_str()).collect();
+        assert_eq!(
+            names,
+            ["arrested", "straight", "oscillatory", "tip-split", "inconclusive"]
+        );
+        for o in Outcome::ALL {
+            assert_eq!(Outcome::parse(o.as_str()), Some(o));
+            assert_eq!(
+                serde_json::to_string(&o).unwrap(),
+                format!("\"{}\"", o.as_str())
+            );
+        }
+        for k in [SplitKind::Symmetric, SplitKind::Asymmetric] {
+            assert_eq!(SplitKind::parse(k.as_str()), Some(k));
+        }
+    }
+
+    #[test]
+    fn straight_crack_with_grid_noise_is_straight() {
+        let tips = trace(200.0, 1.0, |t| 20.0 + 0.7 * t, |x| 0.12 * wiggle(x));
+        let c = class(&tips);
+        assert_eq!(c.outcome, Outcome::Straight, "{}", c.reason);
+        assert!((c.trace.v_steady.unwrap() - 0.7).abs() < 1e-9);
+        assert_eq!(c.trace.wavelength, None);
+    }
+
+    #[test]
+    fn slow_drift_of_y_tip_is_straight() {
+        // 4 ξ of drift over 140 ξ, plus a slow bend: no oscillation.
+        let tips = trace(
+            200.0,
+            1.0,
+            |t| 20.0 + 0.7 * t,
+            |x| 0.03 * (x - 20.0) + 1.5 * ((x - 20.0) / 300.0).powi(2) + 0.1 * wiggle(x),
+        );
+        let c = class(&tips);
+        assert_eq!(c.outcome, Outcome::Straight, "{}", c.reason);
+    }
+
+    #[test]
+    fn sustained_oscillation_is_oscillatory() {
+        let tips = trace(
+            300.0,
+            1.0,
+            |t| 20.0 + 0.9 * t,
+            |x| {
+                if x < 120.0 {
+                    0.1 * wiggle(x)
+                } else {
+                    2.0 * (2.0 * PI * (x - 120.0) / 25.0).sin()
+                }
+            },
+        );
+        let c = class(&tips);
+        assert_eq!(c.outcome, Outcome::Oscillatory, "{}", c.reason);
+        assert!(c.trace.periods.unwrap() >= 2.0);
+        assert!((c.trace.wavelength.unwrap() - 25.0).abs() < 0.5);
+        assert!((c.trace.onset_distance.unwrap() - 100.0).abs() < 0.25 * 25.0);
+        assert!((c.trace.v_onset.unwrap() - 0.9).abs() < 1e-6);
+    }
+
+    #[test]
+    fn half_a_period_is_inconclusive_not_oscillatory() {
+        // A single kink of 2 ξ at the very end of the run.
+        let tips = trace(
+            200.0,
+            1.0,
+            |t| 20.0 + 0.7 * t,
+            |x| {
+                if x > 135.0 {
+                    2.0 * (PI * (x - 135.0) / 30.0).sin().max(0.0)
+                } else {
+                    0.0
+                }
+            },
+        );
+        let c = class(&tips);
+        assert_eq!(c.outcome, Outcome::Inconclusive, "{}", c.reason);
+        assert_eq!(c.trace.wavelength, None);
+        assert!(c.trace.periods.unwrap() < 1.0);
+    }
+
+    #[test]
+    fn crack_that_stops_is_arrested() {
+        let tips = trace(120.0, 1.0, |t| 20.0 + 0.6 * t.min(60.0), |_| 0.0);
+        let c = class(&tips);
+        assert_eq!(c.outcome, Outcome::Arrested, "{}", c.reason);
+        assert!((c.trace.distance.unwrap() - 36.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn seed_that_heals_is_arrested() {
+        let mut tips = trace(50.0, 1.0, |t| 20.0 - 0.05 * t, |_| 0.0);
+        for s in tips.iter_mut().skip(40) {
+            s.x_tip = f64::NAN;
+            s.y_tip = f64::NAN;
+        }
+        let c = class(&tips);
+        assert_eq!(c.outcome, Outcome::Arrested, "{}", c.reason);
+        assert!(c.trace.tip_lost);
+        // A retracting seed is arrested too.
+        let back = trace(50.0, 1.0, |t| 20.0 - 0.05 * t, |_| 0.0);
+        assert_eq!(class(&back).outcome, Outcome::Arrested);
+    }
+
+    #[test]
+    fn too_short_a_run_is_inconclusive() {
+        let tips = trace(40.0, 1.0, |t| 20.0 + 0.5 * t, |_| 0.0);
+        let c = class(&tips);
+        assert_eq!(c.outcome, Outcome::Inconclusive, "{}", c.reason);
+    }
+
+    /// A φ field of broken segments (φ = 0 within `w` of each segment), on a 60 × 20 ξ² grid.
+    fn field(segments: &[((f64, f64), (f64, f64))], w: f64) -> (Grid, Vec<f64>) {
+        let grid = Grid::new(241, 81, 0.25);
+        let mut phi = vec![1.0; grid.nodes()];
+        for i in 0..grid.nx {
+            for j in 0..grid.ny {
+                let p = (grid.x(i), grid.y(j));
+                for &(a, b) in segments {
+                    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+                    let t = (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / (dx * dx + dy * dy))
+                        .clamp(0.0, 1.0);
+                    let (ex, ey) = (a.0 + t * dx - p.0, a.1 + t * dy - p.1);
+                    if ex * ex + ey * ey <= w * w {
+                        phi[grid.idx(i, j)] = 0.0;
+                    }
+                }
+            }
+        }
+        (grid, phi)
+    }
+
+    #[test]
+    fn y_shaped_crack_is_a_split_symmetric_after_a_straight_run() {
+        let (grid, phi) = field(
+            &[
+                ((0.0, 0.0), (30.0, 0.0)),
+                ((30.0, 0.0), (45.0, 7.0)),
+                ((30.0, 0.0), (45.0, -7.0)),
+            ],
+            0.6,
+        );
+        let s = find_split(&grid, &phi, 8, 5.0).expect("a split");
+        assert_eq!(s.branches, 2);
+        // The split point is where the two bands separate, a little ahead of x = 30 (+ 8 h).
+        assert!(s.x > 32.0 && s.x < 35.0, "{s:?}");
+        assert!(s.branch_length > 10.0, "{s:?}");
+        let tips = trace(200.0, 1.0, |t| 20.0 + 0.9 * t, |x| 0.1 * wiggle(x));
+        let c = classify(&ClassifyConfig::default(), &tips, Some((150.0, s)));
+        assert_eq!(c.outcome, Outcome::TipSplit);
+        assert_eq!(c.split_kind, Some(SplitKind::Symmetric), "{}", c.reason);
+    }
+
+    #[test]
+    fn split_after_oscillations_is_asymmetric() {
+        let (grid, phi) = field(
+            &[
+                ((0.0, 0.0), (30.0, 0.0)),
+                ((30.0, 0.0), (45.0, 7.0)),
+                ((30.0, 0.0), (50.0, -2.0)),
+            ],
+            0.6,
+        );
+        let s = find_split(&grid, &phi, 0, 5.0).expect("a split");
+        let tips = trace(
+            300.0,
+            1.0,
+            |t| 20.0 + 0.9 * t,
+            |x| 2.0 * (2.0 * PI * x / 25.0).sin(),
+        );
+        let c = classify(&ClassifyConfig::default(), &tips, Some((250.0, s)));
+        assert_eq!(c.outcome, Outcome::TipSplit);
+        assert_eq!(c.split_kind, Some(SplitKind::Asymmetric), "{}", c.reason);
+    }
+
+    #[test]
+    fn branch_that_dies_out_is_not_a_split() {
+        // The main crack runs on; a side branch stops after 3 ξ (an attempted split).
+        let (grid, phi) = field(
+            &[
+                ((0.0, 0.0), (58.0, 0.0)),
+                ((30.0, 0.0), (33.0, 3.0)),
+            ],
+            0.6,
+        );
+        assert_eq!(find_split(&grid, &phi, 0, 5.0), None);
+        // It would count with a shorter minimum.
+        assert!(find_split(&grid, &phi, 0, 1.0).is_some());
+    }
+
+    #[test]
+    fn intact_island_in_a_wide_band_is_not_a_split() {
+        let (grid, mut phi) = field(&[((0.0, 0.0), (58.0, 0.0))], 2.0);
+        for i in 0..grid.nx {
+            for j in 0..grid.ny {
+                let (x, y) = (grid.x(i), grid.y(j));
+                if x > 25.0 && x < 40.0 && y.abs() < 0.6 {
+                    phi[grid.idx(i, j)] = 1.0;
+                }
+            }
+        }
+        assert_eq!(find_split(&grid, &phi, 0, 5.0), None);
+        // A straight single crack has no split either.
+        let (grid, phi) = field(&[((0.0, 0.0), (58.0, 0.0))], 0.6);
+        assert_eq!(find_split(&grid, &phi, 0, 5.0), None);
+    }
+
+    #[test]
+    fn thresholds_are_validated_by_name() {
+        let cfg = ClassifyConfig {
+            amp_threshold: -1.0,
+            ..Default::default()
+        };
+        match cfg.validate() {
+            Err(SceneError::OutOfRange { key, .. }) => assert_eq!(key, "classify.amp_threshold"),
+            other => panic!("{other:?}"),
+        }
+        assert!(ClassifyConfig::default().validate().is_ok());
+    }
+}
