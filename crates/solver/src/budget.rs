@@ -12,6 +12,7 @@
 //! unit advance): the straight branch measures Γ(v).
 
 use crate::grid::{Grid, Quadrature};
+use crate::material::{Mat2, Material};
 use crate::observe::{Observer, Schedule, View};
 use crate::phasefield::g;
 use crate::result::RunResult;
@@ -34,6 +35,8 @@ pub struct EnergyBudget {
     pub drag: f64,
     /// Surface energy carried out of the box by the treadmill.
     pub dropped_surface: f64,
+    /// Elastic and kinetic energy of broken material (φ < ½) carried out by the treadmill.
+    pub dropped_broken: f64,
 }
 
 /// (gradient, degradation) energies of cell columns c0..c1 (exclusive).
@@ -66,11 +69,51 @@ pub fn surface_parts(
     (grad, deg)
 }
 
+/// Elastic energy Σ w g(φ) e(H) over the Gauss points with φ < ½, plus the kinetic energy of
+/// the nodes with φ < ½, in cell columns c0..c1 (exclusive): the energy held by broken material.
+pub fn broken_energy<M: Material>(mat: &M, state: &State, c0: usize, c1: usize) -> f64 {
+    let grid = state.grid;
+    let f = &state.f;
+    let q = Quadrature::new(grid.h);
+    let mut e = 0.0;
+    for c in c0..c1.min(grid.nx - 1) {
+        for r in 0..grid.ny - 1 {
+            let a0 = grid.idx(c, r);
+            let ids = [a0, a0 + grid.ny, a0 + 1, a0 + grid.ny + 1];
+            if ids.iter().all(|&a| f.phi[a] >= 0.5) {
+                continue;
+            }
+            for k in 0..4 {
+                let (mut p, mut h) = (0.0, Mat2::ZERO);
+                for (a, &id) in ids.iter().enumerate() {
+                    p += q.n[k][a] * f.phi[id];
+                    h.xx += q.gx[k][a] * f.ux[id];
+                    h.xy += q.gy[k][a] * f.ux[id];
+                    h.yx += q.gx[k][a] * f.uy[id];
+                    h.yy += q.gy[k][a] * f.uy[id];
+                }
+                if p < 0.5 {
+                    e += q.w * g(p.clamp(0.0, 1.0)) * mat.energy(h);
+                }
+            }
+        }
+        for r in 0..grid.ny {
+            let a = grid.idx(c, r);
+            if f.phi[a] < 0.5 && f.mass[a] > 0.0 {
+                // Nodes shared with the next column count once: only the left node column.
+                e += 0.5 * (f.px[a] * f.px[a] + f.py[a] * f.py[a]) / f.mass[a];
+            }
+        }
+    }
+    e
+}
+
 /// Tracks the energy consumed at the tip and fills `gamma_measured` and `energy`.
 pub struct BudgetObserver {
     every: u64,
     last_shift: u64,
     dropped_surface: f64,
+    dropped_broken: f64,
     /// (t, x_tip, C) at each look.
     consumed: Vec<(f64, f64, f64)>,
 }
@@ -81,6 +124,7 @@ impl BudgetObserver {
             every,
             last_shift: 0,
             dropped_surface: 0.0,
+            dropped_broken: 0.0,
             consumed: Vec::new(),
         }
     }
@@ -112,19 +156,24 @@ impl Observer for BudgetObserver {
     fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
         // The tip sample of this step was taken before the treadmill moved: its surface still
         // holds the columns dropped just now, so C uses the dropped total from before them.
-        let before = self.dropped_surface;
+        let before = self.dropped_surface + self.dropped_broken;
         let shift = view.state.shift;
+        let kind = view.scene.material;
+        let st = view.state;
         if shift > self.last_shift {
-            let s = Self::column_surface(view.state, view.setup.kappa, view.scene.e_c);
+            let s = Self::column_surface(st, view.setup.kappa, view.scene.e_c);
+            let b = crate::with_material!(kind, |m| broken_energy(&m, st, 0, 1));
             self.dropped_surface += s * (shift - self.last_shift) as f64;
+            self.dropped_broken += b * (shift - self.last_shift) as f64;
             self.last_shift = shift;
         }
         if let Some(tip) = view.tips.last() {
-            if tip.t == view.state.t {
+            if tip.t == st.t {
+                let b = crate::with_material!(kind, |m| broken_energy(&m, st, 0, st.grid.nx));
                 self.consumed.push((
                     tip.t,
                     tip.x_tip,
-                    tip.dissipated + tip.drag + tip.surface + before,
+                    tip.dissipated + tip.drag + tip.surface + b + before,
                 ));
             }
         }
@@ -152,6 +201,7 @@ impl Observer for BudgetObserver {
             dissipated: last.dissipated,
             drag: last.drag,
             dropped_surface: self.dropped_surface,
+            dropped_broken: self.dropped_broken,
         });
         Ok(())
     }
