@@ -163,7 +163,10 @@ fn median(v: &mut [f64]) -> f64 {
 /// The front: samples whose x_tip exceeds every earlier one (the crack's advancing path).
 fn front(tips: &[TipSample]) -> Vec<TipSample> {
     let mut out: Vec<TipSample> = Vec::new();
-    for s in tips.iter().filter(|s| s.x_tip.is_finite() && s.y_tip.is_finite()) {
+    for s in tips
+        .iter()
+        .filter(|s| s.x_tip.is_finite() && s.y_tip.is_finite())
+    {
         if out.last().map_or(true, |p| s.x_tip > p.x_tip) {
             out.push(*s);
         }

@@ -53,7 +53,12 @@ pub fn surface_parts(
     for c in c0..c1.min(grid.nx - 1) {
         for r in 0..grid.ny - 1 {
             let a0 = grid.idx(c, r);
-            let ph = [phi[a0], phi[a0 + grid.ny], phi[a0 + 1], phi[a0 + grid.ny + 1]];
+            let ph = [
+                phi[a0],
+                phi[a0 + grid.ny],
+                phi[a0 + 1],
+                phi[a0 + grid.ny + 1],
+            ];
             for k in 0..4 {
                 let (mut p, mut px, mut py) = (0.0, 0.0, 0.0);
                 for a in 0..4 {
@@ -180,8 +185,7 @@ impl Observer for BudgetObserver {
         Ok(())
     }
     fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), String> {
-        let t0 =
-            crate::analysis::window_start(view.tips, view.scene.classify.window_fraction);
+        let t0 = crate::analysis::window_start(view.tips, view.scene.classify.window_fraction);
         result.observables.gamma_measured =
             gamma_over_window(&self.consumed, t0, 4.0 * view.scene.h);
         let (gradient, degradation) = surface_parts(

@@ -601,7 +601,13 @@ mod tests {
         let names: Vec<&str> = Outcome::ALL.iter().map(|o| o.as_str()).collect();
         assert_eq!(
             names,
-            ["arrested", "straight", "oscillatory", "tip-split", "inconclusive"]
+            [
+                "arrested",
+                "straight",
+                "oscillatory",
+                "tip-split",
+                "inconclusive"
+            ]
         );
         for o in Outcome::ALL {
             assert_eq!(Outcome::parse(o.as_str()), Some(o));
@@ -778,10 +784,7 @@ mod tests {
     fn branch_that_dies_out_is_not_a_split() {
         // The main crack runs on; a side branch stops after 3 ξ (an attempted split).
         let (grid, phi) = field(
-            &[
-                ((0.0, 0.0), (58.0, 0.0)),
-                ((30.0, 0.0), (33.0, 3.0)),
-            ],
+            &[((0.0, 0.0), (58.0, 0.0)), ((30.0, 0.0), (33.0, 3.0))],
             0.6,
         );
         assert_eq!(find_split(&grid, &phi, 0, 5.0), None);
