@@ -27,7 +27,23 @@ use std::process::ExitCode;
 ///   drag_gamma, drag_g_thr   drag on nearly massless nodes (c_s/ξ, mass/area)               [20, 0.05]
 ///   relax_time      damped relaxation with φ frozen before t = 0, ξ/c_s                     [0]
 ///   energy_growth_tol   relative total-energy growth that counts as a blow-up               [0.05]
-///   [observe] tip_every (steps) [10], v_window (ξ/c_s) [2]
+///   [observe] tip_every (steps) [10], v_window (ξ/c_s) [2],
+///             split_every (ξ/c_s; φ-field check for tip splitting, 0 = at the end only) [5],
+///             ell_every (ξ/c_s; ℓ samples over the final window, 0 = off) [2],
+///             ell_radius, ell_seed_radius (ξ; where the r-region around the tip is sought) [25, 2]
+///   [classify] window_fraction (final window / run time) [0.25], v_arrest (c_s) [0.05],
+///             min_window_distance (ξ) [26], amp_threshold (ξ) [0.5], hysteresis_fraction [0.5],
+///             min_periods [2], min_periods_wavelength [1], gap_factor [1.6],
+///             min_branch_length (ξ) [5], asymmetric_min_periods [1]
+///
+/// result.json: status, and the observables (null where they do not exist): outcome (arrested,
+/// straight, oscillatory, tip-split, inconclusive; null when the run diverged), split_kind,
+/// v_steady, v_onset, wavelength, amplitude, periods, ell_05, ell_03, gamma_measured, distance,
+/// onset_distance, outcome_reason, split, energy, and the [classify] thresholds used.
+///
+/// Pictures on request: --snapshots EVERY writes PNGs of g(φ)e/e_c, log₁₀ of it, φ and the r ≥ 0.5
+/// region every EVERY ξ/c_s and at the end into OUT/snapshots/, with trace.png (v(d), y_tip(x_tip));
+/// --movie EVERY writes frames of --movie-field (e, log-e, phi, r) into OUT/movie/ and movie.gif.
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct RunArgs {
@@ -42,6 +58,15 @@ pub struct RunArgs {
     /// Override a key: --set w_over_gamma0=2.5 --set observe.tip_every=5 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     sets: Vec<String>,
+    /// Snapshots of every field every EVERY (ξ/c_s) and at the end, in OUT/snapshots/.
+    #[arg(long, value_name = "EVERY")]
+    snapshots: Option<f64>,
+    /// Movie frames every EVERY (ξ/c_s) in OUT/movie/, assembled into OUT/movie/movie.gif.
+    #[arg(long, value_name = "EVERY")]
+    movie: Option<f64>,
+    /// The field of the movie: e, log-e, phi or r.
+    #[arg(long, default_value = "e")]
+    movie_field: String,
 }
 
 pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
@@ -71,12 +96,42 @@ pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
             b.set_message(format!("{t:.1}/{t_end}"));
         }));
     }
-    let out = pfrac_solver::run(&scene, opts, Vec::new()).map_err(|e| BadInput(e.to_string()))?;
+    let mut extra: Vec<Box<dyn pfrac_solver::observe::Observer>> = Vec::new();
+    for (flag, every) in [("--snapshots", a.snapshots), ("--movie", a.movie)] {
+        if let Some(e) = every {
+            if !(e > 0.0 && e.is_finite()) {
+                return Err(BadInput(format!("{flag} {e}: expected a time > 0 (ξ/c_s)")).into());
+            }
+        }
+    }
+    if let Some(every) = a.snapshots {
+        extra.push(Box::new(crate::snapshot::SnapshotObserver::new(
+            every,
+            a.out.join("snapshots"),
+        )));
+    }
+    if let Some(every) = a.movie {
+        let field = crate::snapshot::Field::parse(&a.movie_field).ok_or_else(|| {
+            BadInput(format!(
+                "--movie-field {}: allowed e, log-e, phi, r",
+                a.movie_field
+            ))
+        })?;
+        extra.push(Box::new(crate::snapshot::MovieObserver::new(
+            every,
+            field,
+            a.out.join("movie"),
+        )));
+    }
+    let out = pfrac_solver::run(&scene, opts, extra).map_err(|e| BadInput(e.to_string()))?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }
     output::write_run_dir(&a.out, &scene, &out.result, &out.tips)?;
     let r = &out.result;
+    if let Some(o) = &r_outcome(&out.result) {
+        eprintln!("{o}");
+    }
     eprintln!(
         "{}: {} steps, {} cells, {:.1} s, tip at x = {:.2}, y = {:.3}{}",
         r.status.as_str(),
@@ -94,4 +149,24 @@ pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
         Status::Completed => ExitCode::SUCCESS,
         Status::Diverged | Status::Interrupted => ExitCode::from(1),
     })
+}
+
+/// One line on what the run became, for the terminal.
+fn r_outcome(r: &pfrac_solver::RunResult) -> Option<String> {
+    let o = &r.observables;
+    let f = |v: Option<f64>| v.map_or("null".to_string(), |x| format!("{x:.3}"));
+    Some(format!(
+        "outcome: {}{} ({}); v_steady = {}, amplitude = {}, λ = {}, periods = {}, ℓ0.5 = {}, ℓ0.3 = {}, Γ = {}, d = {}",
+        o.outcome.as_deref().unwrap_or("none"),
+        o.split_kind.as_ref().map(|k| format!(" {k}")).unwrap_or_default(),
+        o.outcome_reason.as_deref()?,
+        f(o.v_steady),
+        f(o.amplitude),
+        f(o.wavelength),
+        f(o.periods),
+        f(o.ell_05),
+        f(o.ell_03),
+        f(o.gamma_measured),
+        f(o.distance),
+    ))
 }

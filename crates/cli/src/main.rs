@@ -3,6 +3,8 @@
 
 mod cmd_material;
 mod cmd_run;
+mod font;
+mod snapshot;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

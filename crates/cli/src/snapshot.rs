@@ -1,0 +1,483 @@
+//! Pictures of a run: snapshots of g(φ)e/e_c (Fig. 1a,b), log₁₀(g(φ)e/e_c) (Fig. 3a), φ, and the
+//! nonlinear region r ≥ 0.5 (Fig. S1), each a PNG with axes in ξ (lab frame) and a colour bar; and
+//! a movie in the co-moving frame (the treadmill keeps the tip at the box centre, as in the
+//! paper's Supplemental Movies): PNG frames plus an animated GIF. Both are observers of the solver,
+//! passed to `pfrac run` as extras on request.
+
+use crate::font::ensure_font;
+use pfrac_solver::ell::{cell_maps, CellMaps};
+use pfrac_solver::observe::{Observer, Schedule, View};
+use pfrac_solver::RunResult;
+use plotters::element::BitMapElement;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// What a picture shows. Stable names, as `--movie-field` takes them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Field {
+    /// g(φ) e(H)/e_c, the stored strain energy over the threshold, 0 to 2.
+    Energy,
+    /// log₁₀ of it, −3 to 1.
+    LogEnergy,
+    /// The phase field, 0 (broken) to 1.
+    Phi,
+    /// Intact material with r ≥ 0.5 (and 0.3 ≤ r < 0.5), broken material apart.
+    Nonlinear,
+}
+
+impl Field {
+    pub const ALL: [Field; 4] = [
+        Field::Energy,
+        Field::LogEnergy,
+        Field::Phi,
+        Field::Nonlinear,
+    ];
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Field::Energy => "e",
+            Field::LogEnergy => "log-e",
+            Field::Phi => "phi",
+            Field::Nonlinear => "r",
+        }
+    }
+    pub fn parse(s: &str) -> Option<Field> {
+        Field::ALL.into_iter().find(|f| f.as_str() == s)
+    }
+    fn label(self) -> &'static str {
+        match self {
+            Field::Energy => "g(φ) e / e_c",
+            Field::LogEnergy => "log₁₀(g(φ) e / e_c)",
+            Field::Phi => "φ",
+            Field::Nonlinear => "r = |∂e_nl/∂H| / |∂e_le/∂H|",
+        }
+    }
+    fn range(self) -> (f64, f64) {
+        match self {
+            Field::Energy => (0.0, 2.0),
+            Field::LogEnergy => (-3.0, 1.0),
+            Field::Phi => (0.0, 1.0),
+            Field::Nonlinear => (0.0, 1.0),
+        }
+    }
+}
+
+/// Viridis, from nine control points.
+fn viridis(t: f64) -> RGBColor {
+    const C: [(u8, u8, u8); 9] = [
+        (68, 1, 84),
+        (71, 44, 122),
+        (59, 81, 139),
+        (44, 113, 142),
+        (33, 144, 141),
+        (39, 173, 129),
+        (92, 200, 99),
+        (170, 220, 50),
+        (253, 231, 37),
+    ];
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let x = t * 8.0;
+    let k = (x.floor() as usize).min(7);
+    let f = x - k as f64;
+    let lerp = |a: u8, b: u8| (a as f64 + f * (b as f64 - a as f64)).round() as u8;
+    let (a, b) = (C[k], C[k + 1]);
+    RGBColor(lerp(a.0, b.0), lerp(a.1, b.1), lerp(a.2, b.2))
+}
+
+const BROKEN: RGBColor = RGBColor(40, 40, 40);
+const R_HIGH: RGBColor = RGBColor(215, 25, 28);
+const R_MID: RGBColor = RGBColor(253, 174, 97);
+const R_LOW: RGBColor = RGBColor(225, 225, 225);
+
+fn colour(field: Field, maps: &CellMaps, id: usize) -> RGBColor {
+    let (lo, hi) = field.range();
+    let scale = |v: f64| viridis((v - lo) / (hi - lo));
+    match field {
+        Field::Energy => scale(maps.e_over_ec[id]),
+        Field::LogEnergy => scale(maps.e_over_ec[id].max(1e-12).log10()),
+        Field::Phi => scale(maps.phi[id]),
+        Field::Nonlinear => {
+            let r = maps.r[id];
+            if !r.is_finite() {
+                BROKEN
+            } else if r >= 0.5 {
+                R_HIGH
+            } else if r >= 0.3 {
+                R_MID
+            } else {
+                R_LOW
+            }
+        }
+    }
+}
+
+/// What a picture needs besides the maps.
+pub struct Frame<'a> {
+    pub maps: &'a CellMaps,
+    /// Lab-frame x of the left edge, ξ.
+    pub x0: f64,
+    pub lx: f64,
+    pub ly: f64,
+    pub t: f64,
+    pub x_tip: f64,
+    pub v: f64,
+}
+
+fn draw_err<E: std::fmt::Display>(e: E) -> String {
+    format!("drawing: {e}")
+}
+
+/// Renders one field of a frame to a PNG.
+pub fn render(field: Field, fr: &Frame<'_>, path: &Path) -> Result<(), String> {
+    ensure_font();
+    let aspect = fr.ly / fr.lx;
+    let pw = (900.0f64).min(650.0 / aspect).round();
+    let ph = (pw * aspect).round().max(60.0);
+    let (w, h) = ((pw + 230.0) as u32, (ph + 110.0) as u32);
+    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err)?;
+    let (left, right) = root.split_horizontally(w - 120);
+    let (x0, x1) = (fr.x0, fr.x0 + fr.lx);
+    let (y0, y1) = (-0.5 * fr.ly, 0.5 * fr.ly);
+    let title = format!(
+        "{}   t = {:.1} ξ/c_s,  x_tip = {:.1} ξ,  v = {:.3} c_s",
+        field.label(),
+        fr.t,
+        fr.x_tip,
+        fr.v
+    );
+    let mut chart = ChartBuilder::on(&left)
+        .caption(title, ("sans-serif", 17))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(draw_err)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x / ξ")
+        .y_desc("y / ξ")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(draw_err)?;
+    let (pw, ph) = chart.plotting_area().dim_in_pixel();
+    let m = fr.maps;
+    let mut buf = vec![0u8; (pw * ph * 3) as usize];
+    for py in 0..ph {
+        let r = m.cells_y - 1 - ((py as usize * m.cells_y) / ph as usize).min(m.cells_y - 1);
+        for px in 0..pw {
+            let c = ((px as usize * m.cells_x) / pw as usize).min(m.cells_x - 1);
+            let col = colour(field, m, c * m.cells_y + r);
+            let k = ((py * pw + px) * 3) as usize;
+            buf[k] = col.0;
+            buf[k + 1] = col.1;
+            buf[k + 2] = col.2;
+        }
+    }
+    let img = BitMapElement::with_owned_buffer((x0, y1), (pw, ph), buf)
+        .ok_or_else(|| "bitmap size".to_string())?;
+    chart.draw_series(std::iter::once(img)).map_err(draw_err)?;
+    colour_bar(field, &right)?;
+    root.present().map_err(draw_err)?;
+    Ok(())
+}
+
+fn colour_bar<DB: DrawingBackend>(
+    field: Field,
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    match field {
+        Field::Nonlinear => {
+            let items = [
+                (R_HIGH, "r ≥ 0.5"),
+                (R_MID, "0.3 ≤ r < 0.5"),
+                (R_LOW, "r < 0.3"),
+                (BROKEN, "φ < ½"),
+            ];
+            for (k, (c, label)) in items.iter().enumerate() {
+                let y = 60 + 28 * k as i32;
+                area.draw(&Rectangle::new([(4, y), (22, y + 18)], c.filled()))
+                    .map_err(draw_err)?;
+                area.draw(&Text::new(*label, (26, y + 2), ("sans-serif", 13)))
+                    .map_err(draw_err)?;
+            }
+            Ok(())
+        }
+        Field::Energy | Field::LogEnergy | Field::Phi => {
+            let (lo, hi) = field.range();
+            let mut bar = ChartBuilder::on(area)
+                .margin_top(45)
+                .margin_bottom(52)
+                .margin_left(8)
+                .margin_right(8)
+                .set_label_area_size(LabelAreaPosition::Right, 45)
+                .build_cartesian_2d(0.0..1.0, lo..hi)
+                .map_err(draw_err)?;
+            bar.configure_mesh()
+                .disable_mesh()
+                .disable_x_axis()
+                .y_labels(6)
+                .label_style(("sans-serif", 13))
+                .draw()
+                .map_err(draw_err)?;
+            let n = 200;
+            bar.draw_series((0..n).map(|k| {
+                let a = lo + (hi - lo) * k as f64 / n as f64;
+                let b = lo + (hi - lo) * (k + 1) as f64 / n as f64;
+                Rectangle::new(
+                    [(0.0, a), (1.0, b)],
+                    viridis((k as f64 + 0.5) / n as f64).filled(),
+                )
+            }))
+            .map_err(draw_err)?;
+            Ok(())
+        }
+    }
+}
+
+fn frame_of<'a>(view: &View<'_>, maps: &'a CellMaps) -> Frame<'a> {
+    let st = view.state;
+    let last = view.tips.last();
+    Frame {
+        maps,
+        x0: st.lab_x(0.0),
+        lx: st.grid.lx(),
+        ly: st.grid.ly(),
+        t: st.t,
+        x_tip: last.map(|s| s.x_tip).unwrap_or(f64::NAN),
+        v: last.map(|s| s.v).unwrap_or(f64::NAN),
+    }
+}
+
+fn maps_of(view: &View<'_>) -> CellMaps {
+    let mut m = cell_maps(view.scene.material, view.scene.e_c, view.state);
+    // Stored energy: the broken band holds none of its (large) e(H).
+    for (e, phi) in m.e_over_ec.iter_mut().zip(&m.phi) {
+        *e *= pfrac_solver::phasefield::g(phi.clamp(0.0, 1.0));
+    }
+    m
+}
+
+/// Snapshots of every field every `every` (ξ/c_s) and at the end, in `dir`:
+/// `{field}_{k:04}.png` and `{field}_final.png`.
+pub struct SnapshotObserver {
+    every: f64,
+    dir: PathBuf,
+    count: usize,
+}
+
+impl SnapshotObserver {
+    pub fn new(every: f64, dir: PathBuf) -> Self {
+        SnapshotObserver {
+            every,
+            dir,
+            count: 0,
+        }
+    }
+    fn shoot(&mut self, view: &View<'_>, tag: &str) -> Result<(), String> {
+        std::fs::create_dir_all(&self.dir).map_err(|e| e.to_string())?;
+        let maps = maps_of(view);
+        let fr = frame_of(view, &maps);
+        for f in Field::ALL {
+            render(f, &fr, &self.dir.join(format!("{}_{tag}.png", f.as_str())))?;
+        }
+        Ok(())
+    }
+}
+
+impl Observer for SnapshotObserver {
+    fn name(&self) -> &'static str {
+        "snapshot"
+    }
+    fn schedule(&self) -> Schedule {
+        Schedule::Time(self.every)
+    }
+    fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
+        let tag = format!("{:04}", self.count);
+        self.count += 1;
+        self.shoot(view, &tag)
+    }
+    fn finish(&mut self, view: &View<'_>, _r: &mut RunResult) -> Result<(), String> {
+        self.shoot(view, "final")?;
+        crate::snapshot::trace_plot(view, &self.dir.join("trace.png"))
+    }
+}
+
+/// v(d)/c_s (Fig. 1c) and y_tip(x_tip) of a run, one PNG.
+pub fn trace_plot(view: &View<'_>, path: &Path) -> Result<(), String> {
+    ensure_font();
+    let curve = pfrac_solver::analysis::velocity_curve(view.tips);
+    let path_xy: Vec<(f64, f64)> = view
+        .tips
+        .iter()
+        .filter(|s| s.x_tip.is_finite())
+        .map(|s| (s.x_tip, s.y_tip))
+        .collect();
+    if curve.len() < 2 {
+        return Ok(());
+    }
+    let root = BitMapBackend::new(path, (900, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(draw_err)?;
+    let (top, bottom) = root.split_vertically(350);
+    let d_max = curve.iter().map(|p| p.0).fold(1.0, f64::max);
+    let mut c = ChartBuilder::on(&top)
+        .caption("v(d) / c_s", ("sans-serif", 17))
+        .margin(12)
+        .x_label_area_size(38)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..d_max, 0.0..1.0)
+        .map_err(draw_err)?;
+    c.configure_mesh()
+        .x_desc("d / ξ")
+        .y_desc("v / c_s")
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(draw_err)?;
+    c.draw_series(LineSeries::new(curve, &BLUE))
+        .map_err(draw_err)?;
+    let (xa, xb) = (
+        path_xy[0].0,
+        path_xy[path_xy.len() - 1].0.max(path_xy[0].0 + 1.0),
+    );
+    let ymax = path_xy.iter().map(|p| p.1.abs()).fold(1.0, f64::max) * 1.2;
+    let mut c = ChartBuilder::on(&bottom)
+        .caption("crack path y_tip(x_tip)", ("sans-serif", 17))
+        .margin(12)
+        .x_label_area_size(38)
+        .y_label_area_size(50)
+        .build_cartesian_2d(xa..xb, -ymax..ymax)
+        .map_err(draw_err)?;
+    c.configure_mesh()
+        .x_desc("x_tip / ξ")
+        .y_desc("y_tip / ξ")
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(draw_err)?;
+    c.draw_series(LineSeries::new(path_xy, &RED))
+        .map_err(draw_err)?;
+    root.present().map_err(draw_err)?;
+    Ok(())
+}
+
+/// A movie of one field in the co-moving frame: a PNG frame every `every` (ξ/c_s) in
+/// `dir/frame_{k:05}.png`, and at the end `dir/movie.gif` from them (10 frames per second).
+pub struct MovieObserver {
+    every: f64,
+    field: Field,
+    dir: PathBuf,
+    frames: Vec<PathBuf>,
+}
+
+impl MovieObserver {
+    pub fn new(every: f64, field: Field, dir: PathBuf) -> Self {
+        MovieObserver {
+            every,
+            field,
+            dir,
+            frames: Vec::new(),
+        }
+    }
+}
+
+impl Observer for MovieObserver {
+    fn name(&self) -> &'static str {
+        "movie"
+    }
+    fn schedule(&self) -> Schedule {
+        Schedule::Time(self.every)
+    }
+    fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
+        std::fs::create_dir_all(&self.dir).map_err(|e| e.to_string())?;
+        let maps = maps_of(view);
+        let path = self.dir.join(format!("frame_{:05}.png", self.frames.len()));
+        render(self.field, &frame_of(view, &maps), &path)?;
+        self.frames.push(path);
+        Ok(())
+    }
+    fn finish(&mut self, _view: &View<'_>, _r: &mut RunResult) -> Result<(), String> {
+        if self.frames.is_empty() {
+            return Ok(());
+        }
+        write_gif(&self.frames, &self.dir.join("movie.gif"))
+    }
+}
+
+/// Assembles PNG frames (all of one size) into an animated GIF.
+pub fn write_gif(frames: &[PathBuf], out: &Path) -> Result<(), String> {
+    use image::codecs::gif::{GifEncoder, Repeat};
+    use image::{Delay, Frame as GifFrame};
+    let file = std::fs::File::create(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut enc = GifEncoder::new_with_speed(std::io::BufWriter::new(file), 10);
+    enc.set_repeat(Repeat::Infinite)
+        .map_err(|e| e.to_string())?;
+    for p in frames {
+        let img = image::open(p)
+            .map_err(|e| format!("{}: {e}", p.display()))?
+            .to_rgba8();
+        enc.encode_frame(GifFrame::from_parts(
+            img,
+            0,
+            0,
+            Delay::from_numer_denom_ms(100, 1),
+        ))
+        .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn field_names_round_trip() {
+        for f in Field::ALL {
+            assert_eq!(Field::parse(f.as_str()), Some(f));
+        }
+        assert_eq!(Field::parse("rubber"), None);
+    }
+
+    #[test]
+    fn renders_a_small_frame_to_png() {
+        let (cx, cy) = (40, 20);
+        let n = cx * cy;
+        let maps = CellMaps {
+            cells_x: cx,
+            cells_y: cy,
+            e_over_ec: (0..n).map(|k| (k % cx) as f64 / cx as f64).collect(),
+            r: (0..n)
+                .map(|k| if k % 3 == 0 { f64::NAN } else { 0.6 })
+                .collect(),
+            phi: vec![1.0; n],
+        };
+        let fr = Frame {
+            maps: &maps,
+            x0: 5.0,
+            lx: 10.0,
+            ly: 5.0,
+            t: 1.0,
+            x_tip: 8.0,
+            v: 0.5,
+        };
+        let dir = std::env::temp_dir().join(format!("pfrac-snap-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut frames = Vec::new();
+        for f in Field::ALL {
+            let p = dir.join(format!("{}.png", f.as_str()));
+            render(f, &fr, &p).unwrap();
+            let img = image::open(&p).unwrap();
+            assert!(img.width() > 300 && img.height() > 100);
+            frames.push(p);
+        }
+        write_gif(&frames, &dir.join("m.gif")).unwrap();
+        assert!(std::fs::metadata(dir.join("m.gif")).unwrap().len() > 1000);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
