@@ -1,3 +1,4 @@
 mod checkpoint;
 mod common;
+mod observe;
 mod solver;

@@ -5,6 +5,8 @@ mod cmd_bench;
 mod cmd_material;
 mod cmd_run;
 mod cmd_study;
+mod font;
+mod snapshot;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
