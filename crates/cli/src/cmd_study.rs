@@ -1,5 +1,8 @@
 //! `pfrac study`: the reports that say how far a run can be trusted. `stability` runs the
-//! committed suite of hard scenes (`sweeps/stability.toml`), each against its expected behaviour.
+//! committed suite of hard scenes (`sweeps/stability.toml`), each against its expected behaviour;
+//! `convergence` runs one scene at ladders of resolution and reports each observable's error
+//! against the finest run with the wall time it cost (the convergence report lives in
+//! `study_convergence.rs`).
 
 use crate::BadInput;
 use clap::{Args, Subcommand};
@@ -14,6 +17,10 @@ pub enum StudyCmd {
     /// Run the stability suite: hard scenes (extreme e_c, strain, W/Γ0, β, h, every law) and
     /// print pass or fail per scene against its expected behaviour.
     Stability(StabilityArgs),
+    /// Run one scene at ladders of h, dt_factor and box size; write the error of every observable
+    /// against the finest run, the wall time, and the observed order (CSV, Markdown, a
+    /// work-precision plot).
+    Convergence(crate::study_convergence::ConvergenceArgs),
 }
 
 #[derive(Args)]
@@ -97,7 +104,13 @@ impl Row {
 }
 
 pub fn main(cmd: StudyCmd) -> anyhow::Result<ExitCode> {
-    let StudyCmd::Stability(a) = cmd;
+    match cmd {
+        StudyCmd::Stability(a) => stability(a),
+        StudyCmd::Convergence(a) => crate::study_convergence::main(a),
+    }
+}
+
+fn stability(a: StabilityArgs) -> anyhow::Result<ExitCode> {
     let text = std::fs::read_to_string(&a.suite)
         .map_err(|e| BadInput(format!("{}: {e}", a.suite.display())))?;
     let suite: Suite =

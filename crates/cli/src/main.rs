@@ -7,6 +7,7 @@ mod cmd_run;
 mod cmd_study;
 mod font;
 mod snapshot;
+mod study_convergence;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

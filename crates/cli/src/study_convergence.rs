@@ -1,0 +1,343 @@
+//! `pfrac study convergence`: one scene at ladders of resolution — grid spacing h, time-step
+//! factor, box size — each observable's error against the finest rung with the wall time it cost,
+//! and the observed order between rungs. Writes `report.csv`, `report.md` and a work-precision
+//! plot `work_precision.png` (error against wall time, log-log, one curve per observable and
+//! ladder). Each ladder is also written as a campaign file (`ladder-KEY.toml`) so that it can run
+//! on the store with `pfrac sweep run`.
+
+use crate::BadInput;
+use clap::Args;
+use pfrac_solver::{run, RunOptions, RunResult, Scene};
+use plotters::prelude::*;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Args)]
+pub struct ConvergenceArgs {
+    /// The scene file.
+    scene: PathBuf,
+    /// A ladder KEY=V1,V2,... (repeatable), coarsest first, finest last. KEY is h, dt_factor, or
+    /// box (a factor on both lx and ly). Default: h=0.5,0.35,0.25,0.175 dt_factor=0.65,0.45,0.3
+    /// box=0.5,0.75,1.
+    #[arg(long = "ladder", value_name = "KEY=V1,V2,...")]
+    ladders: Vec<String>,
+    /// Override scene keys, as in `pfrac run --set`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Report directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// Threads per run.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+}
+
+/// The observables compared across rungs (name, getter).
+type Getter = fn(&RunResult) -> Option<f64>;
+const OBSERVABLES: [(&str, Getter); 7] = [
+    ("v_steady", |r| r.observables.v_steady),
+    ("v_onset", |r| r.observables.v_onset),
+    ("wavelength", |r| r.observables.wavelength),
+    ("amplitude", |r| r.observables.amplitude),
+    ("gamma_measured", |r| r.observables.gamma_measured),
+    ("ell_05", |r| r.observables.ell_05),
+    ("distance", |r| r.observables.distance),
+];
+
+struct Rung {
+    key: String,
+    value: f64,
+    result: RunResult,
+}
+
+fn parse_ladder(s: &str) -> Result<(String, Vec<f64>), BadInput> {
+    let (k, vs) = s
+        .split_once('=')
+        .ok_or_else(|| BadInput(format!("--ladder {s}: expected KEY=V1,V2,...")))?;
+    if !matches!(k, "h" | "dt_factor" | "box") {
+        return Err(BadInput(format!(
+            "--ladder {s}: KEY must be h, dt_factor or box"
+        )));
+    }
+    let vals: Result<Vec<f64>, _> = vs.split(',').map(|v| v.trim().parse::<f64>()).collect();
+    let vals = vals.map_err(|_| BadInput(format!("--ladder {s}: values must be numbers")))?;
+    if vals.len() < 2 {
+        return Err(BadInput(format!("--ladder {s}: at least two rungs")));
+    }
+    Ok((k.to_string(), vals))
+}
+
+/// The size of a rung's discretisation error scale: h, dt_factor, or 1/box.
+fn resolution(key: &str, v: f64) -> f64 {
+    if key == "box" {
+        1.0 / v
+    } else {
+        v
+    }
+}
+
+pub fn main(a: ConvergenceArgs) -> anyhow::Result<ExitCode> {
+    let text = std::fs::read_to_string(&a.scene)
+        .map_err(|e| BadInput(format!("{}: {e}", a.scene.display())))?;
+    let base = Scene::from_toml_with_sets(&text, &a.sets)
+        .map_err(|e| BadInput(format!("{}: {e}", a.scene.display())))?;
+    let ladders: Vec<(String, Vec<f64>)> = if a.ladders.is_empty() {
+        vec![
+            ("h".into(), vec![0.5, 0.35, 0.25, 0.175]),
+            ("dt_factor".into(), vec![0.65, 0.45, 0.3]),
+            ("box".into(), vec![0.5, 0.75, 1.0]),
+        ]
+    } else {
+        a.ladders
+            .iter()
+            .map(|s| parse_ladder(s))
+            .collect::<Result<_, _>>()?
+    };
+    std::fs::create_dir_all(&a.out)?;
+    let mut rungs: Vec<Rung> = Vec::new();
+    for (key, values) in &ladders {
+        write_campaign(&a, &base, key, values)?;
+        for &v in values {
+            let mut scene = base.clone();
+            match key.as_str() {
+                "h" => scene.h = v,
+                "dt_factor" => scene.dt_factor = v,
+                _ => {
+                    scene.lx = base.lx * v;
+                    scene.ly = base.ly * v;
+                }
+            }
+            scene
+                .validate()
+                .map_err(|e| BadInput(format!("{key} = {v}: {e}")))?;
+            let out = run(
+                &scene,
+                RunOptions {
+                    threads: Some(a.threads),
+                    ..Default::default()
+                },
+                vec![],
+            )
+            .map_err(|e| BadInput(format!("{key} = {v}: {e}")))?;
+            eprintln!(
+                "{key} = {v}: {} {} in {:.1} s, v_steady = {:?}",
+                out.result.status.as_str(),
+                out.result.observables.outcome.as_deref().unwrap_or("-"),
+                out.result.wall_seconds,
+                out.result.observables.v_steady
+            );
+            rungs.push(Rung {
+                key: key.clone(),
+                value: v,
+                result: out.result,
+            });
+        }
+    }
+    report(&a, &rungs)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The ladder as a campaign file over the store: the base scene inline, one axis.
+fn write_campaign(
+    a: &ConvergenceArgs,
+    base: &Scene,
+    key: &str,
+    values: &[f64],
+) -> anyhow::Result<()> {
+    let mut scene: toml::Table = toml::from_str(&base.to_toml())?;
+    let name = format!(
+        "convergence-{}-{key}",
+        a.scene
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("scene")
+    );
+    let mut axes = toml::Table::new();
+    if key == "box" {
+        // A campaign axis is one key: the box ladder becomes a paired list of lx (ly follows the
+        // same factors in the campaign's note).
+        axes.insert(
+            "lx".into(),
+            values
+                .iter()
+                .map(|v| toml::Value::Float(base.lx * v))
+                .collect::<Vec<_>>()
+                .into(),
+        );
+        scene.insert("ly".into(), toml::Value::Float(base.ly));
+    } else {
+        axes.insert(
+            key.into(),
+            values
+                .iter()
+                .map(|v| toml::Value::Float(*v))
+                .collect::<Vec<_>>()
+                .into(),
+        );
+    }
+    let mut c = toml::Table::new();
+    c.insert("name".into(), name.into());
+    c.insert("scene".into(), scene.into());
+    c.insert("axes".into(), axes.into());
+    std::fs::write(
+        a.out.join(format!("ladder-{key}.toml")),
+        toml::to_string(&c)?,
+    )?;
+    Ok(())
+}
+
+fn report(a: &ConvergenceArgs, rungs: &[Rung]) -> anyhow::Result<()> {
+    let mut csv = String::from("ladder,value,status,outcome,wall_seconds");
+    for (n, _) in OBSERVABLES {
+        csv.push_str(&format!(",{n},{n}_error,{n}_order"));
+    }
+    csv.push('\n');
+    let mut md = String::new();
+    // (observable, ladder) → [(wall, error)]
+    let mut curves: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    let keys: Vec<&str> = {
+        let mut k: Vec<&str> = rungs.iter().map(|r| r.key.as_str()).collect();
+        k.dedup();
+        k
+    };
+    for key in keys {
+        let ladder: Vec<&Rung> = rungs.iter().filter(|r| r.key == key).collect();
+        let finest = ladder.last().expect("ladders have rungs");
+        md.push_str(&format!(
+            "### Ladder `{key}` (finest: {key} = {})\n\n| {key} | status | outcome | wall (s) |",
+            finest.value
+        ));
+        for (n, _) in OBSERVABLES {
+            md.push_str(&format!(" {n} | error | order |"));
+        }
+        md.push_str("\n|---|---|---|---|");
+        md.push_str(&"---|---|---|".repeat(OBSERVABLES.len()));
+        md.push('\n');
+        for (i, r) in ladder.iter().enumerate() {
+            let res = &r.result;
+            let outcome = res
+                .observables
+                .outcome
+                .clone()
+                .unwrap_or_else(|| "-".into());
+            let same_class = res.observables.outcome == finest.result.observables.outcome;
+            csv.push_str(&format!(
+                "{key},{},{},{},{}",
+                r.value,
+                res.status.as_str(),
+                outcome,
+                res.wall_seconds
+            ));
+            md.push_str(&format!(
+                "| {} | {} | {}{} | {:.1} |",
+                r.value,
+                res.status.as_str(),
+                outcome,
+                if same_class { "" } else { " (differs)" },
+                res.wall_seconds
+            ));
+            for (n, get) in OBSERVABLES {
+                let v = get(res);
+                let fine = get(&finest.result);
+                let err = match (v, fine) {
+                    (Some(x), Some(f)) if i + 1 < ladder.len() => {
+                        Some((x - f).abs() / f.abs().max(1e-12))
+                    }
+                    _ => None,
+                };
+                // Observed order from this rung and the next coarser-to-finer pair (against finest).
+                let order = match (err, ladder.get(i + 1)) {
+                    (Some(e1), Some(next)) if i + 2 < ladder.len() => {
+                        let e2 = match (get(&next.result), fine) {
+                            (Some(x), Some(f)) => Some((x - f).abs() / f.abs().max(1e-12)),
+                            _ => None,
+                        };
+                        e2.filter(|e2| *e2 > 0.0 && e1 > 0.0).map(|e2| {
+                            (e1 / e2).ln()
+                                / (resolution(key, r.value) / resolution(key, next.value)).ln()
+                        })
+                    }
+                    _ => None,
+                };
+                let f = |x: Option<f64>| x.map(|x| format!("{x:.4}")).unwrap_or_else(|| "-".into());
+                csv.push_str(&format!(",{},{},{}", f(v), f(err), f(order)));
+                md.push_str(&format!(" {} | {} | {} |", f(v), f(err), f(order)));
+                if let Some(e) = err.filter(|e| *e > 0.0) {
+                    let name = format!("{n} ({key})");
+                    match curves.iter_mut().find(|(c, _)| *c == name) {
+                        Some((_, pts)) => pts.push((res.wall_seconds, e)),
+                        None => curves.push((name, vec![(res.wall_seconds, e)])),
+                    }
+                }
+            }
+            csv.push('\n');
+            md.push('\n');
+        }
+        md.push('\n');
+    }
+    md.push_str("Errors are relative, |x − x_finest|/|x_finest|; the order is log(e_i/e_{i+1})/log(r_i/r_{i+1}) with r = h, dt_factor or 1/box.\n");
+    std::fs::write(a.out.join("report.csv"), csv)?;
+    std::fs::write(a.out.join("report.md"), md)?;
+    plot(&a.out.join("work_precision.png"), &curves).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    eprintln!(
+        "wrote {}/report.md, report.csv, work_precision.png",
+        a.out.display()
+    );
+    Ok(())
+}
+
+fn plot(
+    path: &std::path::Path,
+    curves: &[(String, Vec<(f64, f64)>)],
+) -> Result<(), Box<dyn std::error::Error>> {
+    crate::font::ensure_font();
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let all: Vec<(f64, f64)> = curves.iter().flat_map(|(_, p)| p.iter().copied()).collect();
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (x, y) in &all {
+        x0 = x0.min(*x);
+        x1 = x1.max(*x);
+        y0 = y0.min(*y);
+        y1 = y1.max(*y);
+    }
+    if all.is_empty() {
+        (x0, x1, y0, y1) = (1.0, 10.0, 1e-3, 1.0);
+    }
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Error against wall time", ("sans-serif", 26))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(
+            (x0 / 1.5..x1 * 1.5).log_scale(),
+            (y0 / 2.0..y1 * 2.0).log_scale(),
+        )?;
+    chart
+        .configure_mesh()
+        .x_desc("wall time (s)")
+        .y_desc("relative error against the finest run")
+        .label_style(("sans-serif", 16))
+        .draw()?;
+    for (k, (name, pts)) in curves.iter().enumerate() {
+        let color = Palette99::pick(k).to_rgba();
+        let mut pts = pts.clone();
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        chart
+            .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?
+            .label(name.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+        chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, color.filled())))?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
