@@ -1,1 +1,17 @@
+//! pfrac-sweep: campaigns. A campaign file ([`campaign`]) expands into jobs ([`job`]) whose
+//! identity is a content hash; the [`store`] (SQLite) keeps them, their results and tip series;
+//! the [`runner`] runs them concurrently and survives being killed; [`query`] and [`diagram`]
+//! read the results back. No clap, no plotting: those are the CLI's.
 
+pub mod campaign;
+pub mod diagram;
+pub mod job;
+pub mod query;
+pub mod runner;
+pub mod store;
+
+pub use campaign::{Axis, Campaign, CampaignError};
+pub use diagram::{DiagramPoint, Panel, PhaseDiagram, PointClass, Resolution};
+pub use job::{expand, Expansion, Job, JobKey};
+pub use runner::{Event, Runner, RunnerConfig, Split, Summary};
+pub use store::{Counts, JobStatus, Owner, QueryRow, Registration, Store, StoreError};

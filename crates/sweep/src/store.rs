@@ -1,0 +1,1156 @@
+//! The store: one SQLite file (WAL, busy timeout) holding campaigns, jobs, results and tip series,
+//! shared safely by any number of `pfrac sweep` processes. The schema is `migrations/` at the top
+//! of the repository, applied on open. A file that is not a pfrac store is refused before anything
+//! is written to it.
+//!
+//! Invariants: a job is claimed by one atomic `UPDATE … RETURNING`; its result and its final status
+//! are written in one transaction (so a SIGKILL leaves either both or neither); `results.job_id` is
+//! the primary key, so a job can never hold two results.
+
+use crate::campaign::Campaign;
+use crate::job::{toml_to_json, Job};
+use pfrac_solver::{RunResult, SOLVER_VERSION};
+use serde_json::{json, Value};
+use sqlx::sqlite::{
+    SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous,
+};
+use sqlx::{Connection, Row};
+use std::collections::{BTreeMap, HashSet};
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use thiserror::Error;
+
+/// `PRAGMA application_id` of a pfrac store: "pfrc".
+pub const APPLICATION_ID: i32 = 0x7066_7263;
+/// The store format this build writes (`meta.format_version`).
+pub const FORMAT_VERSION: u32 = 1;
+/// How long a writer waits for another process's transaction before giving up.
+pub const BUSY_TIMEOUT: Duration = Duration::from_secs(60);
+
+static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("../../migrations");
+
+const NOW: &str = "strftime('%Y-%m-%dT%H:%M:%fZ', 'now')";
+
+/// Why the store refused or failed.
+#[derive(Debug, Error)]
+pub enum StoreError {
+    #[error("{path}: not a pfrac store ({why}); the file was left as it is")]
+    Foreign { path: PathBuf, why: String },
+    #[error("{path}: the database is damaged ({why}); the file was left as it is")]
+    Corrupt { path: PathBuf, why: String },
+    #[error("{path}: {why}")]
+    Io { path: PathBuf, why: String },
+    #[error("{path}: {context}: {source}")]
+    Db {
+        path: PathBuf,
+        context: &'static str,
+        source: sqlx::Error,
+    },
+    #[error("{path}: this store was written by a newer pfrac ({why})")]
+    TooNew { path: PathBuf, why: String },
+    #[error("no campaign `{name}` in {path}{hint}")]
+    NoCampaign {
+        path: PathBuf,
+        name: String,
+        hint: String,
+    },
+    #[error(
+        "campaign `{name}` in {path} was registered from a different file; its old results would \
+         be mixed with the new ones. What changed:\n{}\n\
+         Extending an axis (adding points) is allowed; anything else needs a new `name` \
+         (or another --db).",
+        changes.iter().map(|c| format!("  - {c}")).collect::<Vec<_>>().join("\n")
+    )]
+    CampaignChanged {
+        path: PathBuf,
+        name: String,
+        changes: Vec<String>,
+    },
+}
+
+/// Where a job stands. Stored as its kebab-case string.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum JobStatus {
+    /// Not started yet.
+    Pending,
+    /// Claimed by a live process.
+    Running,
+    /// Stopped from outside, or its process died: run again on resume.
+    Interrupted,
+    /// Finished with a result whose status is `completed`.
+    Completed,
+    /// Finished with a result whose status is `diverged`: deterministic, never retried.
+    Diverged,
+    /// The run failed as a computation (panic, I/O); retried up to a limit.
+    Failed,
+}
+
+impl JobStatus {
+    pub const ALL: [JobStatus; 6] = [
+        JobStatus::Pending,
+        JobStatus::Running,
+        JobStatus::Interrupted,
+        JobStatus::Completed,
+        JobStatus::Diverged,
+        JobStatus::Failed,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobStatus::Pending => "pending",
+            JobStatus::Running => "running",
+            JobStatus::Interrupted => "interrupted",
+            JobStatus::Completed => "completed",
+            JobStatus::Diverged => "diverged",
+            JobStatus::Failed => "failed",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<JobStatus> {
+        JobStatus::ALL.into_iter().find(|j| j.as_str() == s)
+    }
+
+    /// Has a result row and will not run again.
+    pub fn is_final(self) -> bool {
+        match self {
+            JobStatus::Completed | JobStatus::Diverged => true,
+            JobStatus::Pending
+            | JobStatus::Running
+            | JobStatus::Interrupted
+            | JobStatus::Failed => false,
+        }
+    }
+}
+
+/// The process that runs jobs: written into `jobs.owner` so others can tell whether it is alive.
+#[derive(Clone, Debug)]
+pub struct Owner {
+    pub id: String,
+    pub host: String,
+    pub pid: u32,
+}
+
+impl Owner {
+    /// This process.
+    pub fn this_process() -> Owner {
+        let host = hostname();
+        let pid = std::process::id();
+        let nonce = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map(|d| d.as_nanos())
+            .unwrap_or(0);
+        Owner {
+            id: format!("{host}:{pid}:{nonce:x}"),
+            host,
+            pid,
+        }
+    }
+}
+
+/// The host name (from the kernel; `unknown` where there is none).
+pub fn hostname() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Whether a process of this host is alive (a zombie counts as dead).
+pub fn pid_alive(pid: u32) -> bool {
+    use nix::errno::Errno;
+    use nix::sys::signal::kill;
+    use nix::unistd::Pid;
+    let Ok(raw) = i32::try_from(pid) else {
+        return false;
+    };
+    if raw <= 0 {
+        return false;
+    }
+    match kill(Pid::from_raw(raw), None) {
+        Ok(()) => {}
+        Err(Errno::ESRCH) => return false,
+        Err(_) => return true,
+    }
+    // A killed child that its parent has not reaped yet still answers kill(0).
+    match std::fs::read_to_string(format!("/proc/{raw}/stat")) {
+        Ok(stat) => stat
+            .rsplit_once(')')
+            .map(|(_, rest)| !rest.trim_start().starts_with('Z'))
+            .unwrap_or(true),
+        Err(_) => true,
+    }
+}
+
+/// Unix seconds now.
+pub fn unix_now() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
+}
+
+/// A campaign as stored.
+#[derive(Clone, Debug)]
+pub struct CampaignRow {
+    pub id: i64,
+    pub name: String,
+    pub source_path: String,
+    pub solver_version: String,
+    pub created_at: String,
+    pub updated_at: String,
+}
+
+/// What registering a campaign file did.
+#[derive(Clone, Debug)]
+pub struct Registration {
+    pub campaign_id: i64,
+    pub created: bool,
+    /// Jobs added now (all of them for a new campaign; new points of an extended axis otherwise).
+    pub added: usize,
+    pub total: usize,
+    /// What differs from the stored spec (empty when unchanged or new).
+    pub changes: Vec<String>,
+}
+
+/// A job handed to a runner.
+#[derive(Clone, Debug)]
+pub struct Claimed {
+    pub id: i64,
+    pub key: String,
+    pub params: Value,
+    pub scene_json: String,
+    pub attempts: i64,
+}
+
+impl Claimed {
+    /// `w_over_gamma0=1.5 e_c=0.02 material=nh`.
+    pub fn label(&self) -> String {
+        match &self.params {
+            Value::Object(m) if !m.is_empty() => m
+                .iter()
+                .map(|(k, v)| match v {
+                    Value::String(s) => format!("{k}={s}"),
+                    other => format!("{k}={other}"),
+                })
+                .collect::<Vec<_>>()
+                .join(" "),
+            _ => "(the base scene)".into(),
+        }
+    }
+}
+
+/// How a claimed job ended, as the runner reports it.
+pub enum Finish<'a> {
+    /// A result (completed or diverged) and its tip log as CSV.
+    Result {
+        result: &'a RunResult,
+        tips_csv: &'a str,
+        threads: usize,
+    },
+    /// Stopped from outside: no result, run again later.
+    Interrupted,
+    /// An execution failure (panic, error): no result, retried up to the limit.
+    Failed(String),
+}
+
+/// Counts of one campaign, by job status and by outcome.
+#[derive(Clone, Debug, Default)]
+pub struct Counts {
+    pub by_status: BTreeMap<JobStatus, i64>,
+    /// Outcome of finished jobs; `None` is "unclassified" (the classifier gave null).
+    pub by_outcome: BTreeMap<Option<String>, i64>,
+    /// Running jobs with their owner process and heartbeat age in seconds.
+    pub running: Vec<(String, String, f64)>,
+}
+
+impl Counts {
+    pub fn get(&self, s: JobStatus) -> i64 {
+        self.by_status.get(&s).copied().unwrap_or(0)
+    }
+    pub fn total(&self) -> i64 {
+        self.by_status.values().sum()
+    }
+}
+
+/// One job with its parameters and, where finished, its observables (see [`Store::rows`]).
+pub type QueryRow = Vec<(String, Value)>;
+
+/// The store, a handle to a pool of connections to one file. Cheap to clone.
+#[derive(Clone, Debug)]
+pub struct Store {
+    pool: SqlitePool,
+    path: PathBuf,
+}
+
+impl Store {
+    /// Opens a store, creating it if the file does not exist. An existing file must be a pfrac
+    /// store (application_id and meta table) and pass SQLite's quick check, or it is refused and
+    /// left untouched.
+    pub async fn open(path: &Path) -> Result<Store, StoreError> {
+        Store::open_with(path, true).await
+    }
+
+    /// Opens an existing store; a missing file is an error (for read-only commands).
+    pub async fn open_existing(path: &Path) -> Result<Store, StoreError> {
+        Store::open_with(path, false).await
+    }
+
+    async fn open_with(path: &Path, create: bool) -> Result<Store, StoreError> {
+        let exists = match std::fs::metadata(path) {
+            Ok(m) if m.is_dir() => {
+                return Err(StoreError::Io {
+                    path: path.into(),
+                    why: "is a directory".into(),
+                })
+            }
+            Ok(m) => m.len() > 0,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => false,
+            Err(e) => {
+                return Err(StoreError::Io {
+                    path: path.into(),
+                    why: e.to_string(),
+                })
+            }
+        };
+        if exists {
+            check_existing(path).await?;
+        } else if create {
+            create_new(path).await?;
+        } else {
+            return Err(StoreError::Io {
+                path: path.into(),
+                why: "no such store (run `pfrac sweep run` first, or give --db)".into(),
+            });
+        }
+        let opts = base_options(path)
+            .create_if_missing(false)
+            .journal_mode(SqliteJournalMode::Wal);
+        let pool = SqlitePoolOptions::new()
+            .max_connections(4)
+            .acquire_timeout(BUSY_TIMEOUT)
+            .connect_with(opts)
+            .await
+            .map_err(|source| StoreError::Db {
+                path: path.into(),
+                context: "open",
+                source,
+            })?;
+        let store = Store {
+            pool,
+            path: path.into(),
+        };
+        MIGRATOR.run(&store.pool).await.map_err(|e| match e {
+            sqlx::migrate::MigrateError::VersionMissing(v) => StoreError::TooNew {
+                path: path.into(),
+                why: format!("it has migration {v}, which this build does not know"),
+            },
+            other => StoreError::Io {
+                path: path.into(),
+                why: format!("applying the schema: {other}"),
+            },
+        })?;
+        Ok(store)
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    fn db(&self, context: &'static str) -> impl FnOnce(sqlx::Error) -> StoreError + '_ {
+        move |source| StoreError::Db {
+            path: self.path.clone(),
+            context,
+            source,
+        }
+    }
+
+    /// Closes the pool (checkpoints the WAL when this was the last connection).
+    pub async fn close(&self) {
+        self.pool.close().await;
+    }
+
+    /// Registers a campaign and its jobs. A new name inserts everything. An existing name must
+    /// describe a superset of the stored jobs (an extended axis): new points are added, nothing
+    /// else changes; any other edit is refused with what changed. With `must_exist` a new name is
+    /// refused (for `resume`).
+    pub async fn register(
+        &self,
+        campaign: &Campaign,
+        jobs: &[Job],
+        must_exist: bool,
+    ) -> Result<Registration, StoreError> {
+        let spec = spec_json(campaign);
+        let spec_text = spec.to_string();
+        let mut tx = self
+            .pool
+            .begin_with("BEGIN IMMEDIATE")
+            .await
+            .map_err(self.db("register"))?;
+        let existing =
+            sqlx::query("SELECT id, spec_json, solver_version FROM campaigns WHERE name = ?")
+                .bind(&campaign.name)
+                .fetch_optional(&mut *tx)
+                .await
+                .map_err(self.db("register"))?;
+        let (campaign_id, created, changes, new_jobs): (i64, bool, Vec<String>, Vec<&Job>) =
+            match existing {
+                None => {
+                    if must_exist {
+                        let names: Vec<String> =
+                            sqlx::query("SELECT name FROM campaigns ORDER BY name")
+                                .fetch_all(&mut *tx)
+                                .await
+                                .map_err(self.db("register"))?
+                                .iter()
+                                .map(|r| r.get::<String, _>(0))
+                                .collect();
+                        return Err(StoreError::NoCampaign {
+                            path: self.path.clone(),
+                            name: campaign.name.clone(),
+                            hint: if names.is_empty() {
+                                "; nothing to resume (use `pfrac sweep run`)".into()
+                            } else {
+                                format!(
+                                    " (it has: {}); use `pfrac sweep run` to start it",
+                                    names.join(", ")
+                                )
+                            },
+                        });
+                    }
+                    let id: i64 = sqlx::query(&format!(
+                        "INSERT INTO campaigns (name, source_path, source_text, spec_json, solver_version, created_at, updated_at) \
+                         VALUES (?, ?, ?, ?, ?, {NOW}, {NOW}) RETURNING id"
+                    ))
+                    .bind(&campaign.name)
+                    .bind(campaign.path.display().to_string())
+                    .bind(&campaign.text)
+                    .bind(&spec_text)
+                    .bind(SOLVER_VERSION)
+                    .fetch_one(&mut *tx)
+                    .await
+                    .map_err(self.db("register"))?
+                    .get(0);
+                    (id, true, Vec::new(), jobs.iter().collect())
+                }
+                Some(row) => {
+                    let id: i64 = row.get(0);
+                    let old_spec: Value =
+                        serde_json::from_str(&row.get::<String, _>(1)).unwrap_or(Value::Null);
+                    let old_solver: String = row.get(2);
+                    let old_keys: HashSet<String> =
+                        sqlx::query("SELECT key FROM jobs WHERE campaign_id = ?")
+                            .bind(id)
+                            .fetch_all(&mut *tx)
+                            .await
+                            .map_err(self.db("register"))?
+                            .iter()
+                            .map(|r| r.get::<String, _>(0))
+                            .collect();
+                    let new_keys: HashSet<&str> = jobs.iter().map(|j| j.key.0.as_str()).collect();
+                    let lost = old_keys
+                        .iter()
+                        .filter(|k| !new_keys.contains(k.as_str()))
+                        .count();
+                    let mut changes = spec_changes(&old_spec, &spec);
+                    if old_solver != SOLVER_VERSION {
+                        changes
+                            .insert(0, format!("solver version {old_solver} → {SOLVER_VERSION}"));
+                    }
+                    if lost > 0 {
+                        changes.push(format!(
+                            "{lost} of its {} stored jobs are not in the file any more",
+                            old_keys.len()
+                        ));
+                        return Err(StoreError::CampaignChanged {
+                            path: self.path.clone(),
+                            name: campaign.name.clone(),
+                            changes,
+                        });
+                    }
+                    let new_jobs: Vec<&Job> = jobs
+                        .iter()
+                        .filter(|j| !old_keys.contains(&j.key.0))
+                        .collect();
+                    if !new_jobs.is_empty() || !changes.is_empty() {
+                        sqlx::query(&format!(
+                            "UPDATE campaigns SET source_path = ?, source_text = ?, spec_json = ?, updated_at = {NOW} WHERE id = ?"
+                        ))
+                        .bind(campaign.path.display().to_string())
+                        .bind(&campaign.text)
+                        .bind(&spec_text)
+                        .bind(id)
+                        .execute(&mut *tx)
+                        .await
+                        .map_err(self.db("register"))?;
+                    }
+                    (id, false, changes, new_jobs)
+                }
+            };
+        let base_ordinal: i64 =
+            sqlx::query("SELECT COALESCE(MAX(ordinal) + 1, 0) FROM jobs WHERE campaign_id = ?")
+                .bind(campaign_id)
+                .fetch_one(&mut *tx)
+                .await
+                .map_err(self.db("register"))?
+                .get(0);
+        let insert = format!(
+            "INSERT INTO jobs (campaign_id, key, ordinal, params_json, scene_json, material, e_c, \
+             gamma0_over_mu_xi, w_over_gamma0, beta, seed, t_end, h, dt_factor, lx, ly, \
+             solver_version, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, {NOW})"
+        );
+        for (i, j) in new_jobs.iter().enumerate() {
+            let s = &j.scene;
+            sqlx::query(&insert)
+                .bind(campaign_id)
+                .bind(&j.key.0)
+                .bind(base_ordinal + i as i64)
+                .bind(j.point_json().to_string())
+                .bind(s.canonical_json())
+                .bind(s.material.name())
+                .bind(s.e_c)
+                .bind(s.gamma0())
+                .bind(s.w_over_gamma0)
+                .bind(s.beta)
+                .bind(s.seed as i64)
+                .bind(s.t_end)
+                .bind(s.h)
+                .bind(s.dt_factor)
+                .bind(s.lx)
+                .bind(s.ly)
+                .bind(SOLVER_VERSION)
+                .execute(&mut *tx)
+                .await
+                .map_err(self.db("register"))?;
+        }
+        tx.commit().await.map_err(self.db("register"))?;
+        let total: i64 = sqlx::query("SELECT COUNT(*) FROM jobs WHERE campaign_id = ?")
+            .bind(campaign_id)
+            .fetch_one(&self.pool)
+            .await
+            .map_err(self.db("register"))?
+            .get(0);
+        Ok(Registration {
+            campaign_id,
+            created,
+            added: new_jobs.len(),
+            total: total as usize,
+            changes,
+        })
+    }
+
+    /// Marks `running` jobs of processes that are gone as `interrupted`: same host and a dead pid,
+    /// or a heartbeat older than `stale_after` (another host, or a hung process). A live process's
+    /// jobs are left alone. Returns how many were reclaimed.
+    pub async fn reclaim(
+        &self,
+        campaign_id: i64,
+        me: &Owner,
+        stale_after: Duration,
+    ) -> Result<usize, StoreError> {
+        let rows = sqlx::query(
+            "SELECT id, owner, host, pid, heartbeat FROM jobs WHERE campaign_id = ? AND status = 'running'",
+        )
+        .bind(campaign_id)
+        .fetch_all(&self.pool)
+        .await
+        .map_err(self.db("reclaim"))?;
+        let now = unix_now();
+        let mut n = 0;
+        for r in rows {
+            let id: i64 = r.get(0);
+            let owner: Option<String> = r.get(1);
+            let host: Option<String> = r.get(2);
+            let pid: Option<i64> = r.get(3);
+            let hb: Option<f64> = r.get(4);
+            if owner.as_deref() == Some(me.id.as_str()) {
+                continue;
+            }
+            let stale = hb
+                .map(|h| now - h > stale_after.as_secs_f64())
+                .unwrap_or(true);
+            let dead_here = host.as_deref() == Some(me.host.as_str())
+                && pid
+                    .map(|p| p as u32 == me.pid || !pid_alive(p as u32))
+                    .unwrap_or(true);
+            if !(stale || dead_here) {
+                continue;
+            }
+            let why = if dead_here {
+                format!(
+                    "its process {} on {} is gone",
+                    pid.unwrap_or(0),
+                    host.as_deref().unwrap_or("?")
+                )
+            } else {
+                format!(
+                    "no heartbeat from {} for {:.0} s",
+                    owner.as_deref().unwrap_or("?"),
+                    hb.map(|h| now - h).unwrap_or(f64::INFINITY)
+                )
+            };
+            // Compare-and-set on the owner: only this row, only if nobody else took it meanwhile.
+            let done = sqlx::query(
+                "UPDATE jobs SET status = 'interrupted', owner = NULL, last_error = ? \
+                 WHERE id = ? AND status = 'running' AND owner IS ?",
+            )
+            .bind(format!("reclaimed: {why}"))
+            .bind(id)
+            .bind(&owner)
+            .execute(&self.pool)
+            .await
+            .map_err(self.db("reclaim"))?;
+            n += done.rows_affected() as usize;
+        }
+        Ok(n)
+    }
+
+    /// Claims the next runnable job (pending or interrupted first, then failed ones with fewer than
+    /// `max_failures` failures), atomically: two processes never get the same job.
+    pub async fn claim(
+        &self,
+        campaign_id: i64,
+        me: &Owner,
+        max_failures: u32,
+    ) -> Result<Option<Claimed>, StoreError> {
+        let row = sqlx::query(&format!(
+            "UPDATE jobs SET status = 'running', owner = ?, host = ?, pid = ?, heartbeat = ?, \
+             attempts = attempts + 1, started_at = {NOW}, finished_at = NULL \
+             WHERE id = (SELECT id FROM jobs WHERE campaign_id = ? AND \
+                 (status IN ('pending', 'interrupted') OR (status = 'failed' AND failures < ?)) \
+                 ORDER BY status = 'failed', ordinal LIMIT 1) \
+             RETURNING id, key, params_json, scene_json, attempts"
+        ))
+        .bind(&me.id)
+        .bind(&me.host)
+        .bind(me.pid as i64)
+        .bind(unix_now())
+        .bind(campaign_id)
+        .bind(max_failures as i64)
+        .fetch_optional(&self.pool)
+        .await
+        .map_err(self.db("claim"))?;
+        Ok(row.map(|r| Claimed {
+            id: r.get(0),
+            key: r.get(1),
+            params: serde_json::from_str(&r.get::<String, _>(2)).unwrap_or(Value::Null),
+            scene_json: r.get(3),
+            attempts: r.get(4),
+        }))
+    }
+
+    /// Refreshes the heartbeat of every job this process runs.
+    pub async fn heartbeat(&self, me: &Owner) -> Result<(), StoreError> {
+        sqlx::query("UPDATE jobs SET heartbeat = ? WHERE owner = ? AND status = 'running'")
+            .bind(unix_now())
+            .bind(&me.id)
+            .execute(&self.pool)
+            .await
+            .map_err(self.db("heartbeat"))?;
+        Ok(())
+    }
+
+    /// Records how a claimed job ended: the result row, the tip series and the final status in one
+    /// transaction. Returns false (and writes nothing) if the job is no longer ours (it was
+    /// reclaimed after a lost heartbeat).
+    pub async fn finish(
+        &self,
+        job_id: i64,
+        me: &Owner,
+        how: Finish<'_>,
+    ) -> Result<bool, StoreError> {
+        let mut tx = self
+            .pool
+            .begin_with("BEGIN IMMEDIATE")
+            .await
+            .map_err(self.db("finish"))?;
+        let (status, error, failed) = match &how {
+            Finish::Result { result, .. } => (
+                match result.status {
+                    pfrac_solver::Status::Completed => JobStatus::Completed,
+                    pfrac_solver::Status::Diverged => JobStatus::Diverged,
+                    pfrac_solver::Status::Interrupted => JobStatus::Interrupted,
+                },
+                None,
+                0,
+            ),
+            Finish::Interrupted => (JobStatus::Interrupted, None, 0),
+            Finish::Failed(msg) => (JobStatus::Failed, Some(msg.clone()), 1),
+        };
+        let upd = sqlx::query(&format!(
+            "UPDATE jobs SET status = ?, owner = NULL, heartbeat = NULL, last_error = ?, \
+             failures = failures + ?, finished_at = CASE WHEN ? THEN {NOW} ELSE NULL END \
+             WHERE id = ? AND owner = ? AND status = 'running'"
+        ))
+        .bind(status.as_str())
+        .bind(&error)
+        .bind(failed)
+        .bind(status.is_final())
+        .bind(job_id)
+        .bind(&me.id)
+        .execute(&mut *tx)
+        .await
+        .map_err(self.db("finish"))?;
+        if upd.rows_affected() != 1 {
+            tx.rollback().await.map_err(self.db("finish"))?;
+            return Ok(false);
+        }
+        if let Finish::Result {
+            result,
+            tips_csv,
+            threads,
+        } = how
+        {
+            if status.is_final() {
+                let o = &result.observables;
+                sqlx::query(&format!(
+                    "INSERT INTO results (job_id, status, outcome, split_kind, reason, v_steady, v_onset, \
+                     wavelength, amplitude, periods, ell_05, ell_03, gamma_measured, distance, steps, \
+                     cells, wall_seconds, eps0, x_tip, y_tip, t_final, host, threads, result_json, finished_at) \
+                     VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, {NOW})"
+                ))
+                .bind(job_id)
+                .bind(result.status.as_str())
+                .bind(&o.outcome)
+                .bind(&o.split_kind)
+                .bind(&result.reason)
+                .bind(o.v_steady)
+                .bind(o.v_onset)
+                .bind(o.wavelength)
+                .bind(o.amplitude)
+                .bind(o.periods)
+                .bind(o.ell_05)
+                .bind(o.ell_03)
+                .bind(o.gamma_measured)
+                .bind(o.distance)
+                .bind(result.steps as i64)
+                .bind(result.cells as i64)
+                .bind(result.wall_seconds)
+                .bind(result.eps0)
+                .bind(result.x_tip)
+                .bind(result.y_tip)
+                .bind(result.t_final)
+                .bind(&me.host)
+                .bind(threads as i64)
+                .bind(serde_json::to_string(result).expect("a result serialises"))
+                .execute(&mut *tx)
+                .await
+                .map_err(self.db("finish"))?;
+                sqlx::query("INSERT INTO tip_series (job_id, csv) VALUES (?, ?)")
+                    .bind(job_id)
+                    .bind(tips_csv)
+                    .execute(&mut *tx)
+                    .await
+                    .map_err(self.db("finish"))?;
+            }
+        }
+        tx.commit().await.map_err(self.db("finish"))?;
+        Ok(true)
+    }
+
+    /// Every campaign, by name.
+    pub async fn campaigns(&self) -> Result<Vec<CampaignRow>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT id, name, source_path, solver_version, created_at, updated_at FROM campaigns ORDER BY name",
+        )
+        .fetch_all(&self.pool)
+        .await
+        .map_err(self.db("campaigns"))?;
+        Ok(rows
+            .iter()
+            .map(|r| CampaignRow {
+                id: r.get(0),
+                name: r.get(1),
+                source_path: r.get(2),
+                solver_version: r.get(3),
+                created_at: r.get(4),
+                updated_at: r.get(5),
+            })
+            .collect())
+    }
+
+    /// The campaign called `name`.
+    pub async fn campaign(&self, name: &str) -> Result<CampaignRow, StoreError> {
+        let all = self.campaigns().await?;
+        let names: Vec<String> = all.iter().map(|c| c.name.clone()).collect();
+        all.into_iter()
+            .find(|c| c.name == name)
+            .ok_or_else(|| StoreError::NoCampaign {
+                path: self.path.clone(),
+                name: name.into(),
+                hint: if names.is_empty() {
+                    " (it holds no campaigns)".into()
+                } else {
+                    format!(" (it has: {})", names.join(", "))
+                },
+            })
+    }
+
+    /// Counts by status and outcome.
+    pub async fn counts(&self, campaign_id: i64) -> Result<Counts, StoreError> {
+        let mut c = Counts::default();
+        for r in
+            sqlx::query("SELECT status, COUNT(*) FROM jobs WHERE campaign_id = ? GROUP BY status")
+                .bind(campaign_id)
+                .fetch_all(&self.pool)
+                .await
+                .map_err(self.db("status"))?
+        {
+            if let Some(s) = JobStatus::parse(&r.get::<String, _>(0)) {
+                c.by_status.insert(s, r.get(1));
+            }
+        }
+        for r in sqlx::query(
+            "SELECT r.outcome, COUNT(*) FROM results r JOIN jobs j ON j.id = r.job_id \
+             WHERE j.campaign_id = ? AND r.status = 'completed' GROUP BY r.outcome",
+        )
+        .bind(campaign_id)
+        .fetch_all(&self.pool)
+        .await
+        .map_err(self.db("status"))?
+        {
+            c.by_outcome.insert(r.get(0), r.get(1));
+        }
+        let now = unix_now();
+        for r in sqlx::query(
+            "SELECT params_json, owner, heartbeat FROM jobs WHERE campaign_id = ? AND status = 'running' ORDER BY ordinal",
+        )
+        .bind(campaign_id)
+        .fetch_all(&self.pool)
+        .await
+        .map_err(self.db("status"))?
+        {
+            let hb: Option<f64> = r.get(2);
+            c.running.push((
+                r.get(0),
+                r.get::<Option<String>, _>(1).unwrap_or_default(),
+                hb.map(|h| now - h).unwrap_or(f64::NAN),
+            ));
+        }
+        Ok(c)
+    }
+
+    /// One row per job of `campaign` (all campaigns with `None`), in run order: who and where
+    /// (`campaign`, `job`, `job_status`, `attempts`, ...), the scene keys (dotted for nested
+    /// tables: `observe.tip_every`), `gamma0_over_mu_xi`, then every `result.json` field of a
+    /// finished job. A scene key that a result field shares (`dt`, `schema_version`) is kept as
+    /// `scene.<key>`.
+    pub async fn rows(&self, campaign: Option<&str>) -> Result<Vec<QueryRow>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT c.name, j.key, j.status, j.attempts, j.failures, j.host, j.started_at, j.finished_at, \
+             j.last_error, j.params_json, j.scene_json, j.gamma0_over_mu_xi, r.result_json \
+             FROM jobs j JOIN campaigns c ON c.id = j.campaign_id LEFT JOIN results r ON r.job_id = j.id \
+             WHERE (?1 IS NULL OR c.name = ?1) ORDER BY c.name, j.ordinal",
+        )
+        .bind(campaign)
+        .fetch_all(&self.pool)
+        .await
+        .map_err(self.db("query"))?;
+        let mut out = Vec::with_capacity(rows.len());
+        for r in rows {
+            let mut row: QueryRow = vec![
+                ("campaign".into(), Value::String(r.get(0))),
+                ("job".into(), Value::String(r.get(1))),
+                ("job_status".into(), Value::String(r.get(2))),
+                ("attempts".into(), json!(r.get::<i64, _>(3))),
+                ("failures".into(), json!(r.get::<i64, _>(4))),
+                ("host".into(), json!(r.get::<Option<String>, _>(5))),
+                ("started_at".into(), json!(r.get::<Option<String>, _>(6))),
+                ("finished_at".into(), json!(r.get::<Option<String>, _>(7))),
+                ("last_error".into(), json!(r.get::<Option<String>, _>(8))),
+            ];
+            let params: Value = serde_json::from_str(&r.get::<String, _>(9)).unwrap_or(Value::Null);
+            row.push(("params".into(), params));
+            let scene: Value = serde_json::from_str(&r.get::<String, _>(10)).unwrap_or(Value::Null);
+            let mut scene_flat = Vec::new();
+            flatten("", &scene, &mut scene_flat);
+            let result: Option<Value> = r
+                .get::<Option<String>, _>(12)
+                .and_then(|s| serde_json::from_str(&s).ok());
+            let result_keys: HashSet<String> = match &result {
+                Some(Value::Object(m)) => m.keys().cloned().collect(),
+                _ => HashSet::new(),
+            };
+            for (k, v) in scene_flat {
+                if result_keys.contains(&k) {
+                    row.push((format!("scene.{k}"), v));
+                } else {
+                    row.push((k, v));
+                }
+            }
+            row.push(("gamma0_over_mu_xi".into(), json!(r.get::<f64, _>(11))));
+            if let Some(Value::Object(m)) = result {
+                for (k, v) in m {
+                    row.push((k, v));
+                }
+            }
+            out.push(row);
+        }
+        Ok(out)
+    }
+
+    /// The tip log (tip.csv text) of a finished job.
+    pub async fn tip_csv(&self, job_key: &str) -> Result<Option<String>, StoreError> {
+        let r = sqlx::query(
+            "SELECT t.csv FROM tip_series t JOIN jobs j ON j.id = t.job_id WHERE j.key = ? LIMIT 1",
+        )
+        .bind(job_key)
+        .fetch_optional(&self.pool)
+        .await
+        .map_err(self.db("tips"))?;
+        Ok(r.map(|r| r.get(0)))
+    }
+}
+
+/// Nested objects become dotted keys: {"observe": {"tip_every": 10}} → observe.tip_every.
+fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {
+    match v {
+        Value::Object(m) => {
+            for (k, v) in m {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                flatten(&key, v, out);
+            }
+        }
+        other => out.push((prefix.to_string(), other.clone())),
+    }
+}
+
+/// What the store keeps of a campaign file to say later what was edited.
+fn spec_json(c: &Campaign) -> Value {
+    let axes: serde_json::Map<String, Value> = c
+        .axes
+        .iter()
+        .map(|a| {
+            (
+                a.key.clone(),
+                Value::Array(a.values.iter().map(toml_to_json).collect()),
+            )
+        })
+        .collect();
+    json!({
+        "base": toml_to_json(&toml::Value::Table(c.base.clone())),
+        "axes": axes,
+    })
+}
+
+/// Human-readable differences between two stored specs.
+fn spec_changes(old: &Value, new: &Value) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut ob = Vec::new();
+    let mut nb = Vec::new();
+    flatten("", &old["base"], &mut ob);
+    flatten("", &new["base"], &mut nb);
+    let ob: BTreeMap<String, Value> = ob.into_iter().filter(|(k, _)| !k.is_empty()).collect();
+    let nb: BTreeMap<String, Value> = nb.into_iter().filter(|(k, _)| !k.is_empty()).collect();
+    let same = |a: &Value, b: &Value| match (a.as_f64(), b.as_f64()) {
+        (Some(x), Some(y)) => x == y,
+        _ => a == b,
+    };
+    for (k, v) in &ob {
+        match nb.get(k) {
+            None => out.push(format!("scene: {k} = {v} removed")),
+            Some(w) if !same(v, w) => out.push(format!("scene: {k} = {v} → {w}")),
+            Some(_) => {}
+        }
+    }
+    for (k, w) in &nb {
+        if !ob.contains_key(k) {
+            out.push(format!("scene: {k} = {w} added"));
+        }
+    }
+    let empty = serde_json::Map::new();
+    let oa = old["axes"].as_object().unwrap_or(&empty);
+    let na = new["axes"].as_object().unwrap_or(&empty);
+    let list = |v: &[&Value]| {
+        v.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    for (k, v) in oa {
+        let ov: Vec<&Value> = v.as_array().map(|a| a.iter().collect()).unwrap_or_default();
+        match na.get(k) {
+            None => out.push(format!("axis {k} removed (was [{}])", list(&ov))),
+            Some(w) => {
+                let nv: Vec<&Value> = w.as_array().map(|a| a.iter().collect()).unwrap_or_default();
+                let added: Vec<&Value> = nv
+                    .iter()
+                    .copied()
+                    .filter(|x| !ov.iter().any(|y| same(x, y)))
+                    .collect();
+                let removed: Vec<&Value> = ov
+                    .iter()
+                    .copied()
+                    .filter(|x| !nv.iter().any(|y| same(x, y)))
+                    .collect();
+                if !added.is_empty() {
+                    out.push(format!("axis {k}: added [{}]", list(&added)));
+                }
+                if !removed.is_empty() {
+                    out.push(format!("axis {k}: removed [{}]", list(&removed)));
+                }
+            }
+        }
+    }
+    for (k, w) in na {
+        if !oa.contains_key(k) {
+            let nv: Vec<&Value> = w.as_array().map(|a| a.iter().collect()).unwrap_or_default();
+            out.push(format!("axis {k} added ([{}])", list(&nv)));
+        }
+    }
+    out
+}
+
+fn base_options(path: &Path) -> SqliteConnectOptions {
+    SqliteConnectOptions::new()
+        .filename(path)
+        .busy_timeout(BUSY_TIMEOUT)
+        .synchronous(SqliteSynchronous::Normal)
+        .foreign_keys(true)
+}
+
+/// Refuses a file that is not a healthy pfrac store, without writing to it.
+async fn check_existing(path: &Path) -> Result<(), StoreError> {
+    let foreign = |why: String| StoreError::Foreign {
+        path: path.into(),
+        why,
+    };
+    let mut head = [0u8; 100];
+    {
+        use std::io::Read;
+        let mut f = std::fs::File::open(path).map_err(|e| StoreError::Io {
+            path: path.into(),
+            why: e.to_string(),
+        })?;
+        let mut got = 0;
+        while got < head.len() {
+            match f.read(&mut head[got..]) {
+                Ok(0) => break,
+                Ok(n) => got += n,
+                Err(e) => {
+                    return Err(StoreError::Io {
+                        path: path.into(),
+                        why: e.to_string(),
+                    })
+                }
+            }
+        }
+        if got < 100 || &head[..16] != b"SQLite format 3\0" {
+            return Err(foreign("not an SQLite database".into()));
+        }
+    }
+    let app_id = i32::from_be_bytes([head[68], head[69], head[70], head[71]]);
+    if app_id != APPLICATION_ID {
+        return Err(foreign(if app_id == 0 {
+            "an SQLite database without pfrac's application_id; another program's".into()
+        } else {
+            format!("an SQLite database of another program (application_id {app_id:#x})")
+        }));
+    }
+    let opts = base_options(path).read_only(true).create_if_missing(false);
+    let mut conn = sqlx::SqliteConnection::connect_with(&opts)
+        .await
+        .map_err(|e| StoreError::Corrupt {
+            path: path.into(),
+            why: e.to_string(),
+        })?;
+    let check: Result<String, sqlx::Error> = sqlx::query("PRAGMA quick_check(1)")
+        .fetch_one(&mut conn)
+        .await
+        .map(|r| r.get(0));
+    match check {
+        Ok(s) if s == "ok" => {}
+        Ok(s) => {
+            return Err(StoreError::Corrupt {
+                path: path.into(),
+                why: s,
+            })
+        }
+        Err(e) => {
+            return Err(StoreError::Corrupt {
+                path: path.into(),
+                why: e.to_string(),
+            })
+        }
+    }
+    let meta: Result<Option<String>, sqlx::Error> =
+        sqlx::query("SELECT value FROM meta WHERE key = 'format_version'")
+            .fetch_optional(&mut conn)
+            .await
+            .map(|r| r.map(|r| r.get(0)));
+    let _ = conn.close().await;
+    match meta {
+        Ok(Some(v)) => match v.parse::<u32>() {
+            Ok(n) if n <= FORMAT_VERSION => Ok(()),
+            _ => Err(StoreError::TooNew {
+                path: path.into(),
+                why: format!("format_version {v}; this build reads up to {FORMAT_VERSION}"),
+            }),
+        },
+        Ok(None) | Err(_) => Err(foreign("pfrac's application_id but no meta table".into())),
+    }
+}
+
+/// Creates a store at a temporary name beside `path`, then links it into place only if nothing
+/// is there yet: two processes creating the same store at once end up sharing one.
+async fn create_new(path: &Path) -> Result<(), StoreError> {
+    let io = |why: String| StoreError::Io {
+        path: path.into(),
+        why,
+    };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| io(e.to_string()))?;
+    }
+    let tmp = path.with_file_name(format!(
+        ".{}.new-{}",
+        path.file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        std::process::id()
+    ));
+    let _ = std::fs::remove_file(&tmp);
+    {
+        let opts = base_options(&tmp)
+            .create_if_missing(true)
+            .journal_mode(SqliteJournalMode::Delete);
+        let mut conn = sqlx::SqliteConnection::connect_with(&opts)
+            .await
+            .map_err(|e| io(format!("creating: {e}")))?;
+        sqlx::query(&format!("PRAGMA application_id = {APPLICATION_ID}"))
+            .execute(&mut conn)
+            .await
+            .map_err(|e| io(format!("creating: {e}")))?;
+        MIGRATOR
+            .run(&mut conn)
+            .await
+            .map_err(|e| io(format!("creating: {e}")))?;
+        conn.close()
+            .await
+            .map_err(|e| io(format!("creating: {e}")))?;
+    }
+    let linked = std::fs::hard_link(&tmp, path);
+    let _ = std::fs::remove_file(&tmp);
+    match linked {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => check_existing(path).await,
+        Err(e) => Err(io(format!("creating: {e}"))),
+    }
+}
+
+impl FromStr for JobStatus {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        JobStatus::parse(s).ok_or_else(|| {
+            format!(
+                "unknown job status `{s}` (one of {})",
+                JobStatus::ALL.map(|j| j.as_str()).join(", ")
+            )
+        })
+    }
+}
