@@ -1,8 +1,11 @@
 //! The `pfrac` command: parses arguments, maps errors to exit codes (0 ok, 1 failure, 2 bad input),
 //! and hands each subcommand to its module.
 
+mod cmd_diagram;
 mod cmd_material;
+mod cmd_query;
 mod cmd_run;
+mod cmd_sweep;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -24,6 +27,13 @@ enum Command {
     /// Material laws: the uniaxial stress–strain curve (Fig. 1d).
     #[command(subcommand)]
     Material(cmd_material::MaterialCmd),
+    /// Campaigns: run, resume, status.
+    #[command(subcommand)]
+    Sweep(cmd_sweep::SweepCmd),
+    /// One row per job of the store, with its parameters and observables.
+    Query(cmd_query::QueryArgs),
+    /// The stability phase diagram of a campaign (Fig. 4), as SVG or PNG.
+    Diagram(cmd_diagram::DiagramArgs),
 }
 
 /// An error that is the user's input (exit code 2), not a failure of the run (exit code 1).
@@ -48,6 +58,9 @@ fn main() -> ExitCode {
     let r = match cli.command {
         Command::Run(a) => cmd_run::main(a),
         Command::Material(c) => cmd_material::main(c),
+        Command::Sweep(c) => cmd_sweep::main(c),
+        Command::Query(a) => cmd_query::main(a),
+        Command::Diagram(a) => cmd_diagram::main(a),
     };
     match r {
         Ok(code) => code,

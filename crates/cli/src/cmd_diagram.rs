@@ -1,0 +1,267 @@
+//! `pfrac diagram`: the stability phase diagram of a stored campaign (Fig. 4), W/Γ0 across and
+//! Γ0/μξ up, one panel per material: straight diamonds, oscillatory circles, tip-split squares,
+//! arrested, inconclusive and unclassified marked apart, failures in red. SVG or PNG by the file's
+//! extension. The font (DejaVu Sans, assets/) is compiled in, so no system fonts are needed.
+
+use crate::cmd_sweep::{campaign_name, store_error, DEFAULT_DB};
+use crate::BadInput;
+use clap::Args;
+use pfrac_sweep::{PhaseDiagram, PointClass, Store};
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// DejaVu Sans (Bitstream Vera licence, see assets/DejaVuSans-LICENSE).
+static FONT: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf");
+
+#[derive(Args)]
+pub struct DiagramArgs {
+    #[arg(long, default_value = DEFAULT_DB)]
+    db: PathBuf,
+    /// The campaign (a name or its file).
+    #[arg(long)]
+    campaign: String,
+    /// Output file: .svg or .png.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub fn main(a: DiagramArgs) -> anyhow::Result<ExitCode> {
+    let name = campaign_name(&a.campaign)?;
+    let ext = a
+        .out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if !matches!(ext.as_deref(), Some("svg") | Some("png")) {
+        return Err(BadInput(format!(
+            "--out {}: expected a .svg or .png file",
+            a.out.display()
+        ))
+        .into());
+    }
+    let rt = tokio::runtime::Runtime::new()?;
+    let rows = rt.block_on(async {
+        let store = Store::open_existing(&a.db).await.map_err(store_error)?;
+        store.campaign(&name).await.map_err(store_error)?;
+        let rows = store.rows(Some(&name)).await.map_err(store_error);
+        store.close().await;
+        rows
+    })?;
+    let diagram = PhaseDiagram::from_rows(&name, &rows);
+    render(&diagram, &a.out)?;
+    let counts: Vec<String> = diagram
+        .counts()
+        .iter()
+        .map(|(c, n)| format!("{} {n}", c.as_str()))
+        .collect();
+    eprintln!(
+        "{}: {} panels, {} points ({})",
+        a.out.display(),
+        diagram.panels.len(),
+        rows.len(),
+        counts.join(", ")
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Pixel size of one panel.
+const PANEL: (u32, u32) = (520, 480);
+
+/// Draws the diagram to `out` (.svg or .png).
+pub fn render(d: &PhaseDiagram, out: &Path) -> anyhow::Result<()> {
+    register_font();
+    let n = d.panels.len().max(1) as u32;
+    let size = (PANEL.0 * n, PANEL.1 + 40);
+    let is_png = out
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if is_png {
+        let root = BitMapBackend::new(out, size).into_drawing_area();
+        draw(d, &root)?;
+        root.present()?;
+    } else {
+        let root = SVGBackend::new(out, size).into_drawing_area();
+        draw(d, &root)?;
+        root.present()?;
+    }
+    Ok(())
+}
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // The bytes are a valid TTF compiled in; a failure here is a build defect.
+        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+            .map_err(|_| ())
+            .expect("the embedded DejaVu Sans is a valid font");
+    });
+}
+
+type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+fn draw<DB: DrawingBackend>(d: &PhaseDiagram, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let root = root.titled(
+        &format!("{}: stability phase diagram", d.campaign),
+        ("sans-serif", 22),
+    )?;
+    let all: Vec<_> = d.panels.iter().flat_map(|p| &p.points).collect();
+    let (x0, x1) = padded(all.iter().map(|p| p.physical.w_over_gamma0), 0.25);
+    let (y0, y1) = padded(all.iter().map(|p| p.physical.gamma0_over_mu_xi), 0.02);
+    let present: Vec<PointClass> = PointClass::ALL
+        .into_iter()
+        .filter(|c| all.iter().any(|p| p.class == *c))
+        .collect();
+    if d.panels.is_empty() {
+        root.draw(&Text::new(
+            "no jobs",
+            (40, 40),
+            ("sans-serif", 18).into_font(),
+        ))?;
+        return Ok(());
+    }
+    let areas = root.split_evenly((1, d.panels.len()));
+    for (i, (panel, area)) in d.panels.iter().zip(areas.iter()).enumerate() {
+        let letter = (b'a' + (i as u8 % 26)) as char;
+        let res: Vec<String> = {
+            let mut v: Vec<String> = panel
+                .points
+                .iter()
+                .map(|p| {
+                    let r = p.resolution;
+                    format!("h={} {}×{}", r.h, r.lx, r.ly)
+                })
+                .collect();
+            v.sort();
+            v.dedup();
+            v
+        };
+        let caption = if res.len() == 1 {
+            format!("({letter}) {} [{}]", panel.material, res[0])
+        } else {
+            format!("({letter}) {} [{} resolutions]", panel.material, res.len())
+        };
+        let mut chart = ChartBuilder::on(area)
+            .caption(caption, ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(56)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        chart
+            .configure_mesh()
+            .x_desc("W/Γ₀")
+            .y_desc("Γ₀/μξ")
+            .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 15))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        for class in &present {
+            let pts: Vec<(f64, f64)> = panel
+                .points
+                .iter()
+                .filter(|p| p.class == *class)
+                .map(|p| (p.physical.w_over_gamma0, p.physical.gamma0_over_mu_xi))
+                .collect();
+            draw_class(&mut chart, *class, pts, i == 0)?;
+        }
+        if i == 0 {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK.mix(0.4))
+                .label_font(("sans-serif", 13))
+                .draw()?;
+        }
+    }
+    Ok(())
+}
+
+/// The data range with a margin; a single value gets `pad` on each side.
+fn padded(vals: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
+    let (lo, hi) = vals
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let span = hi - lo;
+    if span <= 0.0 {
+        ((lo - pad).max(0.0), hi + pad)
+    } else {
+        ((lo - 0.08 * span).max(0.0), hi + 0.08 * span)
+    }
+}
+
+/// Draws one class's points and, on the first panel, its legend entry. The marker expression is
+/// pasted twice (data and pixel coordinates), as plotters' element types differ between the two.
+macro_rules! class_series {
+    ($chart:expr, $pts:expr, $label:expr, $legend:expr, |$at:ident| $mk:expr) => {{
+        let s = $chart.draw_series($pts.into_iter().map(|$at| $mk))?;
+        if $legend {
+            s.label($label).legend(move |$at| $mk);
+        }
+    }};
+}
+
+const R: i32 = 6;
+const BLUE: RGBColor = RGBColor(31, 119, 180);
+const GREEN: RGBColor = RGBColor(44, 160, 44);
+const PURPLE: RGBColor = RGBColor(148, 103, 189);
+const GREY: RGBColor = RGBColor(127, 127, 127);
+const ORANGE: RGBColor = RGBColor(230, 120, 0);
+const RED: RGBColor = RGBColor(214, 39, 40);
+
+/// The markers: matched in full, so a new class cannot be left undrawn.
+fn draw_class<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    class: PointClass,
+    pts: Vec<(f64, f64)>,
+    legend: bool,
+) -> DrawResult<DB> {
+    let r = R;
+    let label = class.as_str();
+    match class {
+        PointClass::Straight => class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
+            + Polygon::new(
+                vec![(0, -r - 1), (r + 1, 0), (0, r + 1), (-r - 1, 0)],
+                BLUE.filled()
+            )),
+        PointClass::Oscillatory => {
+            class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
+                + Circle::new((0, 0), r, GREEN.filled()))
+        }
+        PointClass::TipSplit => class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
+            + Rectangle::new([(-r, -r), (r, r)], PURPLE.filled())),
+        PointClass::Arrested => class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
+            + Polygon::new(vec![(-r, -r + 1), (r, -r + 1), (0, r)], GREY.filled())),
+        PointClass::Inconclusive => {
+            class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
+                + PathElement::new(
+                    vec![(-r, r - 1), (r, r - 1), (0, -r), (-r, r - 1)],
+                    ORANGE.stroke_width(2)
+                ))
+        }
+        PointClass::Unclassified => {
+            class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
+                + Circle::new((0, 0), r, BLACK.stroke_width(1)))
+        }
+        PointClass::Diverged => class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
+            + Cross::new((0, 0), r, RED.stroke_width(3))),
+        PointClass::Failed => class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
+            + PathElement::new(vec![(-r, 0), (r, 0)], RED.stroke_width(3))
+            + PathElement::new(vec![(0, -r), (0, r)], RED.stroke_width(3))),
+        PointClass::NotRun => class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
+            + Circle::new((0, 0), 2, GREY.filled())),
+    }
+    Ok(())
+}

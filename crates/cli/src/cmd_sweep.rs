@@ -1,0 +1,363 @@
+//! `pfrac sweep run|resume|status`: register a campaign file in the store, run its jobs with a
+//! progress bar (on a terminal) or one line per job (otherwise), stop cleanly on Ctrl-C or
+//! SIGTERM, and report counts.
+
+use crate::BadInput;
+use clap::{Args, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use pfrac_sweep::{
+    expand, Campaign, Event, JobStatus, Runner, RunnerConfig, Split, Store, StoreError,
+};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
+
+/// The store used when --db is not given: `pfrac.db` in the current directory.
+pub const DEFAULT_DB: &str = "pfrac.db";
+
+#[derive(Subcommand)]
+pub enum SweepCmd {
+    /// Register a campaign file in the store (or check it against the stored one) and run every
+    /// job that has no result yet.
+    Run(SweepRunArgs),
+    /// Like `run`, for a campaign already in the store: skips finished jobs, reruns interrupted
+    /// ones and retries failed ones (up to --max-failures); never reruns a diverged job.
+    Resume(SweepRunArgs),
+    /// Counts by job status and by outcome, for one campaign (name or file) or all.
+    Status(SweepStatusArgs),
+}
+
+#[derive(Args)]
+pub struct SweepRunArgs {
+    /// The campaign file (TOML, usually under sweeps/).
+    campaign: PathBuf,
+    /// The store (SQLite); created if missing.
+    #[arg(long, default_value = DEFAULT_DB)]
+    db: PathBuf,
+    /// Jobs run side by side [default: cores / threads-per-job].
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Solver threads per job [default: cores / jobs, or 1 when neither is given].
+    #[arg(long)]
+    threads_per_job: Option<usize>,
+    /// A job that failed as a computation this many times is not retried again.
+    #[arg(long, default_value_t = 3)]
+    max_failures: u32,
+}
+
+#[derive(Args)]
+pub struct SweepStatusArgs {
+    /// A campaign name or campaign file; all campaigns when left out.
+    campaign: Option<String>,
+    #[arg(long, default_value = DEFAULT_DB)]
+    db: PathBuf,
+}
+
+pub fn main(cmd: SweepCmd) -> anyhow::Result<ExitCode> {
+    let rt = tokio::runtime::Runtime::new()?;
+    match cmd {
+        SweepCmd::Run(a) => rt.block_on(run(a, false)),
+        SweepCmd::Resume(a) => rt.block_on(run(a, true)),
+        SweepCmd::Status(a) => rt.block_on(status(a)),
+    }
+}
+
+/// Store errors that are the user's input (a foreign file, an edited campaign) exit with 2.
+pub fn store_error(e: StoreError) -> anyhow::Error {
+    match e {
+        StoreError::Foreign { .. }
+        | StoreError::Corrupt { .. }
+        | StoreError::TooNew { .. }
+        | StoreError::NoCampaign { .. }
+        | StoreError::CampaignChanged { .. } => BadInput(e.to_string()).into(),
+        StoreError::Io { .. } | StoreError::Db { .. } => anyhow::Error::new(e),
+    }
+}
+
+async fn run(a: SweepRunArgs, resume: bool) -> anyhow::Result<ExitCode> {
+    let campaign = Campaign::from_file(&a.campaign).map_err(|e| BadInput(e.to_string()))?;
+    let expansion = expand(&campaign).map_err(|e| BadInput(e.to_string()))?;
+    for (dup, first) in &expansion.duplicates {
+        eprintln!("note: {dup} is the same job as {first}; it runs once");
+    }
+    let store = Store::open(&a.db).await.map_err(store_error)?;
+    let reg = store
+        .register(&campaign, &expansion.jobs, resume)
+        .await
+        .map_err(store_error)?;
+    let name = &campaign.name;
+    if reg.created {
+        eprintln!(
+            "campaign {name}: new, {} jobs, store {}",
+            reg.total,
+            a.db.display()
+        );
+    } else if reg.added > 0 {
+        eprintln!(
+            "campaign {name}: extended by {} jobs to {} ({})",
+            reg.added,
+            reg.total,
+            reg.changes.join("; ")
+        );
+    } else if !reg.changes.is_empty() {
+        eprintln!(
+            "campaign {name}: same jobs, file differs in form only ({})",
+            reg.changes.join("; ")
+        );
+    }
+    let counts = store.counts(reg.campaign_id).await.map_err(store_error)?;
+    let finals = counts.get(JobStatus::Completed) + counts.get(JobStatus::Diverged);
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let split = Split::choose(cores, a.jobs, a.threads_per_job);
+    if split.oversubscribes(cores) {
+        eprintln!(
+            "warning: {} jobs × {} threads is more than the {cores} cores here",
+            split.jobs, split.threads_per_job
+        );
+    }
+    if !reg.created {
+        eprintln!(
+            "campaign {name}: {finals} of {} jobs finished; running the rest ({} jobs × {} threads)",
+            counts.total(),
+            split.jobs,
+            split.threads_per_job
+        );
+    } else {
+        eprintln!(
+            "running {} jobs × {} threads",
+            split.jobs, split.threads_per_job
+        );
+    }
+    let runner = Runner::new(
+        store.clone(),
+        RunnerConfig {
+            split,
+            max_failures: a.max_failures.max(1),
+            ..Default::default()
+        },
+    );
+    let cancel = runner.cancel.clone();
+    tokio::spawn(async move {
+        use tokio::signal::unix::{signal, SignalKind};
+        let mut term = match signal(SignalKind::terminate()) {
+            Ok(s) => s,
+            Err(_) => return,
+        };
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = term.recv() => {}
+        }
+        cancel.store(true, Ordering::SeqCst);
+        eprintln!(
+            "stopping: running jobs end as `interrupted` and run again on resume \
+             (Ctrl-C again to quit at once)"
+        );
+        let _ = tokio::signal::ctrl_c().await;
+        std::process::exit(130);
+    });
+
+    let progress = Progress::new(counts.total() as u64, finals as u64, &counts);
+    let p = progress.clone();
+    let summary = runner
+        .run(reg.campaign_id, move |ev| p.event(ev))
+        .await
+        .map_err(store_error)?;
+    progress.finish();
+    let after = store.counts(reg.campaign_id).await.map_err(store_error)?;
+    store.close().await;
+    let cancelled = runner.cancel.load(Ordering::SeqCst);
+    eprintln!(
+        "campaign {name}: {} started here in {:.1} s (solver {:.1} s): {} completed, {} diverged, \
+         {} failed, {} interrupted{}",
+        summary.started,
+        summary.wall_seconds,
+        summary.solver_seconds,
+        summary.completed,
+        summary.diverged,
+        summary.failed,
+        summary.interrupted,
+        if summary.reclaimed > 0 {
+            format!("; {} jobs of dead runs were reclaimed", summary.reclaimed)
+        } else {
+            String::new()
+        }
+    );
+    eprintln!("campaign {name}: {}", status_line(&after));
+    // Jobs another live process is running are not this run's business; failures are.
+    Ok(if cancelled {
+        ExitCode::from(130)
+    } else if after.get(JobStatus::Failed) > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+fn status_line(c: &pfrac_sweep::Counts) -> String {
+    JobStatus::ALL
+        .iter()
+        .map(|s| format!("{} {}", s.as_str(), c.get(*s)))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Either an indicatif bar (stderr is a terminal) or one line per finished job.
+#[derive(Clone)]
+struct Progress {
+    bar: Option<ProgressBar>,
+    state: Arc<Mutex<(u64, u64, u64, u64)>>, // completed, diverged, failed, running
+    total: u64,
+}
+
+impl Progress {
+    fn new(total: u64, done: u64, c: &pfrac_sweep::Counts) -> Progress {
+        let bar = if std::io::stderr().is_terminal() {
+            let b = ProgressBar::new(total);
+            b.set_style(
+                ProgressStyle::with_template(
+                    "{bar:30} {pos}/{len} {msg} [{elapsed_precise}, ETA {eta}]",
+                )
+                .expect("template"),
+            );
+            b.set_position(done);
+            b.reset_eta();
+            Some(b)
+        } else {
+            None
+        };
+        let p = Progress {
+            bar,
+            state: Arc::new(Mutex::new((
+                c.get(JobStatus::Completed) as u64,
+                c.get(JobStatus::Diverged) as u64,
+                c.get(JobStatus::Failed) as u64,
+                0,
+            ))),
+            total,
+        };
+        p.redraw();
+        p
+    }
+
+    fn redraw(&self) {
+        let s = *self.state.lock().expect("progress");
+        if let Some(b) = &self.bar {
+            b.set_message(format!(
+                "done {} diverged {} failed {} running {}",
+                s.0, s.1, s.2, s.3
+            ));
+        }
+    }
+
+    fn event(&self, ev: Event) {
+        match ev {
+            Event::Started { .. } => {
+                self.state.lock().expect("progress").3 += 1;
+            }
+            Event::Finished {
+                label,
+                status,
+                outcome,
+                wall_seconds,
+                error,
+                ..
+            } => {
+                let line = {
+                    let mut s = self.state.lock().expect("progress");
+                    s.3 = s.3.saturating_sub(1);
+                    match status {
+                        JobStatus::Completed => s.0 += 1,
+                        JobStatus::Diverged => s.1 += 1,
+                        JobStatus::Failed => s.2 += 1,
+                        JobStatus::Interrupted | JobStatus::Pending | JobStatus::Running => {}
+                    }
+                    format!(
+                        "[{}/{}] {label}: {}{}{} ({wall_seconds:.1} s)",
+                        s.0 + s.1,
+                        self.total,
+                        status.as_str(),
+                        outcome.map(|o| format!(", {o}")).unwrap_or_default(),
+                        error.map(|e| format!(" — {e}")).unwrap_or_default(),
+                    )
+                };
+                match &self.bar {
+                    Some(b) => {
+                        if status.is_final() {
+                            b.inc(1);
+                        }
+                        if status != JobStatus::Completed {
+                            b.println(line);
+                        }
+                    }
+                    None => eprintln!("{line}"),
+                }
+            }
+        }
+        self.redraw();
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// A campaign argument: a name, or a campaign file whose `name` is taken.
+pub fn campaign_name(arg: &str) -> anyhow::Result<String> {
+    let p = Path::new(arg);
+    if arg.ends_with(".toml") || p.is_file() {
+        let c = Campaign::from_file(p).map_err(|e| BadInput(e.to_string()))?;
+        Ok(c.name)
+    } else {
+        Ok(arg.to_string())
+    }
+}
+
+async fn status(a: SweepStatusArgs) -> anyhow::Result<ExitCode> {
+    let store = Store::open_existing(&a.db).await.map_err(store_error)?;
+    let campaigns = match &a.campaign {
+        Some(c) => vec![store
+            .campaign(&campaign_name(c)?)
+            .await
+            .map_err(store_error)?],
+        None => store.campaigns().await.map_err(store_error)?,
+    };
+    if campaigns.is_empty() {
+        println!("{}: no campaigns", a.db.display());
+    }
+    for c in campaigns {
+        let n = store.counts(c.id).await.map_err(store_error)?;
+        println!(
+            "{} ({}; solver {}; updated {}): {} jobs",
+            c.name,
+            c.source_path,
+            c.solver_version,
+            c.updated_at,
+            n.total()
+        );
+        let st: Vec<String> = JobStatus::ALL
+            .iter()
+            .filter(|s| n.get(**s) > 0)
+            .map(|s| format!("{} {}", s.as_str(), n.get(*s)))
+            .collect();
+        println!("  status:  {}", st.join(", "));
+        if !n.by_outcome.is_empty() {
+            let oc: Vec<String> = n
+                .by_outcome
+                .iter()
+                .map(|(o, k)| format!("{} {k}", o.as_deref().unwrap_or("unclassified")))
+                .collect();
+            println!("  outcome: {}", oc.join(", "));
+        }
+        for (params, owner, age) in &n.running {
+            println!("  running: {params} (by {owner}, heartbeat {age:.0} s ago)");
+        }
+    }
+    store.close().await;
+    Ok(ExitCode::SUCCESS)
+}
