@@ -113,8 +113,13 @@ where
         ("sans-serif", 22),
     )?;
     let all: Vec<_> = d.panels.iter().flat_map(|p| &p.points).collect();
-    let (x0, x1) = padded(all.iter().map(|p| p.physical.w_over_gamma0), 0.25);
-    let (y0, y1) = padded(all.iter().map(|p| p.physical.gamma0_over_mu_xi), 0.02);
+    // W/Γ0 = 1 (the propagation threshold) and Γ0/μξ = 0 are always in view, as in Fig. 4.
+    let (x0, x1) = padded(
+        all.iter().map(|p| p.physical.w_over_gamma0).chain([1.0]),
+        0.25,
+    );
+    let (_, y1) = padded(all.iter().map(|p| p.physical.gamma0_over_mu_xi), 0.02);
+    let y0 = 0.0;
     let present: Vec<PointClass> = PointClass::ALL
         .into_iter()
         .filter(|c| all.iter().any(|p| p.class == *c))
@@ -162,6 +167,10 @@ where
             .axis_desc_style(("sans-serif", 15))
             .light_line_style(RGBColor(235, 235, 235))
             .draw()?;
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(1.0, y0), (1.0, y1)],
+            GREY.mix(0.6).stroke_width(1),
+        )))?;
         for class in &present {
             let pts: Vec<(f64, f64)> = panel
                 .points

@@ -425,7 +425,7 @@ impl Store {
                          VALUES (?, ?, ?, ?, ?, {NOW}, {NOW}) RETURNING id"
                     ))
                     .bind(&campaign.name)
-                    .bind(campaign.path.display().to_string())
+                    .bind(source_path(campaign))
                     .bind(&campaign.text)
                     .bind(&spec_text)
                     .bind(SOLVER_VERSION)
@@ -478,7 +478,7 @@ impl Store {
                         sqlx::query(&format!(
                             "UPDATE campaigns SET source_path = ?, source_text = ?, spec_json = ?, updated_at = {NOW} WHERE id = ?"
                         ))
-                        .bind(campaign.path.display().to_string())
+                        .bind(source_path(campaign))
                         .bind(&campaign.text)
                         .bind(&spec_text)
                         .bind(id)
@@ -1005,6 +1005,14 @@ fn spec_changes(old: &Value, new: &Value) -> Vec<String> {
         }
     }
     out
+}
+
+/// The campaign file's absolute path, as the store records it.
+fn source_path(c: &Campaign) -> String {
+    std::fs::canonicalize(&c.path)
+        .unwrap_or_else(|_| c.path.clone())
+        .display()
+        .to_string()
 }
 
 fn base_options(path: &Path) -> SqliteConnectOptions {

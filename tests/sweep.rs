@@ -1,0 +1,690 @@
+//! Campaigns end to end, with the real `pfrac` binary as child processes: expansion and job
+//! identity, kill -9 and resume, two runners on one store, Ctrl-C, refusal of foreign files and of
+//! edited campaigns, query output, and the diagram as SVG and PNG.
+//!
+//! The binary is found beside this test executable's folder (`target/<profile>/pfrac`).
+//! `cargo test` at the workspace root builds it first, because crates/cli has an integration test
+//! of its own (Cargo builds a package's binaries for its integration tests). Jobs here are tiny
+//! boxes with φ frozen, so their run time is predictable whatever the solver's crack numerics do;
+//! statuses and counts are pinned, never the solver's numbers.
+
+use pfrac_sweep::{expand, Campaign, JobKey};
+use sqlx::sqlite::SqliteConnectOptions;
+use sqlx::{ConnectOptions, Row};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// `target/<profile>/pfrac`, refusing a binary older than the sources it is built from.
+fn pfrac() -> PathBuf {
+    let exe = std::env::current_exe().expect("current exe");
+    let bin = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>")
+        .join("pfrac");
+    assert!(
+        bin.exists(),
+        "{} is missing: run `cargo test` at the workspace root, which builds it, or \
+         `cargo build -p pfrac` with the same profile",
+        bin.display()
+    );
+    let built = std::fs::metadata(&bin).and_then(|m| m.modified()).unwrap();
+    let crates = Path::new(env!("CARGO_MANIFEST_DIR")).join("../crates");
+    if let Some(newer) = newest_source(&crates).filter(|(t, _)| *t > built) {
+        panic!(
+            "{} is older than {}: rebuild it (`cargo test` at the workspace root does)",
+            bin.display(),
+            newer.1.display()
+        );
+    }
+    bin
+}
+
+fn newest_source(dir: &Path) -> Option<(std::time::SystemTime, PathBuf)> {
+    let mut best: Option<(std::time::SystemTime, PathBuf)> = None;
+    for e in std::fs::read_dir(dir).ok()?.flatten() {
+        let p = e.path();
+        let cand = if p.is_dir() {
+            if p.file_name().is_some_and(|n| n == "target") {
+                None
+            } else {
+                newest_source(&p)
+            }
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            e.metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .map(|t| (t, p.clone()))
+        } else {
+            None
+        };
+        if let Some(c) = cand {
+            if best.as_ref().map_or(true, |b| c.0 > b.0) {
+                best = Some(c);
+            }
+        }
+    }
+    best
+}
+
+/// A campaign of `seeds` jobs on a 16×8 ξ² box with φ frozen (about 0.2 ms per ξ/c_s of t_end).
+fn tiny_campaign(dir: &Path, name: &str, seeds: usize, t_end: f64) -> PathBuf {
+    let seeds: Vec<String> = (1..=seeds).map(|s| s.to_string()).collect();
+    let text = format!(
+        "name = \"{name}\"\n[scene]\nlx = 16\nly = 8\nh = 0.5\nt_end = {t_end}\nfreeze_phi = true\n\
+         [scene.observe]\ntip_every = 100\n[axes]\nseed = [{}]\n",
+        seeds.join(", ")
+    );
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn spawn(args: &[&str], dir: &Path, log: &str) -> Child {
+    Command::new(pfrac())
+        .args(args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(std::fs::File::create(dir.join(format!("{log}.out"))).unwrap())
+        .stderr(std::fs::File::create(dir.join(format!("{log}.err"))).unwrap())
+        .spawn()
+        .expect("spawn pfrac")
+}
+
+fn run(args: &[&str], dir: &Path) -> Output {
+    Command::new(pfrac())
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run pfrac")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+type BoxFuture<'a, T> = std::pin::Pin<Box<dyn std::future::Future<Output = T> + Send + 'a>>;
+
+/// Runs SQL against a store, read-only, from the test (a user's `sqlite3` would see the same).
+fn sql<T: Send + 'static>(
+    db: &Path,
+    f: impl FnOnce(&mut sqlx::SqliteConnection) -> BoxFuture<'_, T> + Send + 'static,
+) -> T {
+    let db = db.to_path_buf();
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap()
+        .block_on(async move {
+            let mut c = SqliteConnectOptions::new()
+                .filename(&db)
+                .read_only(true)
+                .busy_timeout(Duration::from_secs(30))
+                .connect()
+                .await
+                .unwrap();
+            f(&mut c).await
+        })
+}
+
+/// Job status counts.
+fn statuses(db: &Path) -> BTreeMap<String, i64> {
+    if !db.exists() {
+        return BTreeMap::new();
+    }
+    sql(db, |c| {
+        Box::pin(async move {
+            sqlx::query("SELECT status, COUNT(*) FROM jobs GROUP BY status")
+                .fetch_all(c)
+                .await
+                .map(|rows| {
+                    rows.iter()
+                        .map(|r| (r.get::<String, _>(0), r.get::<i64, _>(1)))
+                        .collect()
+                })
+                .unwrap_or_default()
+        })
+    })
+}
+
+/// Finished results: job key → (finished_at, wall_seconds), and the total row count.
+fn results(db: &Path) -> (BTreeMap<String, (String, f64)>, i64) {
+    sql(db, |c| {
+        Box::pin(async move {
+            let rows = sqlx::query(
+                "SELECT j.key, r.finished_at, r.wall_seconds FROM results r JOIN jobs j ON j.id = r.job_id",
+            )
+            .fetch_all(&mut *c)
+            .await
+            .unwrap();
+            let n: i64 = sqlx::query("SELECT COUNT(*) FROM results")
+                .fetch_one(&mut *c)
+                .await
+                .unwrap()
+                .get(0);
+            (
+                rows.iter()
+                    .map(|r| (r.get(0), (r.get(1), r.get(2))))
+                    .collect(),
+                n,
+            )
+        })
+    })
+}
+
+fn one(db: &Path, q: &'static str) -> i64 {
+    sql(db, move |c| {
+        Box::pin(async move { sqlx::query(q).fetch_one(c).await.unwrap().get::<i64, _>(0) })
+    })
+}
+
+fn finished(db: &Path) -> i64 {
+    let s = statuses(db);
+    s.get("completed").unwrap_or(&0) + s.get("diverged").unwrap_or(&0)
+}
+
+fn wait_until(what: &str, timeout: Duration, mut f: impl FnMut() -> bool) {
+    let t0 = Instant::now();
+    while !f() {
+        assert!(t0.elapsed() < timeout, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn expansion_keys_ignore_number_spelling_and_key_order() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("base.toml"),
+        "t_end = 3e1\nlx = 20\nly = 10\nh = 0.5\n",
+    )
+    .unwrap();
+    let a = Campaign::from_toml(
+        "name = \"a\"\nscene = \"base.toml\"\n[axes]\nw_over_gamma0 = [1.5, 2.0, 2.5]\n\
+         e_c = { from = 0.02, to = 0.1, count = 3 }\nmaterial = [\"neo-hookean\", \"saint-venant-kirchhoff\"]\n",
+        &dir.path().join("a.toml"),
+    )
+    .unwrap();
+    let b = Campaign::from_toml(
+        "[axes]\nmaterial = [\"nh\", \"svk\"]\ne_c = [2e-2, 0.06, 0.10]\nw_over_gamma0 = [1.5, 2, 2.50]\n\
+         [scene]\nh = 0.5\nly = 10.0\nlx = 20\nt_end = 30\n\nname = \"b\"\n",
+        &dir.path().join("b.toml"),
+    );
+    // `name` after a table belongs to it: the file is refused, naming the key.
+    let err = b.unwrap_err().to_string();
+    assert!(err.contains("name"), "{err}");
+    let b = Campaign::from_toml(
+        "name = \"b\"\n[axes]\nmaterial = [\"nh\", \"svk\"]\ne_c = [2e-2, 0.06, 0.10]\n\
+         w_over_gamma0 = [1.5, 2, 2.50]\n[scene]\nh = 0.5\nly = 10.0\nlx = 20\nt_end = 30\n",
+        &dir.path().join("b.toml"),
+    )
+    .unwrap();
+    let ka: std::collections::BTreeSet<JobKey> = expand(&a)
+        .unwrap()
+        .jobs
+        .into_iter()
+        .map(|j| j.key)
+        .collect();
+    let kb: std::collections::BTreeSet<JobKey> = expand(&b)
+        .unwrap()
+        .jobs
+        .into_iter()
+        .map(|j| j.key)
+        .collect();
+    assert_eq!(ka.len(), 18);
+    assert_eq!(ka, kb);
+    // Γ0/μξ stands in for e_c.
+    let g = Campaign::from_toml(
+        "name = \"g\"\nscene = \"base.toml\"\n[axes]\ngamma0_over_mu_xi = [0.5]\n",
+        &dir.path().join("g.toml"),
+    )
+    .unwrap();
+    let s = &expand(&g).unwrap().jobs[0].scene;
+    assert!((s.gamma0() - 0.5).abs() < 1e-12);
+}
+
+#[test]
+fn kill_9_twice_then_resume_loses_and_duplicates_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "kill", 8, 3000.0);
+    let c = c.to_str().unwrap();
+    let db = d.join("k.db");
+    let dbs = db.to_str().unwrap();
+    let args = ["--db", dbs, "--jobs", "2", "--threads-per-job", "1"];
+
+    let mut child = spawn(&[&["sweep", "run", c][..], &args].concat(), d, "run1");
+    wait_until("a first result", Duration::from_secs(120), || {
+        finished(&db) >= 1
+    });
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let (first, n1) = results(&db);
+    assert_eq!(first.len() as i64, n1);
+    assert!(n1 < 8, "the kill came too late to test anything");
+
+    let mut child = spawn(&[&["sweep", "resume", c][..], &args].concat(), d, "run2");
+    wait_until("two more results", Duration::from_secs(120), || {
+        finished(&db) >= n1 + 2
+    });
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let (second, n2) = results(&db);
+    assert!(n2 < 8, "the second kill came too late to test anything");
+    for (k, v) in &first {
+        assert_eq!(
+            second.get(k),
+            Some(v),
+            "result of {k} changed after the second run"
+        );
+    }
+
+    let out = run(&[&["sweep", "resume", c][..], &args].concat(), d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let err = text(&out.stderr);
+    assert!(err.contains("reclaimed"), "{err}");
+    let (last, n3) = results(&db);
+    assert_eq!(n3, 8);
+    assert_eq!(last.len(), 8);
+    for (k, v) in &second {
+        assert_eq!(last.get(k), Some(v), "finished job {k} was run again");
+    }
+    let s = statuses(&db);
+    assert_eq!(
+        s.get("completed").unwrap_or(&0) + s.get("diverged").unwrap_or(&0),
+        8,
+        "{s:?}"
+    );
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM tip_series"), 8);
+    assert_eq!(
+        one(&db, "SELECT COUNT(*) FROM jobs j LEFT JOIN results r ON r.job_id = j.id WHERE r.job_id IS NULL"),
+        0
+    );
+    // Both kills hit running jobs, which ran again.
+    assert!(one(&db, "SELECT SUM(attempts) FROM jobs") > 8);
+    // And a run on a finished campaign runs nothing.
+    let out = run(&["sweep", "run", c, "--db", dbs], d);
+    assert!(out.status.success());
+    assert!(
+        text(&out.stderr).contains("0 started"),
+        "{}",
+        text(&out.stderr)
+    );
+}
+
+#[test]
+fn two_runners_on_one_store_never_run_a_job_twice() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "pair", 10, 800.0);
+    let c = c.to_str().unwrap();
+    let db = d.join("pair.db");
+    let dbs = db.to_str().unwrap();
+    let args = [
+        "sweep",
+        "run",
+        c,
+        "--db",
+        dbs,
+        "--jobs",
+        "1",
+        "--threads-per-job",
+        "1",
+    ];
+    // Both start before the store exists: creating it is raced too.
+    let mut a = spawn(&args, d, "a");
+    let mut b = spawn(&args, d, "b");
+    let sa = a.wait().unwrap();
+    let sb = b.wait().unwrap();
+    let ea = std::fs::read_to_string(d.join("a.err")).unwrap();
+    let eb = std::fs::read_to_string(d.join("b.err")).unwrap();
+    assert!(sa.success(), "{ea}");
+    assert!(sb.success(), "{eb}");
+    for e in [&ea, &eb] {
+        assert!(!e.to_lowercase().contains("locked"), "{e}");
+    }
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 10);
+    assert_eq!(one(&db, "SELECT MAX(attempts) FROM jobs"), 1);
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM campaigns"), 1);
+    let started = |e: &str| -> usize {
+        e.lines()
+            .find_map(|l| {
+                l.split(" started here")
+                    .next()
+                    .filter(|_| l.contains(" started here"))
+            })
+            .and_then(|s| s.rsplit(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap()
+    };
+    assert_eq!(started(&ea) + started(&eb), 10, "{ea}\n{eb}");
+}
+
+#[test]
+fn ctrl_c_marks_running_jobs_interrupted_and_resume_finishes() {
+    use nix::sys::signal::{kill, Signal};
+    use nix::unistd::Pid;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "int", 6, 3000.0);
+    let c = c.to_str().unwrap();
+    let db = d.join("i.db");
+    let dbs = db.to_str().unwrap();
+    let mut child = spawn(&["sweep", "run", c, "--db", dbs, "--jobs", "2"], d, "int");
+    wait_until("two running jobs", Duration::from_secs(60), || {
+        statuses(&db).get("running").copied().unwrap_or(0) == 2
+    });
+    kill(Pid::from_raw(child.id() as i32), Signal::SIGINT).unwrap();
+    let st = child.wait().unwrap();
+    assert_eq!(st.code(), Some(130));
+    let s = statuses(&db);
+    assert_eq!(s.get("running"), None, "{s:?}");
+    assert!(s.get("interrupted").copied().unwrap_or(0) >= 1, "{s:?}");
+    let out = run(&["sweep", "resume", c, "--db", dbs], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(finished(&db), 6);
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 6);
+    let out = run(&["sweep", "status", "int", "--db", dbs], d);
+    assert!(out.status.success());
+    assert!(
+        text(&out.stdout).contains("completed 6"),
+        "{}",
+        text(&out.stdout)
+    );
+}
+
+#[test]
+fn foreign_and_corrupt_files_are_refused_and_left_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "f", 2, 10.0);
+    let c = c.to_str().unwrap();
+
+    let garbage = d.join("garbage.db");
+    std::fs::write(&garbage, "these are my notes, not a database\n".repeat(50)).unwrap();
+    let foreign = d.join("foreign.db");
+    tokio::runtime::Runtime::new().unwrap().block_on(async {
+        let mut conn = SqliteConnectOptions::new()
+            .filename(&foreign)
+            .create_if_missing(true)
+            .connect()
+            .await
+            .unwrap();
+        sqlx::query("CREATE TABLE people (name TEXT)")
+            .execute(&mut conn)
+            .await
+            .unwrap();
+        sqlx::query("INSERT INTO people VALUES ('ada')")
+            .execute(&mut conn)
+            .await
+            .unwrap();
+    });
+    // A real store, cut in half.
+    let cut = d.join("cut.db");
+    let out = run(&["sweep", "run", c, "--db", cut.to_str().unwrap()], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let bytes = std::fs::read(&cut).unwrap();
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+
+    for (db, says) in [
+        (&garbage, "not an SQLite database"),
+        (&foreign, "another program"),
+        (&cut, "damaged"),
+    ] {
+        let before = std::fs::read(db).unwrap();
+        for args in [
+            vec!["sweep", "run", c, "--db", db.to_str().unwrap()],
+            vec!["sweep", "status", "--db", db.to_str().unwrap()],
+            vec!["query", "--db", db.to_str().unwrap()],
+        ] {
+            let out = run(&args, d);
+            let err = text(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+            assert!(
+                err.contains(says) && err.contains("left as it is"),
+                "{args:?}: {err}"
+            );
+        }
+        assert_eq!(
+            std::fs::read(db).unwrap(),
+            before,
+            "{} was modified",
+            db.display()
+        );
+        let wal = PathBuf::from(format!("{}-wal", db.display()));
+        assert!(!wal.exists() || db == &cut, "{} was created", wal.display());
+    }
+}
+
+#[test]
+fn campaign_file_errors_are_named_and_create_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let cases = [
+        ("syntax", "name = \"x\"\n[axes\nseed = [1]\n", "line 2"),
+        (
+            "unknown",
+            "name = \"x\"\n[scene]\nlx = 16\nly = 8\nh = 0.5\n[axes]\nw_over_gamma00 = [1.5]\n",
+            "w_over_gamma00",
+        ),
+        (
+            "range",
+            "name = \"x\"\n[scene]\nlx = 16\nly = 8\nh = 0.5\n[axes]\ne_c = [0.1, 2.0]\n",
+            "e_c",
+        ),
+        (
+            "scene",
+            "name = \"x\"\nscene = \"missing.toml\"\n",
+            "missing.toml",
+        ),
+    ];
+    for (name, body, says) in cases {
+        let f = d.join(format!("{name}.toml"));
+        std::fs::write(&f, body).unwrap();
+        let db = d.join(format!("{name}.db"));
+        let out = run(
+            &[
+                "sweep",
+                "run",
+                f.to_str().unwrap(),
+                "--db",
+                db.to_str().unwrap(),
+            ],
+            d,
+        );
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(says), "{name}: {err}");
+        assert!(
+            !db.exists(),
+            "{name}: a store was created for a bad campaign"
+        );
+    }
+}
+
+#[test]
+fn edited_campaign_is_refused_but_an_extended_axis_adds_points() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "ed", 2, 20.0);
+    let cs = c.to_str().unwrap();
+    let db = d.join("ed.db");
+    let dbs = db.to_str().unwrap();
+    assert!(run(&["sweep", "run", cs, "--db", dbs], d).status.success());
+    let original = std::fs::read_to_string(&c).unwrap();
+
+    std::fs::write(&c, original.replace("t_end = 20", "t_end = 25")).unwrap();
+    let out = run(&["sweep", "run", cs, "--db", dbs], d);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("t_end") && err.contains("20") && err.contains("25"),
+        "{err}"
+    );
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM jobs"), 2);
+
+    std::fs::write(&c, original.replace("seed = [1, 2]", "seed = [1, 2, 3]")).unwrap();
+    let out = run(&["sweep", "resume", cs, "--db", dbs], d);
+    let err = text(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("extended by 1"), "{err}");
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 3);
+    assert_eq!(one(&db, "SELECT MAX(attempts) FROM jobs"), 1);
+
+    // Resuming a campaign the store does not hold says so.
+    let other = tiny_campaign(d, "other", 1, 10.0);
+    let out = run(
+        &["sweep", "resume", other.to_str().unwrap(), "--db", dbs],
+        d,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        text(&out.stderr).contains("no campaign `other`"),
+        "{}",
+        text(&out.stderr)
+    );
+}
+
+fn two_material_campaign(d: &Path) -> PathBuf {
+    let p = d.join("dia.toml");
+    std::fs::write(
+        &p,
+        "name = \"dia\"\n[scene]\nlx = 16\nly = 8\nh = 0.5\nt_end = 5\nfreeze_phi = true\n\
+         [axes]\nmaterial = [\"nh\", \"svk\"]\nw_over_gamma0 = [1.5, 2.5]\ne_c = [0.05, 0.1]\n",
+    )
+    .unwrap();
+    p
+}
+
+#[test]
+fn query_gives_one_object_per_job_keyed_by_scene_and_result_fields() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = two_material_campaign(d);
+    let db = d.join("q.db");
+    let dbs = db.to_str().unwrap();
+    assert!(run(&["sweep", "run", c.to_str().unwrap(), "--db", dbs], d)
+        .status
+        .success());
+    let out = run(
+        &[
+            "query",
+            "--db",
+            dbs,
+            "--campaign",
+            "dia",
+            "--format",
+            "json",
+        ],
+        d,
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 8);
+    for r in rows {
+        for k in [
+            "w_over_gamma0",
+            "e_c",
+            "gamma0_over_mu_xi",
+            "material",
+            "h",
+            "lx",
+            "observe.tip_every",
+            "status",
+            "steps",
+            "wall_seconds",
+            "outcome",
+            "job",
+            "job_status",
+        ] {
+            assert!(r.get(k).is_some(), "no `{k}` in {r}");
+        }
+    }
+    let out = run(
+        &[
+            "query",
+            "--db",
+            dbs,
+            "--where",
+            "material=svk",
+            "--where",
+            "w_over_gamma0>2",
+            "--format",
+            "csv",
+        ],
+        d,
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let csv = text(&out.stdout);
+    assert_eq!(csv.lines().count(), 1 + 2, "{csv}");
+    assert!(csv.lines().next().unwrap().contains("w_over_gamma0"));
+    let out = run(&["query", "--db", dbs, "--where", "nonsense=1"], d);
+    assert_eq!(out.status.code(), Some(2));
+    let out = run(&["query", "--db", dbs], d);
+    assert_eq!(text(&out.stdout).lines().count(), 9);
+}
+
+#[test]
+fn diagram_writes_valid_svg_and_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = two_material_campaign(d);
+    let db = d.join("dia.db");
+    let dbs = db.to_str().unwrap();
+    assert!(run(&["sweep", "run", c.to_str().unwrap(), "--db", dbs], d)
+        .status
+        .success());
+    let svg = d.join("dia.svg");
+    let png = d.join("dia.png");
+    for f in [&svg, &png] {
+        let out = run(
+            &[
+                "diagram",
+                "--db",
+                dbs,
+                "--campaign",
+                "dia",
+                "--out",
+                f.to_str().unwrap(),
+            ],
+            d,
+        );
+        assert!(out.status.success(), "{}", text(&out.stderr));
+    }
+    let s = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        s.starts_with("<svg") && s.trim_end().ends_with("</svg>"),
+        "{}",
+        &s[..80]
+    );
+    assert!(
+        s.contains("W/Γ₀") && s.contains("saint-venant-kirchhoff") && s.contains("neo-hookean")
+    );
+    let img = image::open(&png).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (1040, 520));
+    let white = img.pixels().filter(|p| p.0 == [255, 255, 255]).count();
+    let total = (img.width() * img.height()) as usize;
+    assert!(white < total * 99 / 100, "the PNG is blank");
+    let colours: std::collections::HashSet<[u8; 3]> = img.pixels().map(|p| p.0).collect();
+    assert!(
+        colours.len() > 20,
+        "only {} colours: no text or markers",
+        colours.len()
+    );
+    let out = run(
+        &[
+            "diagram",
+            "--db",
+            dbs,
+            "--campaign",
+            "dia",
+            "--out",
+            "x.pdf",
+        ],
+        d,
+    );
+    assert_eq!(out.status.code(), Some(2));
+}
