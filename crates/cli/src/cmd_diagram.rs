@@ -7,7 +7,6 @@ use crate::cmd_sweep::{campaign_name, store_error, DEFAULT_DB};
 use crate::BadInput;
 use clap::Args;
 use pfrac_sweep::{PhaseDiagram, PointClass, Store};
-use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -74,7 +73,8 @@ const PANEL: (u32, u32) = (520, 480);
 pub fn render(d: &PhaseDiagram, out: &Path) -> anyhow::Result<()> {
     register_font();
     let n = d.panels.len().max(1) as u32;
-    let size = (PANEL.0 * n, PANEL.1 + 40);
+    let width = PANEL.0 * n;
+    let size = (width, PANEL.1 + 32 + legend_height(&d.counts(), width));
     let is_png = out
         .extension()
         .and_then(|e| e.to_str())
@@ -101,7 +101,117 @@ fn register_font() {
     });
 }
 
+const R: i32 = 6;
+const BLUE: RGBColor = RGBColor(31, 119, 180);
+const GREEN: RGBColor = RGBColor(44, 160, 44);
+const PURPLE: RGBColor = RGBColor(148, 103, 189);
+const GREY: RGBColor = RGBColor(127, 127, 127);
+const ORANGE: RGBColor = RGBColor(230, 120, 0);
+const RED: RGBColor = RGBColor(214, 39, 40);
+
+/// Binds `$mk` to the marker maker of a class (a closure from a point, in data or pixel
+/// coordinates, to an element with its shape in pixels) and runs `$body` with it. A macro, because
+/// each shape is its own type in plotters. Straight: diamonds, oscillatory: circles, tip-split:
+/// squares (Fig. 4); arrested: grey triangles; inconclusive: open orange triangles; unclassified:
+/// open circles; diverged: red crosses; failed: red plus signs; not run: small grey dots. Matched
+/// in full, so a new class cannot be left undrawn.
+macro_rules! with_marker {
+    ($class:expr, $mk:ident => $body:block) => {{
+        let r = R;
+        match $class {
+            PointClass::Straight => {
+                let $mk = |at| {
+                    EmptyElement::at(at)
+                        + Polygon::new(
+                            vec![(0, -r - 1), (r + 1, 0), (0, r + 1), (-r - 1, 0)],
+                            BLUE.filled(),
+                        )
+                };
+                $body
+            }
+            PointClass::Oscillatory => {
+                let $mk = |at| EmptyElement::at(at) + Circle::new((0, 0), r, GREEN.filled());
+                $body
+            }
+            PointClass::TipSplit => {
+                let $mk =
+                    |at| EmptyElement::at(at) + Rectangle::new([(-r, -r), (r, r)], PURPLE.filled());
+                $body
+            }
+            PointClass::Arrested => {
+                let $mk = |at| {
+                    EmptyElement::at(at)
+                        + Polygon::new(vec![(-r, -r + 1), (r, -r + 1), (0, r)], GREY.filled())
+                };
+                $body
+            }
+            PointClass::Inconclusive => {
+                let $mk = |at| {
+                    EmptyElement::at(at)
+                        + PathElement::new(
+                            vec![(-r, r - 1), (r, r - 1), (0, -r), (-r, r - 1)],
+                            ORANGE.stroke_width(2),
+                        )
+                };
+                $body
+            }
+            PointClass::Unclassified => {
+                let $mk = |at| EmptyElement::at(at) + Circle::new((0, 0), r, BLACK.stroke_width(1));
+                $body
+            }
+            PointClass::Diverged => {
+                let $mk = |at| EmptyElement::at(at) + Cross::new((0, 0), r, RED.stroke_width(3));
+                $body
+            }
+            PointClass::Failed => {
+                let $mk = |at| {
+                    EmptyElement::at(at)
+                        + PathElement::new(vec![(-r, 0), (r, 0)], RED.stroke_width(3))
+                        + PathElement::new(vec![(0, -r), (0, r)], RED.stroke_width(3))
+                };
+                $body
+            }
+            PointClass::NotRun => {
+                let $mk = |at| EmptyElement::at(at) + Circle::new((0, 0), 2, GREY.filled());
+                $body
+            }
+        }
+    }};
+}
+
 type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+/// Height of one row of the legend strip under the panels.
+const LEGEND_ROW: u32 = 28;
+
+fn legend_label(class: PointClass, n: usize) -> String {
+    format!("{} ({n})", class.as_str())
+}
+
+/// Marker positions of the legend items in a strip `width` pixels wide (text at about 8 px per
+/// character at 14 px).
+fn legend_layout(counts: &[(PointClass, usize)], width: u32) -> Vec<(i32, i32)> {
+    let mut out = Vec::new();
+    let (mut x, mut row) = (24i32, 0i32);
+    for (c, n) in counts {
+        let item = 12 + 8 * legend_label(*c, *n).chars().count() as i32 + 24;
+        if x > 24 && x + item > width as i32 - 8 {
+            x = 24;
+            row += 1;
+        }
+        out.push((x, 14 + row * LEGEND_ROW as i32));
+        x += item;
+    }
+    out
+}
+
+fn legend_height(counts: &[(PointClass, usize)], width: u32) -> u32 {
+    let rows = legend_layout(counts, width)
+        .last()
+        .map(|(_, y)| 1 + (*y as u32 - 14) / LEGEND_ROW)
+        .unwrap_or(1);
+    rows * LEGEND_ROW + 8
+}
 
 fn draw<DB: DrawingBackend>(d: &PhaseDiagram, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>
 where
@@ -112,18 +222,6 @@ where
         &format!("{}: stability phase diagram", d.campaign),
         ("sans-serif", 22),
     )?;
-    let all: Vec<_> = d.panels.iter().flat_map(|p| &p.points).collect();
-    // W/Γ0 = 1 (the propagation threshold) and Γ0/μξ = 0 are always in view, as in Fig. 4.
-    let (x0, x1) = padded(
-        all.iter().map(|p| p.physical.w_over_gamma0).chain([1.0]),
-        0.25,
-    );
-    let (_, y1) = padded(all.iter().map(|p| p.physical.gamma0_over_mu_xi), 0.02);
-    let y0 = 0.0;
-    let present: Vec<PointClass> = PointClass::ALL
-        .into_iter()
-        .filter(|c| all.iter().any(|p| p.class == *c))
-        .collect();
     if d.panels.is_empty() {
         root.draw(&Text::new(
             "no jobs",
@@ -132,22 +230,34 @@ where
         ))?;
         return Ok(());
     }
-    let areas = root.split_evenly((1, d.panels.len()));
+    let (w, h) = root.dim_in_pixel();
+    let counts = d.counts();
+    let (plots, strip) = root.split_vertically(h.saturating_sub(legend_height(&counts, w)));
+    let all: Vec<_> = d.panels.iter().flat_map(|p| &p.points).collect();
+    // W/Γ0 = 1 (the propagation threshold) and Γ0/μξ = 0 are always in view, as in Fig. 4.
+    let (x0, x1) = padded(
+        all.iter().map(|p| p.physical.w_over_gamma0).chain([1.0]),
+        0.25,
+    );
+    let y_max = all
+        .iter()
+        .map(|p| p.physical.gamma0_over_mu_xi)
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max);
+    let (y0, y1) = (0.0, if y_max > 0.0 { 1.12 * y_max } else { 1.0 });
+    let areas = plots.split_evenly((1, d.panels.len()));
     for (i, (panel, area)) in d.panels.iter().zip(areas.iter()).enumerate() {
         let letter = (b'a' + (i as u8 % 26)) as char;
-        let res: Vec<String> = {
-            let mut v: Vec<String> = panel
-                .points
-                .iter()
-                .map(|p| {
-                    let r = p.resolution;
-                    format!("h={} {}×{}", r.h, r.lx, r.ly)
-                })
-                .collect();
-            v.sort();
-            v.dedup();
-            v
-        };
+        let mut res: Vec<String> = panel
+            .points
+            .iter()
+            .map(|p| {
+                let r = p.resolution;
+                format!("h={} {}×{}", r.h, r.lx, r.ly)
+            })
+            .collect();
+        res.sort();
+        res.dedup();
         let caption = if res.len() == 1 {
             format!("({letter}) {} [{}]", panel.material, res[0])
         } else {
@@ -171,24 +281,29 @@ where
             vec![(1.0, y0), (1.0, y1)],
             GREY.mix(0.6).stroke_width(1),
         )))?;
-        for class in &present {
+        for (class, _) in &counts {
             let pts: Vec<(f64, f64)> = panel
                 .points
                 .iter()
                 .filter(|p| p.class == *class)
                 .map(|p| (p.physical.w_over_gamma0, p.physical.gamma0_over_mu_xi))
                 .collect();
-            draw_class(&mut chart, *class, pts, i == 0)?;
+            with_marker!(*class, mk => {
+                chart.draw_series(pts.into_iter().map(mk))?;
+            });
         }
-        if i == 0 {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.4))
-                .label_font(("sans-serif", 13))
-                .draw()?;
-        }
+    }
+    // The legend: every class that occurs, with its count, wrapped into rows.
+    let (w, _) = strip.dim_in_pixel();
+    for ((class, n), (x, y)) in counts.iter().zip(legend_layout(&counts, w)) {
+        with_marker!(*class, mk => {
+            strip.draw(&mk((x, y)))?;
+        });
+        strip.draw(&Text::new(
+            legend_label(*class, *n),
+            (x + 12, y - 8),
+            ("sans-serif", 14).into_font(),
+        ))?;
     }
     Ok(())
 }
@@ -209,68 +324,4 @@ fn padded(vals: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
     } else {
         ((lo - 0.08 * span).max(0.0), hi + 0.08 * span)
     }
-}
-
-/// Draws one class's points and, on the first panel, its legend entry. The marker expression is
-/// pasted twice (data and pixel coordinates), as plotters' element types differ between the two.
-macro_rules! class_series {
-    ($chart:expr, $pts:expr, $label:expr, $legend:expr, |$at:ident| $mk:expr) => {{
-        let s = $chart.draw_series($pts.into_iter().map(|$at| $mk))?;
-        if $legend {
-            s.label($label).legend(move |$at| $mk);
-        }
-    }};
-}
-
-const R: i32 = 6;
-const BLUE: RGBColor = RGBColor(31, 119, 180);
-const GREEN: RGBColor = RGBColor(44, 160, 44);
-const PURPLE: RGBColor = RGBColor(148, 103, 189);
-const GREY: RGBColor = RGBColor(127, 127, 127);
-const ORANGE: RGBColor = RGBColor(230, 120, 0);
-const RED: RGBColor = RGBColor(214, 39, 40);
-
-/// The markers: matched in full, so a new class cannot be left undrawn.
-fn draw_class<'a, DB: DrawingBackend + 'a>(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
-    class: PointClass,
-    pts: Vec<(f64, f64)>,
-    legend: bool,
-) -> DrawResult<DB> {
-    let r = R;
-    let label = class.as_str();
-    match class {
-        PointClass::Straight => class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
-            + Polygon::new(
-                vec![(0, -r - 1), (r + 1, 0), (0, r + 1), (-r - 1, 0)],
-                BLUE.filled()
-            )),
-        PointClass::Oscillatory => {
-            class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
-                + Circle::new((0, 0), r, GREEN.filled()))
-        }
-        PointClass::TipSplit => class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
-            + Rectangle::new([(-r, -r), (r, r)], PURPLE.filled())),
-        PointClass::Arrested => class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
-            + Polygon::new(vec![(-r, -r + 1), (r, -r + 1), (0, r)], GREY.filled())),
-        PointClass::Inconclusive => {
-            class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
-                + PathElement::new(
-                    vec![(-r, r - 1), (r, r - 1), (0, -r), (-r, r - 1)],
-                    ORANGE.stroke_width(2)
-                ))
-        }
-        PointClass::Unclassified => {
-            class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
-                + Circle::new((0, 0), r, BLACK.stroke_width(1)))
-        }
-        PointClass::Diverged => class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
-            + Cross::new((0, 0), r, RED.stroke_width(3))),
-        PointClass::Failed => class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
-            + PathElement::new(vec![(-r, 0), (r, 0)], RED.stroke_width(3))
-            + PathElement::new(vec![(0, -r), (0, r)], RED.stroke_width(3))),
-        PointClass::NotRun => class_series!(chart, pts, label, legend, |at| EmptyElement::at(at)
-            + Circle::new((0, 0), 2, GREY.filled())),
-    }
-    Ok(())
 }
