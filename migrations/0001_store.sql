@@ -53,6 +53,8 @@ CREATE TABLE jobs (
     UNIQUE (campaign_id, key)
 );
 CREATE INDEX jobs_by_status ON jobs (campaign_id, status, ordinal);
+-- What a runner claims next, in run order, without scanning finished jobs.
+CREATE INDEX jobs_runnable ON jobs (campaign_id, ordinal) WHERE status IN ('pending', 'interrupted');
 
 -- One row per finished job (completed or diverged), written in the same transaction as the job's
 -- final status. The PRIMARY KEY makes a second result for a job impossible.

@@ -690,3 +690,71 @@ fn diagram_writes_valid_svg_and_png() {
     );
     assert_eq!(out.status.code(), Some(2));
 }
+
+/// The scale figures of the README: expanding, registering and resuming 10,000 jobs, and the
+/// store's cost per job (claim + finish). Timing, not a check: run it on purpose with
+/// `cargo test --release -- --ignored --nocapture campaign_of_10000_jobs`.
+#[test]
+#[ignore]
+fn campaign_of_10000_jobs_expands_registers_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = d.join("big.toml");
+    std::fs::write(
+        &c,
+        "name = \"big\"\n[scene]\nlx = 16\nly = 8\nh = 0.5\nt_end = 1\nfreeze_phi = true\n[axes]\n\
+         material = [\"nh\", \"svk\"]\ne_c = { from = 0.005, to = 0.2, count = 20 }\n\
+         w_over_gamma0 = { from = 1.0, to = 6.0, count = 25 }\nseed = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\n",
+    )
+    .unwrap();
+    let t = Instant::now();
+    let campaign = Campaign::from_file(&c).unwrap();
+    let e = expand(&campaign).unwrap();
+    let t_expand = t.elapsed();
+    assert_eq!(e.jobs.len(), 10_000);
+    let db = d.join("big.db");
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let (t_register, t_reregister, t_cycle) = rt.block_on(async {
+        let store = pfrac_sweep::Store::open(&db).await.unwrap();
+        let t = Instant::now();
+        let reg = store.register(&campaign, &e.jobs, false).await.unwrap();
+        let t_register = t.elapsed();
+        let t = Instant::now();
+        let again = store.register(&campaign, &e.jobs, true).await.unwrap();
+        let t_reregister = t.elapsed();
+        assert_eq!(again.added, 0);
+        // Claim and finish 1000 jobs with a canned result: the store's cost per job.
+        let me = pfrac_sweep::Owner::this_process();
+        let scene = &e.jobs[0].scene;
+        let out = pfrac_solver::run(scene, Default::default(), Vec::new()).unwrap();
+        let csv = pfrac_solver::output::tip_csv(&out.tips);
+        let t = Instant::now();
+        for _ in 0..1000 {
+            let j = store.claim(reg.campaign_id, &me, 3).await.unwrap().unwrap();
+            let how = pfrac_sweep::store::Finish::Result {
+                result: &out.result,
+                tips_csv: &csv,
+                threads: 1,
+            };
+            assert!(store.finish(j.id, &me, how).await.unwrap());
+        }
+        let t_cycle = t.elapsed() / 1000;
+        store.close().await;
+        (t_register, t_reregister, t_cycle)
+    });
+    // Resume through the CLI with nothing left to run but the other 9000: stop it at once.
+    let t = Instant::now();
+    let out = run(&["sweep", "status", "big", "--db", db.to_str().unwrap()], d);
+    let t_status = t.elapsed();
+    assert!(out.status.success());
+    eprintln!(
+        "10,000 jobs: parse + expand + validate + hash {:.3} s; register (insert) {:.3} s; \
+         register again (resume check) {:.3} s; claim + finish {:.2} ms per job; \
+         `pfrac sweep status` {:.3} s",
+        t_expand.as_secs_f64(),
+        t_register.as_secs_f64(),
+        t_reregister.as_secs_f64(),
+        t_cycle.as_secs_f64() * 1e3,
+        t_status.as_secs_f64()
+    );
+}

@@ -615,23 +615,34 @@ impl Store {
         me: &Owner,
         max_failures: u32,
     ) -> Result<Option<Claimed>, StoreError> {
-        let row = sqlx::query(&format!(
-            "UPDATE jobs SET status = 'running', owner = ?, host = ?, pid = ?, heartbeat = ?, \
-             attempts = attempts + 1, started_at = {NOW}, finished_at = NULL \
-             WHERE id = (SELECT id FROM jobs WHERE campaign_id = ? AND \
-                 (status IN ('pending', 'interrupted') OR (status = 'failed' AND failures < ?)) \
-                 ORDER BY status = 'failed', ordinal LIMIT 1) \
-             RETURNING id, key, params_json, scene_json, attempts"
-        ))
-        .bind(&me.id)
-        .bind(&me.host)
-        .bind(me.pid as i64)
-        .bind(unix_now())
-        .bind(campaign_id)
-        .bind(max_failures as i64)
-        .fetch_optional(&self.pool)
-        .await
-        .map_err(self.db("claim"))?;
+        // Two single statements, each atomic: the never-run and interrupted jobs first (through a
+        // partial index, so the cost does not grow with the finished jobs), then failed ones due a
+        // retry.
+        let mut row = None;
+        for pick in [
+            "SELECT id FROM jobs WHERE campaign_id = ?5 AND status IN ('pending', 'interrupted') \
+             AND ?6 IS NOT NULL ORDER BY ordinal LIMIT 1",
+            "SELECT id FROM jobs WHERE campaign_id = ?5 AND status = 'failed' AND failures < ?6 \
+             ORDER BY ordinal LIMIT 1",
+        ] {
+            row = sqlx::query(&format!(
+                "UPDATE jobs SET status = 'running', owner = ?1, host = ?2, pid = ?3, heartbeat = ?4, \
+                 attempts = attempts + 1, started_at = {NOW}, finished_at = NULL \
+                 WHERE id = ({pick}) RETURNING id, key, params_json, scene_json, attempts"
+            ))
+            .bind(&me.id)
+            .bind(&me.host)
+            .bind(me.pid as i64)
+            .bind(unix_now())
+            .bind(campaign_id)
+            .bind(max_failures as i64)
+            .fetch_optional(&self.pool)
+            .await
+            .map_err(self.db("claim"))?;
+            if row.is_some() {
+                break;
+            }
+        }
         Ok(row.map(|r| Claimed {
             id: r.get(0),
             key: r.get(1),
