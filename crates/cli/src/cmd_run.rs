@@ -12,13 +12,13 @@ use std::process::ExitCode;
 ///   material        neo-hookean | saint-venant-kirchhoff | truncated-neo-hookean | linear   [neo-hookean]
 ///   e_c             strain-energy threshold e_c/μ, Γ0/μξ = 2.86630 e_c, (0,1]              [0.1]
 ///   w_over_gamma0   loading W/Γ0, (0,20]                                                   [2.0]
-///   beta            φ kinetic coefficient β = τc_s/ξ, (0,100]                               [1.0]
+///   beta            φ kinetic coefficient β = τc_s/ξ, (0,100]                               [0.3]
 ///   lx, ly          box in ξ, ≥ 8                                                           [80, 40]
 ///   h               grid spacing in ξ, [0.02, 0.5]                                          [0.25]
 ///   t_end           end time in ξ/c_s                                                       [100]
 ///   seed            seed of the symmetry-breaking noise                                     [1]
 ///   dt              "auto" or a fixed Δt ≤ the stability limit                              ["auto"]
-///   dt_factor       fraction of the stability limit with dt = "auto", (0,1]                 [0.85]
+///   dt_factor       fraction of the stability limit with dt = "auto", (0,1]                 [0.65]
 ///   seed_length     seed crack length / lx                                                  [1/3]
 ///   seed_offset     seed crack line y in ξ                                                  [0]
 ///   noise, noise_band   φ noise amplitude, and half-width (ξ) of its band                   [1e-3, 3]
@@ -71,7 +71,11 @@ pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
             b.set_message(format!("{t:.1}/{t_end}"));
         }));
     }
-    let out = pfrac_solver::run(&scene, opts, Vec::new()).map_err(|e| BadInput(e.to_string()))?;
+    std::fs::create_dir_all(&a.out)?;
+    let stream =
+        output::TipStream::new(&a.out.join("tip.csv"), 100 * scene.observe.tip_every as u64);
+    let out = pfrac_solver::run(&scene, opts, vec![Box::new(stream)])
+        .map_err(|e| BadInput(e.to_string()))?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }

@@ -1,10 +1,12 @@
 //! The `pfrac` command: parses arguments, maps errors to exit codes (0 ok, 1 failure, 2 bad input),
 //! and hands each subcommand to its module.
 
+mod cmd_bench;
 mod cmd_diagram;
 mod cmd_material;
 mod cmd_query;
 mod cmd_run;
+mod cmd_study;
 mod cmd_sweep;
 
 use clap::{Parser, Subcommand};
@@ -24,6 +26,11 @@ struct Cli {
 enum Command {
     /// Run one scene and write scene.toml, tip.csv and result.json to --out.
     Run(cmd_run::RunArgs),
+    /// Measure the stepping loop: Mcell/s per material and thread count, and the STREAM bound.
+    Bench(cmd_bench::BenchArgs),
+    /// Studies that say how far a run can be trusted (stability suite).
+    #[command(subcommand)]
+    Study(cmd_study::StudyCmd),
     /// Material laws: the uniaxial stress–strain curve (Fig. 1d).
     #[command(subcommand)]
     Material(cmd_material::MaterialCmd),
@@ -57,6 +64,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.command {
         Command::Run(a) => cmd_run::main(a),
+        Command::Bench(a) => cmd_bench::main(a),
+        Command::Study(c) => cmd_study::main(c),
         Command::Material(c) => cmd_material::main(c),
         Command::Sweep(c) => cmd_sweep::main(c),
         Command::Query(a) => cmd_query::main(a),

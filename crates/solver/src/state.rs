@@ -91,6 +91,27 @@ impl State {
         }
     }
 
+    /// An intact strip (φ = 1) under the uniform pre-strain u = (0, ε₀y), at rest: the starting
+    /// point of tests and benchmarks that place their own perturbation.
+    pub fn intact(grid: Grid, eps0: f64) -> State {
+        let mut f = Fields::zeros(grid.nodes());
+        for i in 0..grid.nx {
+            for j in 0..grid.ny {
+                let a = grid.idx(i, j);
+                f.uy[a] = eps0 * grid.y(j);
+                f.mass[a] = grid.area(i, j);
+            }
+        }
+        State {
+            grid,
+            f,
+            t: 0.0,
+            step: 0,
+            shift: 0,
+            eps0,
+        }
+    }
+
     /// Lab-frame x of a grid-frame x.
     pub fn lab_x(&self, x_grid: f64) -> f64 {
         x_grid + self.shift as f64 * self.grid.h
@@ -110,6 +131,13 @@ impl State {
             &mut f.mass,
         ] {
             v.copy_within(ny..n, 0);
+        }
+        // The new left edge lost the half of its lumped mass that sat in the dropped cells; keep its
+        // velocity, not its momentum (the driver books the lost half of its kinetic energy).
+        for j in 0..ny {
+            f.px[j] *= 0.5;
+            f.py[j] *= 0.5;
+            f.mass[j] *= 0.5;
         }
         let i = self.grid.nx - 1;
         for j in 0..ny {

@@ -226,8 +226,10 @@ mod tests {
         assert_eq!(ka, kb);
         assert_eq!(ka.0.len(), 64);
         // Spelling a default out changes nothing either.
-        let c =
-            campaign("name = \"c\"\n[scene]\nt_end = 30\nlx = 20\nly = 10\nh = 0.5\nbeta = 1\n");
+        let c = campaign(&format!(
+            "name = \"c\"\n[scene]\nt_end = 30\nlx = 20\nly = 10\nh = 0.5\nbeta = {:?}\n",
+            Scene::default().beta
+        ));
         assert_eq!(&expand(&c).unwrap().jobs[0].key, ka);
     }
 
