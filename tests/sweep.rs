@@ -60,10 +60,10 @@ fn newest_source(dir: &Path) -> Option<(std::time::SystemTime, PathBuf)> {
         } else {
             None
         };
-        if let Some(c) = cand {
-            if best.as_ref().map_or(true, |b| c.0 > b.0) {
-                best = Some(c);
-            }
+        match (&best, cand) {
+            (Some(b), Some(c)) if c.0 > b.0 => best = Some(c),
+            (None, Some(c)) => best = Some(c),
+            _ => {}
         }
     }
     best

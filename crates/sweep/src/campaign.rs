@@ -224,7 +224,7 @@ fn one_line(e: &dyn std::fmt::Display) -> String {
         .lines()
         .map(str::trim)
         .filter(|l| !l.is_empty() && !l.starts_with('|') && !l.starts_with("-->"))
-        .last()
+        .next_back()
         .unwrap_or("")
         .to_string();
     if head.starts_with("TOML parse error") && tail != head {
