@@ -223,8 +223,7 @@ fn one_line(e: &dyn std::fmt::Display) -> String {
     let tail = s
         .lines()
         .map(str::trim)
-        .filter(|l| !l.is_empty() && !l.starts_with('|') && !l.starts_with("-->"))
-        .next_back()
+        .rfind(|l| !l.is_empty() && !l.starts_with('|') && !l.starts_with("-->"))
         .unwrap_or("")
         .to_string();
     if head.starts_with("TOML parse error") && tail != head {
