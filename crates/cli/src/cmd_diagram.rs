@@ -1,7 +1,8 @@
 //! `pfrac diagram`: the stability phase diagram of a stored campaign (Fig. 4), W/Γ0 across and
 //! Γ0/μξ up, one panel per material: straight diamonds, oscillatory circles, tip-split squares,
 //! arrested, inconclusive and unclassified marked apart, failures in red. SVG or PNG by the file's
-//! extension. The font (DejaVu Sans, assets/) is compiled in, so no system fonts are needed.
+//! extension. The font (DejaVu Sans, crates/cli/assets/, see [`crate::font`]) is compiled in, so no
+//! system fonts are needed.
 
 use crate::cmd_sweep::{campaign_name, store_error, DEFAULT_DB};
 use crate::BadInput;
@@ -11,9 +12,6 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-
-/// DejaVu Sans (Bitstream Vera licence, see assets/DejaVuSans-LICENSE).
-static FONT: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf");
 
 #[derive(Args)]
 pub struct DiagramArgs {
@@ -71,7 +69,7 @@ const PANEL: (u32, u32) = (520, 480);
 
 /// Draws the diagram to `out` (.svg or .png).
 pub fn render(d: &PhaseDiagram, out: &Path) -> anyhow::Result<()> {
-    register_font();
+    crate::font::ensure_font();
     let n = d.panels.len().max(1) as u32;
     let width = PANEL.0 * n;
     let size = (width, PANEL.1 + 32 + legend_height(&d.counts(), width));
@@ -89,16 +87,6 @@ pub fn render(d: &PhaseDiagram, out: &Path) -> anyhow::Result<()> {
         root.present()?;
     }
     Ok(())
-}
-
-fn register_font() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        // The bytes are a valid TTF compiled in; a failure here is a build defect.
-        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-            .map_err(|_| ())
-            .expect("the embedded DejaVu Sans is a valid font");
-    });
 }
 
 const R: i32 = 6;

@@ -8,6 +8,7 @@ mod cmd_query;
 mod cmd_run;
 mod cmd_study;
 mod cmd_sweep;
+mod font;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
