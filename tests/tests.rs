@@ -2,3 +2,4 @@ mod checkpoint;
 mod common;
 mod observe;
 mod solver;
+mod sweep;

@@ -1,0 +1,315 @@
+//! `pfrac diagram`: the stability phase diagram of a stored campaign (Fig. 4), W/Γ0 across and
+//! Γ0/μξ up, one panel per material: straight diamonds, oscillatory circles, tip-split squares,
+//! arrested, inconclusive and unclassified marked apart, failures in red. SVG or PNG by the file's
+//! extension. The font (DejaVu Sans, crates/cli/assets/, see [`crate::font`]) is compiled in, so no
+//! system fonts are needed.
+
+use crate::cmd_sweep::{campaign_name, store_error, DEFAULT_DB};
+use crate::BadInput;
+use clap::Args;
+use pfrac_sweep::{PhaseDiagram, PointClass, Store};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Args)]
+pub struct DiagramArgs {
+    #[arg(long, default_value = DEFAULT_DB)]
+    db: PathBuf,
+    /// The campaign (a name or its file).
+    #[arg(long)]
+    campaign: String,
+    /// Output file: .svg or .png.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub fn main(a: DiagramArgs) -> anyhow::Result<ExitCode> {
+    let name = campaign_name(&a.campaign)?;
+    let ext = a
+        .out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if !matches!(ext.as_deref(), Some("svg") | Some("png")) {
+        return Err(BadInput(format!(
+            "--out {}: expected a .svg or .png file",
+            a.out.display()
+        ))
+        .into());
+    }
+    let rt = tokio::runtime::Runtime::new()?;
+    let rows = rt.block_on(async {
+        let store = Store::open_existing(&a.db).await.map_err(store_error)?;
+        store.campaign(&name).await.map_err(store_error)?;
+        let rows = store.rows(Some(&name)).await.map_err(store_error);
+        store.close().await;
+        rows
+    })?;
+    let diagram = PhaseDiagram::from_rows(&name, &rows);
+    render(&diagram, &a.out)?;
+    let counts: Vec<String> = diagram
+        .counts()
+        .iter()
+        .map(|(c, n)| format!("{} {n}", c.as_str()))
+        .collect();
+    eprintln!(
+        "{}: {} panels, {} points ({})",
+        a.out.display(),
+        diagram.panels.len(),
+        rows.len(),
+        counts.join(", ")
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Pixel size of one panel.
+const PANEL: (u32, u32) = (520, 480);
+
+/// Draws the diagram to `out` (.svg or .png).
+pub fn render(d: &PhaseDiagram, out: &Path) -> anyhow::Result<()> {
+    crate::font::ensure_font();
+    let n = d.panels.len().max(1) as u32;
+    let width = PANEL.0 * n;
+    let size = (width, PANEL.1 + 32 + legend_height(&d.counts(), width));
+    let is_png = out
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if is_png {
+        let root = BitMapBackend::new(out, size).into_drawing_area();
+        draw(d, &root)?;
+        root.present()?;
+    } else {
+        let root = SVGBackend::new(out, size).into_drawing_area();
+        draw(d, &root)?;
+        root.present()?;
+    }
+    Ok(())
+}
+
+const R: i32 = 6;
+const BLUE: RGBColor = RGBColor(31, 119, 180);
+const GREEN: RGBColor = RGBColor(44, 160, 44);
+const PURPLE: RGBColor = RGBColor(148, 103, 189);
+const GREY: RGBColor = RGBColor(127, 127, 127);
+const ORANGE: RGBColor = RGBColor(230, 120, 0);
+const RED: RGBColor = RGBColor(214, 39, 40);
+
+/// Binds `$mk` to the marker maker of a class (a closure from a point, in data or pixel
+/// coordinates, to an element with its shape in pixels) and runs `$body` with it. A macro, because
+/// each shape is its own type in plotters. Straight: diamonds, oscillatory: circles, tip-split:
+/// squares (Fig. 4); arrested: grey triangles; inconclusive: open orange triangles; unclassified:
+/// open circles; diverged: red crosses; failed: red plus signs; not run: small grey dots. Matched
+/// in full, so a new class cannot be left undrawn.
+macro_rules! with_marker {
+    ($class:expr, $mk:ident => $body:block) => {{
+        let r = R;
+        match $class {
+            PointClass::Straight => {
+                let $mk = |at| {
+                    EmptyElement::at(at)
+                        + Polygon::new(
+                            vec![(0, -r - 1), (r + 1, 0), (0, r + 1), (-r - 1, 0)],
+                            BLUE.filled(),
+                        )
+                };
+                $body
+            }
+            PointClass::Oscillatory => {
+                let $mk = |at| EmptyElement::at(at) + Circle::new((0, 0), r, GREEN.filled());
+                $body
+            }
+            PointClass::TipSplit => {
+                let $mk =
+                    |at| EmptyElement::at(at) + Rectangle::new([(-r, -r), (r, r)], PURPLE.filled());
+                $body
+            }
+            PointClass::Arrested => {
+                let $mk = |at| {
+                    EmptyElement::at(at)
+                        + Polygon::new(vec![(-r, -r + 1), (r, -r + 1), (0, r)], GREY.filled())
+                };
+                $body
+            }
+            PointClass::Inconclusive => {
+                let $mk = |at| {
+                    EmptyElement::at(at)
+                        + PathElement::new(
+                            vec![(-r, r - 1), (r, r - 1), (0, -r), (-r, r - 1)],
+                            ORANGE.stroke_width(2),
+                        )
+                };
+                $body
+            }
+            PointClass::Unclassified => {
+                let $mk = |at| EmptyElement::at(at) + Circle::new((0, 0), r, BLACK.stroke_width(1));
+                $body
+            }
+            PointClass::Diverged => {
+                let $mk = |at| EmptyElement::at(at) + Cross::new((0, 0), r, RED.stroke_width(3));
+                $body
+            }
+            PointClass::Failed => {
+                let $mk = |at| {
+                    EmptyElement::at(at)
+                        + PathElement::new(vec![(-r, 0), (r, 0)], RED.stroke_width(3))
+                        + PathElement::new(vec![(0, -r), (0, r)], RED.stroke_width(3))
+                };
+                $body
+            }
+            PointClass::NotRun => {
+                let $mk = |at| EmptyElement::at(at) + Circle::new((0, 0), 2, GREY.filled());
+                $body
+            }
+        }
+    }};
+}
+
+type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+/// Height of one row of the legend strip under the panels.
+const LEGEND_ROW: u32 = 28;
+
+fn legend_label(class: PointClass, n: usize) -> String {
+    format!("{} ({n})", class.as_str())
+}
+
+/// Marker positions of the legend items in a strip `width` pixels wide (text at about 8 px per
+/// character at 14 px).
+fn legend_layout(counts: &[(PointClass, usize)], width: u32) -> Vec<(i32, i32)> {
+    let mut out = Vec::new();
+    let (mut x, mut row) = (24i32, 0i32);
+    for (c, n) in counts {
+        let item = 12 + 8 * legend_label(*c, *n).chars().count() as i32 + 24;
+        if x > 24 && x + item > width as i32 - 8 {
+            x = 24;
+            row += 1;
+        }
+        out.push((x, 14 + row * LEGEND_ROW as i32));
+        x += item;
+    }
+    out
+}
+
+fn legend_height(counts: &[(PointClass, usize)], width: u32) -> u32 {
+    let rows = legend_layout(counts, width)
+        .last()
+        .map(|(_, y)| 1 + (*y as u32 - 14) / LEGEND_ROW)
+        .unwrap_or(1);
+    rows * LEGEND_ROW + 8
+}
+
+fn draw<DB: DrawingBackend>(d: &PhaseDiagram, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let root = root.titled(
+        &format!("{}: stability phase diagram", d.campaign),
+        ("sans-serif", 22),
+    )?;
+    if d.panels.is_empty() {
+        root.draw(&Text::new(
+            "no jobs",
+            (40, 40),
+            ("sans-serif", 18).into_font(),
+        ))?;
+        return Ok(());
+    }
+    let (w, h) = root.dim_in_pixel();
+    let counts = d.counts();
+    let (plots, strip) = root.split_vertically(h.saturating_sub(legend_height(&counts, w)));
+    let all: Vec<_> = d.panels.iter().flat_map(|p| &p.points).collect();
+    // W/Γ0 = 1 (the propagation threshold) and Γ0/μξ = 0 are always in view, as in Fig. 4.
+    let (x0, x1) = padded(
+        all.iter().map(|p| p.physical.w_over_gamma0).chain([1.0]),
+        0.25,
+    );
+    let y_max = all
+        .iter()
+        .map(|p| p.physical.gamma0_over_mu_xi)
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max);
+    let (y0, y1) = (0.0, if y_max > 0.0 { 1.12 * y_max } else { 1.0 });
+    let areas = plots.split_evenly((1, d.panels.len()));
+    for (i, (panel, area)) in d.panels.iter().zip(areas.iter()).enumerate() {
+        let letter = (b'a' + (i as u8 % 26)) as char;
+        let mut res: Vec<String> = panel
+            .points
+            .iter()
+            .map(|p| {
+                let r = p.resolution;
+                format!("h={} {}×{}", r.h, r.lx, r.ly)
+            })
+            .collect();
+        res.sort();
+        res.dedup();
+        let caption = if res.len() == 1 {
+            format!("({letter}) {} [{}]", panel.material, res[0])
+        } else {
+            format!("({letter}) {} [{} resolutions]", panel.material, res.len())
+        };
+        let mut chart = ChartBuilder::on(area)
+            .caption(caption, ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(56)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        chart
+            .configure_mesh()
+            .x_desc("W/Γ₀")
+            .y_desc("Γ₀/μξ")
+            .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 15))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(1.0, y0), (1.0, y1)],
+            GREY.mix(0.6).stroke_width(1),
+        )))?;
+        for (class, _) in &counts {
+            let pts: Vec<(f64, f64)> = panel
+                .points
+                .iter()
+                .filter(|p| p.class == *class)
+                .map(|p| (p.physical.w_over_gamma0, p.physical.gamma0_over_mu_xi))
+                .collect();
+            with_marker!(*class, mk => {
+                chart.draw_series(pts.into_iter().map(mk))?;
+            });
+        }
+    }
+    // The legend: every class that occurs, with its count, wrapped into rows.
+    let (w, _) = strip.dim_in_pixel();
+    for ((class, n), (x, y)) in counts.iter().zip(legend_layout(&counts, w)) {
+        with_marker!(*class, mk => {
+            strip.draw(&mk((x, y)))?;
+        });
+        strip.draw(&Text::new(
+            legend_label(*class, *n),
+            (x + 12, y - 8),
+            ("sans-serif", 14).into_font(),
+        ))?;
+    }
+    Ok(())
+}
+
+/// The data range with a margin; a single value gets `pad` on each side.
+fn padded(vals: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
+    let (lo, hi) = vals
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let span = hi - lo;
+    if span <= 0.0 {
+        ((lo - pad).max(0.0), hi + pad)
+    } else {
+        ((lo - 0.08 * span).max(0.0), hi + 0.08 * span)
+    }
+}
