@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-/// `target/<profile>/pfrac`, built by `cargo test --workspace` (the README's test command).
+/// `target/<profile>/pfrac`, refusing a binary older than the sources it is built from.
 pub fn pfrac() -> PathBuf {
     let exe = std::env::current_exe().expect("current exe");
     let bin = exe
@@ -12,8 +12,45 @@ pub fn pfrac() -> PathBuf {
         .join("pfrac");
     assert!(
         bin.exists(),
-        "{} is missing: run `cargo test --workspace` at the workspace root, which builds it",
+        "{} is missing: run `cargo test` at the workspace root, which builds it, or \
+         `cargo build -p pfrac` with the same profile",
         bin.display()
     );
+    let built = std::fs::metadata(&bin).and_then(|m| m.modified()).unwrap();
+    let crates = Path::new(env!("CARGO_MANIFEST_DIR")).join("../crates");
+    if let Some(newer) = newest_source(&crates).filter(|(t, _)| *t > built) {
+        panic!(
+            "{} is older than {}: rebuild it (`cargo test` at the workspace root does)",
+            bin.display(),
+            newer.1.display()
+        );
+    }
     bin
+}
+
+fn newest_source(dir: &Path) -> Option<(std::time::SystemTime, PathBuf)> {
+    let mut best: Option<(std::time::SystemTime, PathBuf)> = None;
+    for e in std::fs::read_dir(dir).ok()?.flatten() {
+        let p = e.path();
+        let cand = if p.is_dir() {
+            if p.file_name().is_some_and(|n| n == "target") {
+                None
+            } else {
+                newest_source(&p)
+            }
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            e.metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .map(|t| (t, p.clone()))
+        } else {
+            None
+        };
+        match (&best, cand) {
+            (Some(b), Some(c)) if c.0 > b.0 => best = Some(c),
+            (None, Some(c)) => best = Some(c),
+            _ => {}
+        }
+    }
+    best
 }
