@@ -3,6 +3,7 @@
 //! No async, no SQL, no CLI.
 
 pub mod grid;
+pub mod lanes;
 pub mod material;
 pub mod observe;
 pub mod output;

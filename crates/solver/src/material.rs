@@ -6,6 +6,7 @@
 //! so each law gets its own machine code. [`MaterialKind`] is the stable runtime name, turned into a
 //! type in exactly one place ([`with_material!`](crate::with_material)).
 
+use crate::lanes::{self, Mask, M2, V};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::ops::{Add, Mul, Sub};
@@ -140,6 +141,28 @@ pub trait Material: Copy + Send + Sync + 'static {
     fn stiffening(&self, _h: Mat2) -> f64 {
         1.0
     }
+    /// [`Material::energy_stress`] on eight lanes at once, for the stepping loop. Laws override it
+    /// with the same expressions on lanes (bit-identical to the scalar ones); the default calls the
+    /// scalar law lane by lane.
+    #[inline(always)]
+    fn energy_stress_lanes(&self, h: M2) -> (V, M2) {
+        let mut e = V::ZERO;
+        let p = M2::from_lanes(|l| {
+            let (el, pl) = self.energy_stress(h.lane(l));
+            e.0[l] = el;
+            pl
+        });
+        (e, p)
+    }
+    /// [`Material::stiffening`] on eight lanes.
+    #[inline(always)]
+    fn stiffening_lanes(&self, h: M2) -> V {
+        let mut s = V::ZERO;
+        for l in 0..lanes::LANES {
+            s.0[l] = self.stiffening(h.lane(l));
+        }
+        s
+    }
     /// The nonlinear part of the energy, e_nl = e − e_le.
     #[inline]
     fn energy_nonlinear(&self, h: Mat2) -> f64 {
@@ -172,6 +195,14 @@ impl Material for Linear {
     #[inline]
     fn stress(&self, h: Mat2) -> Mat2 {
         linear_stress(h)
+    }
+    #[inline(always)]
+    fn energy_stress_lanes(&self, h: M2) -> (V, M2) {
+        (lanes::linear_energy(h), lanes::linear_stress(h))
+    }
+    #[inline(always)]
+    fn stiffening_lanes(&self, _h: M2) -> V {
+        V::splat(1.0)
     }
 }
 
@@ -208,6 +239,20 @@ impl NeoHookean {
             (r0 + f1 * d + 0.5 * f2 * d * d, f1 + f2 * d)
         }
     }
+    /// [`NeoHookean::inv_j2`] on lanes: both branches, then a select.
+    #[inline(always)]
+    fn inv_j2_lanes(&self, j: V) -> (V, V) {
+        let r = 1.0 / (j * j);
+        let above = (r, -2.0 * r / j);
+        let j0 = self.j_ext;
+        let r0 = 1.0 / (j0 * j0);
+        let d = j - j0;
+        let f1 = -2.0 * r0 / j0;
+        let f2 = 6.0 * r0 / (j0 * j0);
+        let below = (r0 + f1 * d + 0.5 * f2 * d * d, f1 + f2 * d);
+        let m = j.ge(V::splat(j0));
+        (m.select(above.0, below.0), m.select(above.1, below.1))
+    }
 }
 
 impl Material for NeoHookean {
@@ -238,6 +283,21 @@ impl Material for NeoHookean {
         let r = 1.0 / (j * j);
         (1.0 + 3.0 * r * r * f.ddot(f) + r / j) / 8.0
     }
+    #[inline(always)]
+    fn energy_stress_lanes(&self, h: M2) -> (V, M2) {
+        let f = h.plus_identity();
+        let j = f.det();
+        let (fj, dfj) = self.inv_j2_lanes(j);
+        let e = 0.5 * (f.ddot(f) + fj - 3.0);
+        (e, f.add(f.cofactor().scale(0.5 * dfj)))
+    }
+    #[inline(always)]
+    fn stiffening_lanes(&self, h: M2) -> V {
+        let f = h.plus_identity();
+        let j = f.det().map(|x| x.max(self.j_ext));
+        let r = 1.0 / (j * j);
+        (1.0 + 3.0 * r * r * f.ddot(f) + r / j) / 8.0
+    }
 }
 
 /// `saint-venant-kirchhoff`: e = ½λ̃ tr²(E) + μ tr(E²), E = ½(FᵀF − I); P = F S, S = λ̃ tr(E) I + 2μE.
@@ -253,6 +313,15 @@ impl SaintVenantKirchhoff {
         let e = (c - Mat2::IDENTITY) * 0.5;
         let t = e.trace();
         let s = Mat2::new(2.0 * (t + e.xx), 2.0 * e.xy, 2.0 * e.yx, 2.0 * (t + e.yy));
+        (f, c, e, s)
+    }
+    #[inline(always)]
+    fn kinematics_lanes(h: M2) -> (M2, M2, M2, M2) {
+        let f = h.plus_identity();
+        let c = f.transpose().matmul(f);
+        let e = M2::new(c.xx - 1.0, c.xy, c.yx, c.yy - 1.0).scale(V::splat(0.5));
+        let t = e.trace();
+        let s = M2::new(2.0 * (t + e.xx), 2.0 * e.xy, 2.0 * e.yx, 2.0 * (t + e.yy));
         (f, c, e, s)
     }
 }
@@ -283,6 +352,21 @@ impl Material for SaintVenantKirchhoff {
             0.5 * m.trace() + (d * d + m.xy * m.xy).sqrt()
         };
         ((6.0 * lmax(c) + lmax(s)) / 6.0).max(1.0)
+    }
+    #[inline(always)]
+    fn energy_stress_lanes(&self, h: M2) -> (V, M2) {
+        let (f, _, e, s) = Self::kinematics_lanes(h);
+        let t = e.trace();
+        (t * t + e.ddot(e), f.matmul(s))
+    }
+    #[inline(always)]
+    fn stiffening_lanes(&self, h: M2) -> V {
+        let (_, c, _, s) = Self::kinematics_lanes(h);
+        let lmax = |m: M2| {
+            let d = 0.5 * (m.xx - m.yy);
+            0.5 * m.trace() + (d * d + m.xy * m.xy).sqrt()
+        };
+        ((6.0 * lmax(c) + lmax(s)) / 6.0).map(|x| x.max(1.0))
     }
 }
 
@@ -341,6 +425,27 @@ impl Material for TruncatedNeoHookean {
     #[inline]
     fn stiffening(&self, h: Mat2) -> f64 {
         Self::stiffening_estimate(h)
+    }
+    #[inline(always)]
+    fn energy_stress_lanes(&self, h: M2) -> (V, M2) {
+        let a = h.trace();
+        let hh = h.matmul(h);
+        let s = hh.trace();
+        let a2 = a * a;
+        let e = lanes::linear_energy(h) - 0.5 * a2 * a - 1.5 * a * s - 0.125 * a2 * a2
+            + 2.25 * a2 * s
+            + 0.375 * s * s;
+        let ci = -1.5 * a * a - 1.5 * s - 0.5 * a * a * a + 4.5 * a * s;
+        let ch = 2.0 * (-1.5 * a + 2.25 * a * a + 0.75 * s);
+        let ple = lanes::linear_stress(h);
+        let raw = M2::new(ple.xx + ci, ple.xy, ple.yx, ple.yy + ci).add(h.transpose().scale(ch));
+        let reg: Mask = h.ddot(raw).lt(V::ZERO);
+        (e, M2::select(reg, ple, raw))
+    }
+    #[inline(always)]
+    fn stiffening_lanes(&self, h: M2) -> V {
+        let n = h.norm();
+        1.0 + 1.5 * n + 2.5 * n * n
     }
 }
 

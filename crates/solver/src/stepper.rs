@@ -22,9 +22,13 @@
 //! bit-identical for any number of threads. New values go to a second set of fields (double
 //! buffering), since neighbouring chunks read the old ones.
 
-use crate::grid::{Grid, Quadrature};
-use crate::material::{Mat2, Material};
-use crate::phasefield::{d2g, dg, g};
+use crate::grid::Grid;
+use crate::lanes::{Mask, LANES, M2, V};
+#[cfg(test)]
+use crate::material::Linear;
+use crate::material::Material;
+#[cfg(test)]
+use crate::phasefield::d2g;
 use crate::state::{Fields, State};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -166,96 +170,1261 @@ impl StepStats {
     }
 }
 
-/// What a cell gives each of its four corners.
-#[derive(Clone, Copy, Default)]
-struct CellOut {
-    fx: [f64; 4],
-    fy: [f64; 4],
-    m: [f64; 4],
-    /// Σ_q w g N_a × the cell's stiffening: the mass the corner needs to be stable at s = 1.
-    ms: [f64; 4],
-    r: [f64; 4],
-    pos: [f64; 4],
+/// Quantities a cell gives its corners.
+const FX: usize = 0;
+const FY: usize = 1;
+const MASS: usize = 2;
+const MS: usize = 3;
+const RES: usize = 4;
+const POS: usize = 5;
+const NQ: usize = 6;
+/// Padding of the per-column scratch arrays, so that every lane load stays in bounds.
+const PAD: usize = 2 * LANES;
+/// Nodes with φ below this take the φ sub-steps (with their neighbourhood); elsewhere φ = 1 to
+/// within 10⁻⁹ and g′(φ) ≈ 0.
+const PHI_ACTIVE: f64 = 1.0 - 1e-9;
+
+/// What one column of cells gives its corners: one array per quantity and corner, offset by one
+/// row (index r + 1 holds cell r), so that node j reads its cells j − 1 and j at j and j + 1, and
+/// the cells that do not exist (below row 0, above the top) read as the zeros kept at 0 and ny.
+struct Corners {
+    data: Vec<f64>,
+    stride: usize,
+}
+
+impl Corners {
+    fn new(ny: usize) -> Self {
+        let stride = ny + PAD;
+        Corners {
+            data: vec![0.0; NQ * 4 * stride],
+            stride,
+        }
+    }
+    #[inline(always)]
+    fn at(&self, q: usize, corner: usize) -> &[f64] {
+        let o = (q * 4 + corner) * self.stride;
+        &self.data[o..o + self.stride]
+    }
+    #[inline(always)]
+    fn put(&mut self, q: usize, corner: usize, r: usize, v: V) {
+        let o = (q * 4 + corner) * self.stride + r + 1;
+        v.store(&mut self.data, o);
+    }
+    fn clear(&mut self) {
+        self.data.fill(0.0);
+    }
+}
+
+/// The constants of the cell kernel: the 1D Gauss weights n0 = (1 − 1/√3)/2 (far) and n1 = 1 − n0
+/// (near), 1/h, the quadrature weight w = h²/4 and the step's parameters.
+#[derive(Clone, Copy)]
+struct Consts {
+    n0: f64,
+    n1: f64,
+    ih: f64,
+    w: f64,
+    p: StepParams,
+    /// The mass an intact cell gives each corner, Σ_q w N_a(x_q), as the general path computes it.
+    m_intact: [V; 4],
+}
+
+/// A bilinear field at the four Gauss points (index a + 2b, a along x, b along y) from its
+/// corners (0 bottom-left, 1 bottom-right, 2 top-left, 3 top-right), with ∂/∂x at the two
+/// Gauss rows b and ∂/∂y at the two Gauss columns a (Q1: ∂ₓ depends on y only, ∂ᵧ on x only).
+#[inline(always)]
+fn interp(k: &Consts, f: &[V; 4]) -> ([V; 4], [V; 2], [V; 2]) {
+    let (n0, n1) = (k.n0, k.n1);
+    let l = [n1 * f[0] + n0 * f[2], n0 * f[0] + n1 * f[2]];
+    let r = [n1 * f[1] + n0 * f[3], n0 * f[1] + n1 * f[3]];
+    let q = [
+        n1 * l[0] + n0 * r[0],
+        n0 * l[0] + n1 * r[0],
+        n1 * l[1] + n0 * r[1],
+        n0 * l[1] + n1 * r[1],
+    ];
+    let dx = [(r[0] - l[0]) * k.ih, (r[1] - l[1]) * k.ih];
+    let (dl, dr) = (f[2] - f[0], f[3] - f[1]);
+    let dy = [(n1 * dl + n0 * dr) * k.ih, (n0 * dl + n1 * dr) * k.ih];
+    (q, dx, dy)
+}
+
+/// The values at the four Gauss points only.
+#[inline(always)]
+fn interp_values(k: &Consts, f: &[V; 4]) -> [V; 4] {
+    let (n0, n1) = (k.n0, k.n1);
+    let l = [n1 * f[0] + n0 * f[2], n0 * f[0] + n1 * f[2]];
+    let r = [n1 * f[1] + n0 * f[3], n0 * f[1] + n1 * f[3]];
+    [
+        n1 * l[0] + n0 * r[0],
+        n0 * l[0] + n1 * r[0],
+        n1 * l[1] + n0 * r[1],
+        n0 * l[1] + n1 * r[1],
+    ]
+}
+
+/// The transpose of [`interp_values`]: corner a gets Σ_q Q_q N_a(x_q).
+#[inline(always)]
+fn scatter(k: &Consts, q: &[V; 4]) -> [V; 4] {
+    let (n0, n1) = (k.n0, k.n1);
+    // t[ax][b] = Σ_a Q(a, b) N¹_ax(a)
+    let t0 = [n1 * q[0] + n0 * q[1], n1 * q[2] + n0 * q[3]];
+    let t1 = [n0 * q[0] + n1 * q[1], n0 * q[2] + n1 * q[3]];
+    [
+        n1 * t0[0] + n0 * t0[1],
+        n1 * t1[0] + n0 * t1[1],
+        n0 * t0[0] + n1 * t0[1],
+        n0 * t1[0] + n1 * t1[1],
+    ]
+}
+
+/// The divergence part of a scatter: corner a gets Σ_q (X_q ∂ₓN_a + Y_q ∂ᵧN_a) where X varies
+/// with the Gauss row only after summing over a (`xs[b]` = Σ_a X(a, b)) and Y with the Gauss column
+/// (`ys[a]` = Σ_b Y(a, b)).
+#[inline(always)]
+fn scatter_grad(k: &Consts, xs: [V; 2], ys: [V; 2]) -> [V; 4] {
+    let (n0, n1) = (k.n0, k.n1);
+    let a = [n1 * xs[0] + n0 * xs[1], n0 * xs[0] + n1 * xs[1]];
+    let b = [n1 * ys[0] + n0 * ys[1], n0 * ys[0] + n1 * ys[1]];
+    [
+        (-a[0] - b[0]) * k.ih,
+        (a[0] - b[1]) * k.ih,
+        (b[0] - a[1]) * k.ih,
+        (a[1] + b[1]) * k.ih,
+    ]
+}
+
+/// H at the four Gauss points from the corner displacements.
+#[inline(always)]
+fn gradients(k: &Consts, ux: &[V; 4], uy: &[V; 4]) -> [M2; 4] {
+    let (n0, n1, ih) = (k.n0, k.n1, k.ih);
+    let d = |f: &[V; 4]| {
+        let (b, t, l, r) = (f[1] - f[0], f[3] - f[2], f[2] - f[0], f[3] - f[1]);
+        (
+            [(n1 * b + n0 * t) * ih, (n0 * b + n1 * t) * ih],
+            [(n1 * l + n0 * r) * ih, (n0 * l + n1 * r) * ih],
+        )
+    };
+    let (xx, xy) = d(ux);
+    let (yx, yy) = d(uy);
+    [
+        M2::new(xx[0], xy[0], yx[0], yy[0]),
+        M2::new(xx[0], xy[1], yx[0], yy[1]),
+        M2::new(xx[1], xy[0], yx[1], yy[0]),
+        M2::new(xx[1], xy[1], yx[1], yy[1]),
+    ]
+}
+
+/// D_q = e_q − e_c − ½|v|²_q at the Gauss points (SPEC §2), |v|² interpolated from the nodes.
+#[inline(always)]
+fn drive(k: &Consts, e: &[V; 4], v2: &[V; 4]) -> [V; 4] {
+    if k.p.kinetic_term {
+        let v = interp_values(k, v2);
+        [
+            e[0] - k.p.e_c - 0.5 * v[0],
+            e[1] - k.p.e_c - 0.5 * v[1],
+            e[2] - k.p.e_c - 0.5 * v[2],
+            e[3] - k.p.e_c - 0.5 * v[3],
+        ]
+    } else {
+        [
+            e[0] - k.p.e_c,
+            e[1] - k.p.e_c,
+            e[2] - k.p.e_c,
+            e[3] - k.p.e_c,
+        ]
+    }
+}
+
+/// Loads a node field at the corners of cell rows r..r+8 of cell column c; `n` cells are real.
+#[inline(always)]
+fn corner_loads(f: &[f64], ny: usize, c: usize, r: usize, n: usize, pad: f64) -> [V; 4] {
+    let a = c * ny + r;
+    if n == LANES {
+        [
+            V::load(f, a),
+            V::load(f, a + ny),
+            V::load(f, a + 1),
+            V::load(f, a + ny + 1),
+        ]
+    } else {
+        let (nb, nt) = ((ny - r).min(LANES), (ny - r - 1).min(LANES));
+        [
+            V::load_partial(f, a, nb, pad),
+            V::load_partial(f, a + ny, nb, pad),
+            V::load_partial(f, a + 1, nt, pad),
+            V::load_partial(f, a + ny + 1, nt, pad),
+        ]
+    }
+}
+
+/// The same from two per-column arrays (left and right node columns), padded.
+#[inline(always)]
+fn corner_cols(l: &[f64], r: &[f64], at: usize) -> [V; 4] {
+    [
+        V::load(l, at),
+        V::load(r, at),
+        V::load(l, at + 1),
+        V::load(r, at + 1),
+    ]
+}
+
+/// |v|² of node column i into `out` (padded with zeros).
+#[inline(always)]
+fn speed2_column(f: &Fields, ny: usize, i: usize, out: &mut [f64]) {
+    let mut j = 0;
+    while j < ny {
+        let n = (ny - j).min(LANES);
+        let a = i * ny + j;
+        let (px, py, m) = if n == LANES {
+            (V::load(&f.px, a), V::load(&f.py, a), V::load(&f.mass, a))
+        } else {
+            (
+                V::load_partial(&f.px, a, n, 0.0),
+                V::load_partial(&f.py, a, n, 0.0),
+                V::load_partial(&f.mass, a, n, 1.0),
+            )
+        };
+        let v2 = (px * px + py * py) / (m * m);
+        v2.store_partial(out, j, n);
+        j += LANES;
+    }
+}
+
+/// Per-column lane accumulators of the cell kernel's measurements.
+struct CellAcc {
+    elastic: V,
+    surface: V,
+    min_j: V,
+    min_j_row: V,
+    min_j_intact: V,
+    stiffening: V,
+}
+
+impl CellAcc {
+    fn new() -> Self {
+        CellAcc {
+            elastic: V::ZERO,
+            surface: V::ZERO,
+            min_j: V::splat(f64::INFINITY),
+            min_j_row: V::ZERO,
+            min_j_intact: V::splat(f64::INFINITY),
+            stiffening: V::ZERO,
+        }
+    }
+    /// Folds the column into the chunk's stats (lowest row first among equal minima, so the
+    /// first cell in row order wins as a sequential scan would have it).
+    fn finish(self, c: usize, st: &mut StepStats, energy: &mut [f64; 2]) {
+        energy[0] += self.elastic.hsum();
+        energy[1] += self.surface.hsum();
+        let (mut m, mut row) = (f64::INFINITY, 0.0);
+        for l in 0..LANES {
+            let (v, r) = (self.min_j.0[l], self.min_j_row.0[l]);
+            if v < m || (v == m && r < row) {
+                m = v;
+                row = r;
+            }
+        }
+        if m < st.min_j {
+            st.min_j = m;
+            st.min_j_cell = (c, row as usize);
+        }
+        st.min_j_intact = st.min_j_intact.min(self.min_j_intact.hmin());
+        st.stiffening = st.stiffening.max(self.stiffening.hmax());
+    }
+}
+
+/// Everything one cell column c (between node columns c and c+1) gives its corners, 8 cell rows
+/// at a time; its D_q where `dst` asks for them; its measurements where `acc` is given.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn cell_column<M: Material>(
+    mat: &M,
+    k: &Consts,
+    f: &Fields,
+    ny: usize,
+    c: usize,
+    v2l: &[f64],
+    v2r: &[f64],
+    out: &mut Corners,
+    mut dst: Option<(&mut [f64], (usize, usize))>,
+    mut acc: Option<(&mut CellAcc, &mut StepStats)>,
+) {
+    let p = &k.p;
+    let ncell = ny - 1;
+    let phi_on = !p.freeze_phi;
+    let w = k.w;
+    let dstride = ny + PAD;
+    let mut r = 0;
+    while r < ncell {
+        let n = (ncell - r).min(LANES);
+        let valid = Mask::first(n);
+        let ux = corner_loads(&f.ux, ny, c, r, n, 0.0);
+        let uy = corner_loads(&f.uy, ny, c, r, n, 0.0);
+        let ph = corner_loads(&f.phi, ny, c, r, n, 1.0);
+        let hq = gradients(k, &ux, &uy);
+        let mut e = [V::ZERO; 4];
+        let mut pk = [M2::splat(crate::material::Mat2::ZERO); 4];
+        for q in 0..4 {
+            let (eq, pq) = mat.energy_stress_lanes(hq[q]);
+            e[q] = eq;
+            pk[q] = pq;
+        }
+        let d = if phi_on {
+            let v2 = if p.kinetic_term {
+                corner_cols(v2l, v2r, r)
+            } else {
+                [V::ZERO; 4]
+            };
+            drive(k, &e, &v2)
+        } else {
+            [V::ZERO; 4]
+        };
+        // Intact cells (φ = 1 at all corners, in all lanes): g = 1, g′ = 0, g″ = −12, ∇φ = 0.
+        // The general path gives the same bits there; this one skips the work.
+        let intact = ph[0]
+            .min(ph[1])
+            .min(ph[2])
+            .min(ph[3])
+            .eq(V::splat(1.0))
+            .all();
+        let (wg, phq, gsum);
+        let mut res = [V::ZERO; 4];
+        let mut pos = [V::ZERO; 4];
+        let mass;
+        if intact {
+            wg = [V::splat(w); 4];
+            phq = [V::splat(1.0); 4];
+            gsum = V::splat(4.0);
+            mass = k.m_intact;
+            if phi_on {
+                let gd = [
+                    w * (-12.0 * d[0]).pos_part(),
+                    w * (-12.0 * d[1]).pos_part(),
+                    w * (-12.0 * d[2]).pos_part(),
+                    w * (-12.0 * d[3]).pos_part(),
+                ];
+                pos = scatter(k, &gd);
+            }
+        } else {
+            let (pv, dx, dy) = interp(k, &ph);
+            let pc = [
+                pv[0].clamp01(),
+                pv[1].clamp01(),
+                pv[2].clamp01(),
+                pv[3].clamp01(),
+            ];
+            let gq = pc.map(|x| x * x * x * (4.0 - 3.0 * x));
+            wg = gq.map(|g| w * g);
+            gsum = gq[0] + gq[1] + gq[2] + gq[3];
+            mass = scatter(k, &wg);
+            // ½κ|∇φ|² + e_c(1 − g) at each point.
+            let kap = p.kappa;
+            let mut surf = V::ZERO;
+            for a in 0..2 {
+                for b in 0..2 {
+                    let q = a + 2 * b;
+                    surf = surf
+                        + w * (0.5 * kap * (dx[b] * dx[b] + dy[a] * dy[a]) + p.e_c * (1.0 - gq[q]));
+                }
+            }
+            if let Some((ca, _)) = acc.as_mut() {
+                ca.surface = ca.surface + valid.select(surf, V::ZERO);
+            }
+            if phi_on {
+                let g1 = pc.map(|x| 12.0 * x * x * (1.0 - x));
+                let g2 = pc.map(|x| x * (24.0 - 36.0 * x));
+                let react = scatter(
+                    k,
+                    &[
+                        w * (g1[0] * d[0]),
+                        w * (g1[1] * d[1]),
+                        w * (g1[2] * d[2]),
+                        w * (g1[3] * d[3]),
+                    ],
+                );
+                // κ w Σ_q ∇φ_q·∇N_a: ∂ₓφ is the same at both points of a Gauss row.
+                let kw2 = 2.0 * kap * w;
+                let diff = scatter_grad(k, [kw2 * dx[0], kw2 * dx[1]], [kw2 * dy[0], kw2 * dy[1]]);
+                res = [
+                    diff[0] + react[0],
+                    diff[1] + react[1],
+                    diff[2] + react[2],
+                    diff[3] + react[3],
+                ];
+                let gd = [
+                    w * (g2[0] * d[0]).pos_part(),
+                    w * (g2[1] * d[1]).pos_part(),
+                    w * (g2[2] * d[2]).pos_part(),
+                    w * (g2[3] * d[3]).pos_part(),
+                ];
+                pos = scatter(k, &gd);
+            }
+            phq = pc;
+        }
+        // Forces −Σ_q w g P_q ∇N_a: P_x· pairs with ∂ₓN (sums over a), P_·y with ∂ᵧN (over b).
+        let s = |q: usize| pk[q].scale(wg[q]);
+        let (s0, s1, s2, s3) = (s(0), s(1), s(2), s(3));
+        let fx = scatter_grad(
+            k,
+            [s0.xx + s1.xx, s2.xx + s3.xx],
+            [s0.xy + s2.xy, s1.xy + s3.xy],
+        );
+        let fy = scatter_grad(
+            k,
+            [s0.yx + s1.yx, s2.yx + s3.yx],
+            [s0.yy + s2.yy, s1.yy + s3.yy],
+        );
+        let hmean = M2::new(
+            0.5 * (hq[0].xx + hq[2].xx),
+            0.5 * (hq[0].xy + hq[1].xy),
+            0.5 * (hq[0].yx + hq[2].yx),
+            0.5 * (hq[0].yy + hq[1].yy),
+        );
+        let stiff = mat.stiffening_lanes(hmean);
+        let z = |v: V| {
+            if n == LANES {
+                v
+            } else {
+                valid.select(v, V::ZERO)
+            }
+        };
+        for a in 0..4 {
+            // Forces are −∂U/∂u: scatter_grad gave +Σ S·∇N.
+            out.put(FX, a, r, z(-fx[a]));
+            out.put(FY, a, r, z(-fy[a]));
+            out.put(MASS, a, r, z(mass[a]));
+            if p.mass_scaling {
+                out.put(MS, a, r, z(mass[a] * stiff));
+            }
+            if phi_on {
+                out.put(RES, a, r, z(res[a]));
+                out.put(POS, a, r, z(pos[a]));
+            }
+        }
+        if let Some((ds, (lo, hi))) = dst.as_mut() {
+            if r < *hi && r + LANES > *lo {
+                for q in 0..4 {
+                    d[q].store(ds, q * dstride + r);
+                }
+            }
+        }
+        if let Some((ca, st)) = acc.as_mut() {
+            let mut el = V::ZERO;
+            let mut cellmin = V::splat(f64::INFINITY);
+            let mut bad = Mask::splat(false);
+            let mut jq = [V::ZERO; 4];
+            let mut nf = [Mask::splat(false); 4];
+            for q in 0..4 {
+                el = el + wg[q] * e[q];
+                let h = hq[q];
+                let j = 1.0 + h.xx + h.yy + h.det();
+                jq[q] = j;
+                cellmin = j.min(cellmin);
+                let intact_q = phq[q].ge(V::splat(0.5)).and(valid);
+                ca.min_j_intact = intact_q
+                    .select(j, V::splat(f64::INFINITY))
+                    .min(ca.min_j_intact);
+                nf[q] = e[q]
+                    .is_finite()
+                    .and(pk[q].xx.is_finite())
+                    .and(pk[q].yy.is_finite())
+                    .not();
+                bad = bad.or(nf[q].or(intact_q.and(j.le(V::ZERO))));
+            }
+            ca.elastic = ca.elastic + valid.select(el, V::ZERO);
+            let cellmin = valid.select(cellmin, V::splat(f64::INFINITY));
+            let better = cellmin.lt(ca.min_j);
+            ca.min_j = better.select(cellmin, ca.min_j);
+            ca.min_j_row = better.select(V::splat(r as f64) + V::iota(), ca.min_j_row);
+            let loaded = gsum.ge(V::splat(4.0 * p.drag_g_thr)).and(valid);
+            ca.stiffening = loaded.select(stiff, V::ZERO).max(ca.stiffening);
+            if bad.and(valid).any() && st.failure.is_none() {
+                'lanes: for l in 0..n {
+                    for q in 0..4 {
+                        if nf[q].0[l] {
+                            st.failure = Some(Failure::NonFinite { cell: (c, r + l) });
+                            break 'lanes;
+                        }
+                        if phq[q].0[l] >= 0.5 && jq[q].0[l] <= 0.0 {
+                            st.failure = Some(Failure::NonPositiveJacobian {
+                                cell: (c, r + l),
+                                j: jq[q].0[l],
+                            });
+                            break 'lanes;
+                        }
+                    }
+                }
+            }
+        }
+        r += LANES;
+    }
+}
+
+/// D_q of cell rows `rows` of cell column c, from the fields the step started from: the same
+/// expressions as [`cell_column`], for cells the stored band missed.
+#[inline(always)]
+fn drive_rows<M: Material>(
+    mat: &M,
+    k: &Consts,
+    f: &Fields,
+    ny: usize,
+    c: usize,
+    rows: (usize, usize),
+    ds: &mut [f64],
+) {
+    let ncell = ny - 1;
+    let dstride = ny + PAD;
+    let mut v2 = [[0.0; LANES + 1]; 2];
+    let mut r = rows.0;
+    while r < rows.1 {
+        let n = (ncell - r).min(LANES);
+        let ux = corner_loads(&f.ux, ny, c, r, n, 0.0);
+        let uy = corner_loads(&f.uy, ny, c, r, n, 0.0);
+        let hq = gradients(k, &ux, &uy);
+        let mut e = [V::ZERO; 4];
+        for q in 0..4 {
+            e[q] = mat.energy_stress_lanes(hq[q]).0;
+        }
+        let v = if k.p.kinetic_term {
+            for (side, col) in [c, c + 1].into_iter().enumerate() {
+                for (l, x) in v2[side].iter_mut().enumerate() {
+                    let j = r + l;
+                    *x = if j < ny {
+                        let a = col * ny + j;
+                        let m = f.mass[a];
+                        (f.px[a] * f.px[a] + f.py[a] * f.py[a]) / (m * m)
+                    } else {
+                        0.0
+                    };
+                }
+            }
+            corner_cols(&v2[0], &v2[1], 0)
+        } else {
+            [V::ZERO; 4]
+        };
+        let d = drive(k, &e, &v);
+        for q in 0..4 {
+            d[q].store(ds, q * dstride + r);
+        }
+        r += LANES;
+    }
+}
+
+/// The node updates of node column i: momentum with the implicit drag, u, the mass, and the first
+/// φ sub-step; its measurements into `st`. Returns the rows where the new φ < [`PHI_ACTIVE`].
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn node_column(
+    k: &Consts,
+    cur: &Fields,
+    grid: Grid,
+    i: usize,
+    left: &Corners,
+    right: &Corners,
+    area: &[f64],
+    edge_y: &[f64],
+    out: [&mut [f64]; 6],
+    l0: usize,
+    st: &mut StepStats,
+) -> (f64, (usize, usize)) {
+    let p = &k.p;
+    let ny = grid.ny;
+    let right_edge = i + 1 == grid.nx;
+    let dt_kick = 0.5 * (p.dt + p.dt_prev);
+    let dtp = p.dt / p.n_sub as f64;
+    let [oux, ouy, opx, opy, ophi, omass] = out;
+    let gather = |q: usize, j: usize| {
+        (V::load(left.at(q, 1), j + 1) + V::load(left.at(q, 3), j))
+            + (V::load(right.at(q, 0), j + 1) + V::load(right.at(q, 2), j))
+    };
+    let (mut ke, mut drag, mut diss, mut healed) = (V::ZERO, V::ZERO, V::ZERO, V::ZERO);
+    let (mut vmax2, mut vrow) = (V::ZERO, V::ZERO);
+    let (mut lo, mut hi) = (V::splat(f64::INFINITY), V::splat(f64::NEG_INFINITY));
+    let mut j = 0;
+    while j < ny {
+        let n = (ny - j).min(LANES);
+        let valid = Mask::first(n);
+        let a = i * ny + j;
+        let ld = |f: &[f64], pad: f64| {
+            if n == LANES {
+                V::load(f, a)
+            } else {
+                V::load_partial(f, a, n, pad)
+            }
+        };
+        let (ux, uy, px0, py0, phi) = (
+            ld(&cur.ux, 0.0),
+            ld(&cur.uy, 0.0),
+            ld(&cur.px, 0.0),
+            ld(&cur.py, 0.0),
+            ld(&cur.phi, 1.0),
+        );
+        let ar = V::load(area, j);
+        let fx = gather(FX, j);
+        let fy = gather(FY, j);
+        let mut m = gather(MASS, j).max(p.g_floor * ar);
+        if p.mass_scaling {
+            // Light cells that stiffen (a wide-open broken band) are not in the adaptive Δt;
+            // their nodes get the mass that keeps ω Δt stable.
+            m = m.max(gather(MS, j) / p.s_allow);
+        }
+        // Momentum with the implicit drag on nearly massless nodes (SPEC §9, item 3).
+        let ratio = m / ar;
+        let t = 1.0 - ratio / p.drag_g_thr;
+        let rd = ratio.lt(V::splat(p.drag_g_thr)).select(t * t, V::ZERO);
+        // Dirichlet components take no force: u_y on the top and bottom edges, all of u on the
+        // right edge.
+        let sx = if right_edge {
+            V::ZERO
+        } else {
+            px0 + dt_kick * fx
+        };
+        let sy = if right_edge {
+            V::ZERO
+        } else {
+            V::load(edge_y, j)
+                .gt(V::ZERO)
+                .select(V::ZERO, py0 + dt_kick * fy)
+        };
+        let damp = 1.0 / (1.0 + p.dt * (p.drag_gamma * rd + p.damping));
+        let (npx, npy) = (sx * damp, sy * damp);
+        let dr = 0.5 * ((sx * sx + sy * sy) - (npx * npx + npy * npy)).pos_part() / m;
+        drag = drag + valid.select(dr, V::ZERO);
+        let kn = 0.25 * (px0 * px0 + py0 * py0 + npx * npx + npy * npy) / m;
+        ke = ke + valid.select(kn, V::ZERO);
+        let nux = ux + p.dt * npx / m;
+        let nuy = uy + p.dt * npy / m;
+        let sp2 = valid.select((npx * npx + npy * npy) / (m * m), V::ZERO);
+        let faster = sp2.gt(vmax2);
+        vmax2 = faster.select(sp2, vmax2);
+        vrow = faster.select(V::splat(j as f64) + V::iota(), vrow);
+        // φ: the first sub-step, with φⁿ and D at uⁿ.
+        let nphi = if p.freeze_phi || right_edge {
+            phi
+        } else {
+            let (new, d, h) = phi_update_lanes(
+                phi,
+                gather(RES, j),
+                gather(POS, j),
+                ar,
+                dtp,
+                p.chi,
+                p.irreversible,
+            );
+            diss = diss + valid.select(d, V::ZERO);
+            healed = healed + h.and(valid).select(V::splat(1.0), V::ZERO);
+            new
+        };
+        let dmg = nphi.lt(V::splat(PHI_ACTIVE)).and(valid);
+        let rowv = V::splat(j as f64) + V::iota();
+        lo = dmg.select(rowv, V::splat(f64::INFINITY)).min(lo);
+        hi = dmg.select(rowv + 1.0, V::splat(f64::NEG_INFINITY)).max(hi);
+        let o = l0 + j;
+        if n == LANES {
+            nux.store(oux, o);
+            nuy.store(ouy, o);
+            npx.store(opx, o);
+            npy.store(opy, o);
+            nphi.store(ophi, o);
+            m.store(omass, o);
+        } else {
+            nux.store_partial(oux, o, n);
+            nuy.store_partial(ouy, o, n);
+            npx.store_partial(opx, o, n);
+            npy.store_partial(opy, o, n);
+            nphi.store_partial(ophi, o, n);
+            m.store_partial(omass, o, n);
+        }
+        j += LANES;
+    }
+    let ke_col = ke.hsum();
+    st.kinetic += ke_col;
+    st.drag += drag.hsum();
+    st.dissipated += diss.hsum();
+    st.healed += healed.hsum() as u64;
+    let (mut best, mut row) = (0.0, 0.0);
+    for l in 0..LANES {
+        let (v, r) = (vmax2.0[l], vrow.0[l]);
+        if v > best || (v == best && v > 0.0 && r < row) {
+            best = v;
+            row = r;
+        }
+    }
+    if best > st.vmax * st.vmax {
+        let jr = row as usize;
+        st.vmax = best.sqrt();
+        st.vmax_mass = omass[l0 + jr] / area[jr];
+        st.vmax_phi = cur.phi[i * ny + jr];
+        st.vmax_node = (i, jr);
+    }
+    (ke_col, band_of(lo.hmin(), hi.hmax()))
+}
+
+/// A row range from lane minima and maxima (empty when nothing was found).
+fn band_of(lo: f64, hi: f64) -> (usize, usize) {
+    if lo < hi {
+        (lo as usize, hi as usize)
+    } else {
+        (0, 0)
+    }
+}
+
+/// [`phi_update`] on lanes: returns (φ, energy released, healed?).
+#[inline(always)]
+fn phi_update_lanes(
+    phi: V,
+    res: V,
+    pos: V,
+    area: V,
+    dtp: f64,
+    chi: f64,
+    irreversible: bool,
+) -> (V, V, Mask) {
+    let inc = -dtp * chi * res / (area + dtp * chi * pos);
+    let mut new = (phi + inc).clamp01();
+    let mut healed = Mask::splat(false);
+    if irreversible {
+        healed = phi.lt(V::splat(0.5)).and(new.gt(phi));
+        new = healed.select(phi, new);
+    }
+    (new, -res * (new - phi), healed)
+}
+
+/// The φ residual and implicit weight of cell rows `rows` of cell column c with the stored D_q.
+#[inline(always)]
+fn phi_cell_column(
+    k: &Consts,
+    phi: &[f64],
+    ny: usize,
+    c: usize,
+    rows: (usize, usize),
+    ds: &[f64],
+    out: &mut Corners,
+) {
+    let ncell = ny - 1;
+    let dstride = ny + PAD;
+    let w = k.w;
+    let kw2 = 2.0 * k.p.kappa * w;
+    let mut r = rows.0;
+    while r < rows.1 {
+        let n = (ncell - r).min(LANES);
+        let ph = corner_loads(phi, ny, c, r, n, 1.0);
+        let d = [
+            V::load(ds, r),
+            V::load(ds, dstride + r),
+            V::load(ds, 2 * dstride + r),
+            V::load(ds, 3 * dstride + r),
+        ];
+        let (pv, dx, dy) = interp(k, &ph);
+        let pc = [
+            pv[0].clamp01(),
+            pv[1].clamp01(),
+            pv[2].clamp01(),
+            pv[3].clamp01(),
+        ];
+        let g1 = pc.map(|x| 12.0 * x * x * (1.0 - x));
+        let g2 = pc.map(|x| x * (24.0 - 36.0 * x));
+        let react = scatter(
+            k,
+            &[
+                w * (g1[0] * d[0]),
+                w * (g1[1] * d[1]),
+                w * (g1[2] * d[2]),
+                w * (g1[3] * d[3]),
+            ],
+        );
+        let diff = scatter_grad(k, [kw2 * dx[0], kw2 * dx[1]], [kw2 * dy[0], kw2 * dy[1]]);
+        let gd = [
+            w * (g2[0] * d[0]).pos_part(),
+            w * (g2[1] * d[1]).pos_part(),
+            w * (g2[2] * d[2]).pos_part(),
+            w * (g2[3] * d[3]).pos_part(),
+        ];
+        let pos = scatter(k, &gd);
+        let valid = Mask::first(n);
+        for a in 0..4 {
+            let res = diff[a] + react[a];
+            let (res, pos) = if n == LANES {
+                (res, pos[a])
+            } else {
+                (valid.select(res, V::ZERO), valid.select(pos[a], V::ZERO))
+            };
+            out.put(RES, a, r, res);
+            out.put(POS, a, r, pos);
+        }
+        r += LANES;
+    }
+}
+
+/// Which vector instructions the loop is compiled for (chosen once, at run time).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Isa {
+    Avx512,
+    Avx2,
+    Baseline,
+}
+
+impl Isa {
+    /// The best the CPU has; `PFRAC_ISA=avx512|avx2|baseline` forces one (for benchmarks).
+    pub fn detect() -> Isa {
+        let best = Isa::best();
+        match std::env::var("PFRAC_ISA").as_deref() {
+            Ok("baseline") => Isa::Baseline,
+            Ok("avx2") if best != Isa::Baseline => Isa::Avx2,
+            _ => best,
+        }
+    }
+    fn best() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if is_x86_feature_detected!("avx512f") {
+                return Isa::Avx512;
+            }
+            if is_x86_feature_detected!("avx2") {
+                return Isa::Avx2;
+            }
+        }
+        Isa::Baseline
+    }
+}
+
+/// Calls `$f::<M>($args)` compiled for the chosen instruction set. Results are the same bits
+/// on every path: nothing is fused or reordered.
+macro_rules! dispatch {
+    ($isa:expr, $f:ident :: <$m:ty> ($($a:expr),* $(,)?)) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            match $isa {
+                Isa::Avx512 => unsafe { isa_avx512::$f::<$m>($($a),*) },
+                Isa::Avx2 => unsafe { isa_avx2::$f::<$m>($($a),*) },
+                Isa::Baseline => $f::<$m>($($a),*),
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = $isa;
+            $f::<$m>($($a),*)
+        }
+    }};
+}
+
+/// Everything a chunk of node columns writes in the main pass.
+struct MainChunk<'a> {
+    out: [&'a mut [f64]; 6],
+    sc: &'a mut Scratch,
+    dst: &'a mut [f64],
 }
 
 /// Per-chunk scratch, kept between steps.
 struct Scratch {
-    left: Vec<CellOut>,
-    right: Vec<CellOut>,
+    left: Corners,
+    right: Corners,
+    v2l: Vec<f64>,
+    v2r: Vec<f64>,
     stats: StepStats,
     /// (elastic, surface, kinetic) of each node column of the chunk: the treadmill's bookkeeping.
     col_energy: Vec<[f64; 3]>,
+    /// Rows of each node column where φ < [`PHI_ACTIVE`] after this chunk's last update.
+    raw: Vec<(usize, usize)>,
+    /// φ sub-steps: (dissipated, healed).
+    sub: (f64, u64),
+}
+
+/// The main pass over chunk k: cells, gathers, node updates.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn main_chunk<M: Material>(
+    mat: &M,
+    k: &Consts,
+    cur: &Fields,
+    grid: Grid,
+    kc: usize,
+    ch: &mut MainChunk<'_>,
+    dband: &[(usize, usize)],
+    areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
+) {
+    let p = &k.p;
+    let ny = grid.ny;
+    let i0 = kc * CHUNK;
+    let i1 = (i0 + CHUNK).min(grid.nx);
+    let dstride = ny + PAD;
+    let need_v2 = p.kinetic_term && !p.freeze_phi;
+    let sc = &mut *ch.sc;
+    sc.col_energy.fill([0.0; 3]);
+    sc.raw.clear();
+    let mut st = StepStats::empty();
+    if need_v2 {
+        speed2_column(cur, ny, i0, &mut sc.v2r);
+    }
+    if i0 > 0 {
+        if need_v2 {
+            speed2_column(cur, ny, i0 - 1, &mut sc.v2l);
+        }
+        cell_column(
+            mat,
+            k,
+            cur,
+            ny,
+            i0 - 1,
+            &sc.v2l,
+            &sc.v2r,
+            &mut sc.left,
+            None,
+            None,
+        );
+    } else {
+        sc.left.clear();
+    }
+    for i in i0..i1 {
+        let mut e = [0.0; 2];
+        if i + 1 < grid.nx {
+            // v2r holds column i; make it v2l and compute column i + 1.
+            std::mem::swap(&mut sc.v2l, &mut sc.v2r);
+            if need_v2 {
+                speed2_column(cur, ny, i + 1, &mut sc.v2r);
+            }
+            let d = if p.n_sub > 1 && !p.freeze_phi {
+                let o = (i - i0) * 4 * dstride;
+                Some((&mut ch.dst[o..o + 4 * dstride], dband[i]))
+            } else {
+                None
+            };
+            let mut acc = CellAcc::new();
+            cell_column(
+                mat,
+                k,
+                cur,
+                ny,
+                i,
+                &sc.v2l,
+                &sc.v2r,
+                &mut sc.right,
+                d,
+                Some((&mut acc, &mut st)),
+            );
+            acc.finish(i, &mut st, &mut e);
+        } else {
+            sc.right.clear();
+        }
+        let area = if i == 0 || i + 1 == grid.nx {
+            &areas.1
+        } else {
+            &areas.0
+        };
+        let [a, b, c, d, f, g] = &mut ch.out;
+        let (ke_col, raw) = node_column(
+            k,
+            cur,
+            grid,
+            i,
+            &sc.left,
+            &sc.right,
+            area,
+            &areas.2,
+            [a, b, c, d, f, g],
+            (i - i0) * ny,
+            &mut st,
+        );
+        sc.raw.push(raw);
+        sc.col_energy[i - i0] = [e[0], e[1], ke_col];
+        std::mem::swap(&mut sc.left, &mut sc.right);
+    }
+    sc.stats = st;
+}
+
+/// One φ sub-step over chunk kc: reads φ from `phi`, writes the active rows of `ophi` (the
+/// chunk's columns of the other buffer).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn sub_chunk<M: Material>(
+    k: &Consts,
+    grid: Grid,
+    kc: usize,
+    phi: &[f64],
+    ophi: &mut [f64],
+    sc: &mut Scratch,
+    dstore: &[f64],
+    active: &[(usize, usize)],
+    cell_rows: &[(usize, usize)],
+    areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
+) {
+    let p = &k.p;
+    let ny = grid.ny;
+    let i0 = kc * CHUNK;
+    let i1 = (i0 + CHUNK).min(grid.nx);
+    let cs = 4 * (ny + PAD);
+    let dtp = p.dt / p.n_sub as f64;
+    let (mut diss, mut healed) = (V::ZERO, V::ZERO);
+    sc.raw.clear();
+    if i0 > 0 {
+        let c = i0 - 1;
+        phi_cell_column(
+            k,
+            phi,
+            ny,
+            c,
+            cell_rows[c],
+            &dstore[c * cs..(c + 1) * cs],
+            &mut sc.left,
+        );
+    } else {
+        sc.left.clear();
+    }
+    for i in i0..i1 {
+        if i + 1 < grid.nx {
+            phi_cell_column(
+                k,
+                phi,
+                ny,
+                i,
+                cell_rows[i],
+                &dstore[i * cs..(i + 1) * cs],
+                &mut sc.right,
+            );
+        }
+        let (lo, hi) = active[i];
+        let (mut blo, mut bhi) = (V::splat(f64::INFINITY), V::splat(f64::NEG_INFINITY));
+        if i + 1 < grid.nx && lo < hi {
+            let area = if i == 0 { &areas.1 } else { &areas.0 };
+            let (left, right) = (&sc.left, &sc.right);
+            let gather = |q: usize, j: usize| {
+                (V::load(left.at(q, 1), j + 1) + V::load(left.at(q, 3), j))
+                    + (V::load(right.at(q, 0), j + 1) + V::load(right.at(q, 2), j))
+            };
+            let mut j = lo;
+            while j < hi {
+                let n = (hi - j).min(LANES);
+                let valid = Mask::first(n);
+                let a = i * ny + j;
+                let ph = if a + LANES <= phi.len() {
+                    V::load(phi, a)
+                } else {
+                    V::load_partial(phi, a, n, 1.0)
+                };
+                let (new, d, h) = phi_update_lanes(
+                    ph,
+                    gather(RES, j),
+                    gather(POS, j),
+                    V::load(area, j),
+                    dtp,
+                    p.chi,
+                    p.irreversible,
+                );
+                diss = diss + valid.select(d, V::ZERO);
+                healed = healed + h.and(valid).select(V::splat(1.0), V::ZERO);
+                let dmg = new.lt(V::splat(PHI_ACTIVE)).and(valid);
+                let rowv = V::splat(j as f64) + V::iota();
+                blo = dmg.select(rowv, V::splat(f64::INFINITY)).min(blo);
+                bhi = dmg.select(rowv + 1.0, V::splat(f64::NEG_INFINITY)).max(bhi);
+                new.store_partial(ophi, (i - i0) * ny + j, n);
+                j += LANES;
+            }
+        }
+        sc.raw.push(band_of(blo.hmin(), bhi.hmax()));
+        std::mem::swap(&mut sc.left, &mut sc.right);
+    }
+    sc.sub = (diss.hsum(), healed.hsum() as u64);
+}
+
+/// D_q for the cells of chunk kc that the sub-steps need and the main pass did not store.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn fill_chunk<M: Material>(
+    mat: &M,
+    k: &Consts,
+    old: &Fields,
+    grid: Grid,
+    kc: usize,
+    dst: &mut [f64],
+    dband: &[(usize, usize)],
+    cell_rows: &[(usize, usize)],
+) {
+    let ny = grid.ny;
+    let i0 = kc * CHUNK;
+    let i1 = (i0 + CHUNK).min(grid.nx - 1);
+    let cs = 4 * (ny + PAD);
+    for c in i0..i1 {
+        let (nlo, nhi) = cell_rows[c];
+        if nlo >= nhi {
+            continue;
+        }
+        let (dlo, dhi) = dband[c];
+        let ds = &mut dst[(c - i0) * cs..(c - i0 + 1) * cs];
+        if dlo >= dhi {
+            drive_rows(mat, k, old, ny, c, (nlo, nhi), ds);
+            continue;
+        }
+        if nlo < dlo {
+            drive_rows(mat, k, old, ny, c, (nlo, nhi.min(dlo)), ds);
+        }
+        if nhi > dhi {
+            drive_rows(mat, k, old, ny, c, (nlo.max(dhi), nhi), ds);
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod isa_avx512 {
+    use super::*;
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn main_chunk<M: Material>(
+        mat: &M,
+        k: &Consts,
+        cur: &Fields,
+        grid: Grid,
+        kc: usize,
+        ch: &mut MainChunk<'_>,
+        dband: &[(usize, usize)],
+        areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
+    ) {
+        super::main_chunk::<M>(mat, k, cur, grid, kc, ch, dband, areas)
+    }
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn sub_chunk<M: Material>(
+        k: &Consts,
+        grid: Grid,
+        kc: usize,
+        phi: &[f64],
+        ophi: &mut [f64],
+        sc: &mut Scratch,
+        dstore: &[f64],
+        active: &[(usize, usize)],
+        cell_rows: &[(usize, usize)],
+        areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
+    ) {
+        super::sub_chunk::<M>(k, grid, kc, phi, ophi, sc, dstore, active, cell_rows, areas)
+    }
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn fill_chunk<M: Material>(
+        mat: &M,
+        k: &Consts,
+        old: &Fields,
+        grid: Grid,
+        kc: usize,
+        dst: &mut [f64],
+        dband: &[(usize, usize)],
+        cell_rows: &[(usize, usize)],
+    ) {
+        super::fill_chunk::<M>(mat, k, old, grid, kc, dst, dband, cell_rows)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod isa_avx2 {
+    use super::*;
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn main_chunk<M: Material>(
+        mat: &M,
+        k: &Consts,
+        cur: &Fields,
+        grid: Grid,
+        kc: usize,
+        ch: &mut MainChunk<'_>,
+        dband: &[(usize, usize)],
+        areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
+    ) {
+        super::main_chunk::<M>(mat, k, cur, grid, kc, ch, dband, areas)
+    }
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn sub_chunk<M: Material>(
+        k: &Consts,
+        grid: Grid,
+        kc: usize,
+        phi: &[f64],
+        ophi: &mut [f64],
+        sc: &mut Scratch,
+        dstore: &[f64],
+        active: &[(usize, usize)],
+        cell_rows: &[(usize, usize)],
+        areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
+    ) {
+        super::sub_chunk::<M>(k, grid, kc, phi, ophi, sc, dstore, active, cell_rows, areas)
+    }
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn fill_chunk<M: Material>(
+        mat: &M,
+        k: &Consts,
+        old: &Fields,
+        grid: Grid,
+        kc: usize,
+        dst: &mut [f64],
+        dband: &[(usize, usize)],
+        cell_rows: &[(usize, usize)],
+    ) {
+        super::fill_chunk::<M>(mat, k, old, grid, kc, dst, dband, cell_rows)
+    }
 }
 
 /// The stepper: the double buffer, the stored D_q for sub-steps, and the scratch.
 pub struct Stepper<M: Material> {
     pub mat: M,
     pub p: StepParams,
-    quad: Quadrature,
+    grid: Grid,
+    isa: Isa,
     next: Fields,
-    /// D_q per cell (for φ sub-steps), indexed like nodes of columns 0..nx−1 without the top row.
-    dstore: Vec<[f64; 4]>,
+    /// D_q per cell column: 4 arrays of ny + PAD (one per Gauss point), for the φ sub-steps.
+    /// Only the band around damaged material is written.
+    dstore: Vec<f64>,
     /// Per node column, the rows [lo, hi) the φ sub-steps update.
     active: Vec<(usize, usize)>,
+    /// Per node column, rows with φ < [`PHI_ACTIVE`] at the end of the last step, and the
+    /// (step, shift) of the state they describe.
+    raw: Vec<(usize, usize)>,
+    raw_key: Option<(u64, u64)>,
     scratch: Vec<Scratch>,
-}
-
-/// The semi-implicit increment Δφ_a = −Δt_φ χ R_a / (A_a + Δt_φ χ Σ_q w_q max(0, g″D_q) N_a).
-#[inline(always)]
-fn phi_increment(res: f64, pos: f64, area: f64, dtp: f64, chi: f64) -> f64 {
-    -dtp * chi * res / (area + dtp * chi * pos)
-}
-
-/// The φ update of one node (shared by the first sub-step and the rest): the increment, the
-/// clamp to [0, 1] and the irreversibility. Returns (φ, energy released, healed?).
-#[inline(always)]
-fn phi_update(
-    phi: f64,
-    res: f64,
-    pos: f64,
-    area: f64,
-    dtp: f64,
-    chi: f64,
-    irreversible: bool,
-) -> (f64, f64, u64) {
-    let mut new = (phi + phi_increment(res, pos, area, dtp, chi)).clamp(0.0, 1.0);
-    let mut healed = 0;
-    if irreversible && phi < 0.5 && new > phi {
-        new = phi;
-        healed = 1;
-    }
-    // The energy this move releases, −(∂E/∂φ_a)Δφ_a with the residual R_a = ∂(U + T)/∂φ_a at
-    // fixed (u, p): exact to first order whatever the denominator, the clamp or the
-    // irreversibility made of Δφ.
-    (new, -res * (new - phi), healed)
+    /// Lumped areas of an interior and an edge node column, and 1 on the top and bottom rows.
+    areas: (Vec<f64>, Vec<f64>, Vec<f64>),
 }
 
 impl<M: Material> Stepper<M> {
     pub fn new(mat: M, p: StepParams, grid: Grid) -> Self {
         let nchunks = grid.nx.div_ceil(CHUNK);
-        let cells_per_col = grid.ny - 1;
+        let ny = grid.ny;
         let scratch = (0..nchunks)
             .map(|_| Scratch {
-                left: vec![CellOut::default(); cells_per_col],
-                right: vec![CellOut::default(); cells_per_col],
+                left: Corners::new(ny),
+                right: Corners::new(ny),
+                v2l: vec![0.0; ny + PAD],
+                v2r: vec![0.0; ny + PAD],
                 stats: StepStats::empty(),
                 col_energy: vec![[0.0; 3]; CHUNK],
+                raw: Vec::with_capacity(CHUNK),
+                sub: (0.0, 0),
             })
             .collect();
-        let dstore = if p.freeze_phi {
-            Vec::new()
-        } else {
-            vec![[0.0; 4]; grid.nx * cells_per_col]
+        let col = |i: usize| {
+            let mut v: Vec<f64> = (0..ny).map(|j| grid.area(i, j)).collect();
+            v.resize(ny + PAD, 1.0);
+            v
         };
+        let mut edge_y = vec![0.0; ny + PAD];
+        edge_y[0] = 1.0;
+        edge_y[ny - 1] = 1.0;
         Stepper {
             mat,
             p,
-            quad: Quadrature::new(grid.h),
+            grid,
+            isa: Isa::detect(),
+            areas: (col(1), col(0), edge_y),
             next: Fields::zeros(grid.nodes()),
-            dstore,
-            active: Vec::with_capacity(grid.nx),
+            // Zeroed pages that no band ever touches are never faulted in.
+            dstore: vec![0.0; nchunks * CHUNK * 4 * (ny + PAD)],
+            active: vec![(0, 0); grid.nx],
+            raw: Vec::new(),
+            raw_key: None,
             scratch,
         }
+    }
+
+    /// The instruction set the loop runs with.
+    pub fn isa(&self) -> Isa {
+        self.isa
     }
 
     /// The energy the treadmill drops with the left column, from the last step: the elastic and
@@ -266,153 +1435,102 @@ impl<M: Material> Stepper<M> {
         e0[0] + e0[1] + e0[2] + 0.5 * e1[2]
     }
 
+    fn consts(&self) -> Consts {
+        let n0 = 0.5 * (1.0 - 1.0 / 3.0f64.sqrt());
+        let mut k = Consts {
+            n0,
+            n1: 1.0 - n0,
+            ih: 1.0 / self.grid.h,
+            w: 0.25 * self.grid.h * self.grid.h,
+            p: self.p,
+            m_intact: [V::ZERO; 4],
+        };
+        // The general path's mass for g = 1, so the intact fast path gives the same bits.
+        let wg = [V::splat(k.w * 1.0); 4];
+        k.m_intact = scatter(&k, &wg);
+        k
+    }
+
+    /// The band of cell rows per cell column whose D_q the main pass stores: around the damaged
+    /// rows of the state the step starts from (as the last step left them), wide enough for the
+    /// active set of this step; the rest is filled in afterwards if needed.
+    fn drive_band(&mut self, s: &State) -> Vec<(usize, usize)> {
+        let nx = self.grid.nx;
+        let ncell = self.grid.ny - 1;
+        let raw: Vec<(usize, usize)> = match self.raw_key {
+            Some((step, shift)) if step == s.step && shift <= s.shift => {
+                let k = (s.shift - shift) as usize;
+                (0..nx)
+                    .map(|i| self.raw.get(i + k).copied().unwrap_or((0, 0)))
+                    .collect()
+            }
+            _ => vec![(0, 0); nx],
+        };
+        (0..nx)
+            .map(|c| {
+                let (mut lo, mut hi) = (usize::MAX, 0);
+                for i in c.saturating_sub(2)..(c + 4).min(nx) {
+                    let (l, h) = raw[i];
+                    if l < h {
+                        lo = lo.min(l);
+                        hi = hi.max(h);
+                    }
+                }
+                if lo < hi {
+                    (lo.saturating_sub(4), (hi + 3).min(ncell))
+                } else {
+                    (0, 0)
+                }
+            })
+            .collect()
+    }
+
     /// Advances the state by one Δt. Returns the step's measurements; a failure is in
     /// `stats.failure` and leaves the state at the new (bad) values for diagnosis.
     pub fn step(&mut self, s: &mut State) -> StepStats {
         let grid = s.grid;
+        assert_eq!(grid, self.grid, "the stepper was built for another grid");
         let ny = grid.ny;
         let cw = CHUNK * ny;
-        let cells_per_col = ny - 1;
-        let mat = self.mat;
+        let cs = 4 * (ny + PAD);
+        let k = self.consts();
         let p = self.p;
-        let q = self.quad;
-        let cur = &s.f;
-        let store_d = p.n_sub > 1 && !p.freeze_phi;
-        let dt_kick = 0.5 * (p.dt + p.dt_prev);
-        let dchunks: Vec<&mut [[f64; 4]]> = if store_d {
-            self.dstore.chunks_mut(CHUNK * cells_per_col).collect()
+        let mat = self.mat;
+        let isa = self.isa;
+        let substeps = p.n_sub > 1 && !p.freeze_phi;
+        let dband = if substeps {
+            self.drive_band(s)
         } else {
-            self.scratch.iter().map(|_| &mut [][..]).collect()
+            Vec::new()
         };
-        let nx = &mut self.next;
-        (
-            nx.ux.par_chunks_mut(cw),
-            nx.uy.par_chunks_mut(cw),
-            nx.px.par_chunks_mut(cw),
-            nx.py.par_chunks_mut(cw),
-            nx.phi.par_chunks_mut(cw),
-            nx.mass.par_chunks_mut(cw),
-            self.scratch.par_iter_mut(),
-            dchunks.into_par_iter(),
-        )
-            .into_par_iter()
-            .enumerate()
-            .for_each(|(k, (oux, ouy, opx, opy, ophi, omass, sc, dst))| {
-                let i0 = k * CHUNK;
-                let i1 = (i0 + CHUNK).min(grid.nx);
-                sc.stats = StepStats::empty();
-                sc.col_energy.fill([0.0; 3]);
-                let mut scratch_e = [0.0; 2];
-                let mut st = StepStats::empty();
-                if i0 > 0 {
-                    cell_column(
-                        &mat,
-                        &q,
-                        &p,
-                        cur,
-                        grid,
-                        i0 - 1,
-                        &mut sc.left,
-                        None,
-                        &mut scratch_e,
-                        &mut st,
-                    );
-                } else {
-                    sc.left.fill(CellOut::default());
-                }
-                for i in i0..i1 {
-                    let mut e = [0.0; 2];
-                    if i + 1 < grid.nx {
-                        let d = if store_d {
-                            Some(&mut dst[(i - i0) * cells_per_col..(i - i0 + 1) * cells_per_col])
-                        } else {
-                            None
-                        };
-                        cell_column(
-                            &mat,
-                            &q,
-                            &p,
-                            cur,
-                            grid,
-                            i,
-                            &mut sc.right,
-                            d,
-                            &mut e,
-                            &mut st,
-                        );
-                    } else {
-                        sc.right.fill(CellOut::default());
-                    }
-                    let mut ke_col = 0.0;
-                    for j in 0..ny {
-                        let a = grid.idx(i, j);
-                        let l = a - i0 * ny;
-                        let gather = |f: fn(&CellOut) -> &[f64; 4]| {
-                            corner_sum(&sc.left, &sc.right, j, |c, k| f(c)[k])
-                        };
-                        let fx = gather(|c| &c.fx);
-                        let fy = gather(|c| &c.fy);
-                        let msum = gather(|c| &c.m);
-                        let area = grid.area(i, j);
-                        let mut m = msum.max(p.g_floor * area);
-                        if p.mass_scaling {
-                            // Light cells that stiffen (a wide-open broken band) are not in the
-                            // adaptive Δt; their nodes get the mass that keeps ω Δt stable.
-                            m = m.max(gather(|c| &c.ms) / p.s_allow);
-                        }
-                        // Momentum with the implicit drag on nearly massless nodes (SPEC §9, item 3).
-                        let ratio = m / area;
-                        let r = if ratio < p.drag_g_thr {
-                            let t = 1.0 - ratio / p.drag_g_thr;
-                            t * t
-                        } else {
-                            0.0
-                        };
-                        let (px0, py0) = (cur.px[a], cur.py[a]);
-                        let right_edge = i + 1 == grid.nx;
-                        let fixed_y = j == 0 || j + 1 == ny || right_edge;
-                        // Dirichlet components take no force: u_y on the top and bottom edges,
-                        // all of u on the right edge.
-                        let sx = if right_edge { 0.0 } else { px0 + dt_kick * fx };
-                        let sy = if fixed_y { 0.0 } else { py0 + dt_kick * fy };
-                        let damp = 1.0 / (1.0 + p.dt * (p.drag_gamma * r + p.damping));
-                        let (npx, npy) = (sx * damp, sy * damp);
-                        st.drag +=
-                            0.5 * ((sx * sx + sy * sy) - (npx * npx + npy * npy)).max(0.0) / m;
-                        let ke = 0.25 * (px0 * px0 + py0 * py0 + npx * npx + npy * npy) / m;
-                        st.kinetic += ke;
-                        ke_col += ke;
-                        oux[l] = cur.ux[a] + p.dt * npx / m;
-                        ouy[l] = cur.uy[a] + p.dt * npy / m;
-                        opx[l] = npx;
-                        opy[l] = npy;
-                        omass[l] = m;
-                        let sp2 = (npx * npx + npy * npy) / (m * m);
-                        if sp2 > st.vmax * st.vmax {
-                            st.vmax = sp2.sqrt();
-                            st.vmax_mass = ratio;
-                            st.vmax_phi = cur.phi[a];
-                            st.vmax_node = (i, j);
-                        }
-                        // φ: the first sub-step, with φⁿ and D at uⁿ.
-                        ophi[l] = if p.freeze_phi || right_edge {
-                            cur.phi[a]
-                        } else {
-                            let res = gather(|c| &c.r);
-                            let pos = gather(|c| &c.pos);
-                            let dtp = p.dt / p.n_sub as f64;
-                            let (new, diss, healed) =
-                                phi_update(cur.phi[a], res, pos, area, dtp, p.chi, p.irreversible);
-                            st.dissipated += diss;
-                            st.healed += healed;
-                            new
-                        };
-                    }
-                    sc.col_energy[i - i0] = [e[0], e[1], ke_col];
-                    std::mem::swap(&mut sc.left, &mut sc.right);
-                }
-                sc.stats = st;
+        {
+            let cur = &s.f;
+            let nx = &mut self.next;
+            let mut chunks: Vec<MainChunk<'_>> = nx
+                .ux
+                .chunks_mut(cw)
+                .zip(nx.uy.chunks_mut(cw))
+                .zip(nx.px.chunks_mut(cw))
+                .zip(nx.py.chunks_mut(cw))
+                .zip(nx.phi.chunks_mut(cw))
+                .zip(nx.mass.chunks_mut(cw))
+                .zip(self.scratch.iter_mut())
+                .zip(self.dstore.chunks_mut(CHUNK * cs))
+                .map(|(((((((a, b), c), d), e), f), sc), dst)| MainChunk {
+                    out: [a, b, c, d, e, f],
+                    sc,
+                    dst,
+                })
+                .collect();
+            let areas = &self.areas;
+            let dband = &dband;
+            chunks.par_iter_mut().enumerate().for_each(|(kc, ch)| {
+                dispatch!(
+                    isa,
+                    main_chunk::<M>(&mat, &k, cur, grid, kc, ch, dband, areas)
+                )
             });
+        }
         std::mem::swap(&mut s.f, &mut self.next);
         let mut stats = StepStats::empty();
         for sc in &self.scratch {
@@ -427,48 +1545,89 @@ impl<M: Material> Stepper<M> {
                 stats.surface += e[1];
             }
         }
-        if p.n_sub > 1 && !p.freeze_phi {
-            self.find_active(grid, &s.f.phi);
+        self.raw.clear();
+        for sc in &self.scratch {
+            self.raw.extend_from_slice(&sc.raw);
         }
-        for _ in 1..p.n_sub {
-            if p.freeze_phi {
-                break;
+        if substeps {
+            self.find_active(grid);
+            let cell_rows = self.cell_rows(grid);
+            // D_q for active cells outside the stored band, from the old fields (now in `next`).
+            {
+                let old = &self.next;
+                let (dband, cell_rows) = (&dband, &cell_rows);
+                self.dstore
+                    .par_chunks_mut(CHUNK * cs)
+                    .enumerate()
+                    .for_each(|(kc, dst)| {
+                        dispatch!(
+                            isa,
+                            fill_chunk::<M>(&mat, &k, old, grid, kc, dst, dband, cell_rows)
+                        )
+                    });
             }
-            let (d, h) = self.phi_substep(s);
-            stats.dissipated += d;
-            stats.healed += h;
+            sync_halo(grid, &cell_rows, &s.f.phi, &mut self.next.phi);
+            for sub in 1..p.n_sub {
+                let (src, dst) = if sub % 2 == 1 {
+                    (&s.f.phi, &mut self.next.phi)
+                } else {
+                    (&self.next.phi, &mut s.f.phi)
+                };
+                let (dstore, active, cell_rows, areas) =
+                    (&self.dstore, &self.active, &cell_rows, &self.areas);
+                dst.par_chunks_mut(cw)
+                    .zip(self.scratch.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(kc, (ophi, sc))| {
+                        dispatch!(
+                            isa,
+                            sub_chunk::<M>(
+                                &k, grid, kc, src, ophi, sc, dstore, active, cell_rows, areas
+                            )
+                        )
+                    });
+                for sc in &self.scratch {
+                    stats.dissipated += sc.sub.0;
+                    stats.healed += sc.sub.1;
+                }
+            }
+            self.raw.clear();
+            for sc in &self.scratch {
+                self.raw.extend_from_slice(&sc.raw);
+            }
+            if (p.n_sub - 1) % 2 == 1 {
+                // The last sub-step wrote the other buffer: bring its active rows home.
+                for (i, &(lo, hi)) in self.active.iter().enumerate() {
+                    if lo < hi && i + 1 < grid.nx {
+                        let r = i * ny + lo..i * ny + hi;
+                        s.f.phi[r.clone()].copy_from_slice(&self.next.phi[r]);
+                    }
+                }
+            }
         }
         s.t += p.dt;
         s.step += 1;
+        self.raw_key = Some((s.step, s.shift));
         self.p.dt_prev = p.dt;
         stats
     }
 
-    /// The rows of each node column where φ can change in a sub-step: nodes with φ < 1 − 10⁻⁹,
-    /// dilated by one column and two rows. Elsewhere φ = 1 exactly and g′(1) = 0, so φ stays put;
-    /// the band grows by a column per step, faster than any tip moves (v Δt < h).
-    fn find_active(&mut self, grid: Grid, phi: &[f64]) {
+    /// The rows of each node column where φ can change in a sub-step: nodes with φ < 1 − 10⁻⁹
+    /// (found by the main pass), dilated by one column and two rows. Elsewhere φ = 1 to within
+    /// 10⁻⁹ and g′(φ) ≈ 0, so φ stays put; the band grows by a column per step, faster than any
+    /// tip moves (v Δt < h).
+    fn find_active(&mut self, grid: Grid) {
         let ny = grid.ny;
-        let raw: Vec<(usize, usize)> = phi
-            .par_chunks(ny)
-            .map(|col| {
-                let lo = col.iter().position(|&v| v < 1.0 - 1e-9);
-                match lo {
-                    Some(lo) => (
-                        lo,
-                        ny - col.iter().rev().position(|&v| v < 1.0 - 1e-9).unwrap_or(0),
-                    ),
-                    None => (ny, 0),
-                }
-            })
-            .collect();
+        let raw = &self.raw;
         self.active.clear();
         for i in 0..grid.nx {
-            let (mut lo, mut hi) = raw[i];
-            for k in [i.wrapping_sub(1), i + 1] {
+            let (mut lo, mut hi) = (ny, 0);
+            for k in [i.wrapping_sub(1), i, i + 1] {
                 if let Some(&(l, h)) = raw.get(k) {
-                    lo = lo.min(l);
-                    hi = hi.max(h);
+                    if l < h {
+                        lo = lo.min(l);
+                        hi = hi.max(h);
+                    }
                 }
             }
             self.active.push(if lo < hi {
@@ -479,270 +1638,66 @@ impl<M: Material> Stepper<M> {
         }
     }
 
-    /// One more explicit φ sub-step with the stored D_q (u and v frozen), on the active rows only.
-    /// Returns (dissipated, healed).
-    fn phi_substep(&mut self, s: &mut State) -> (f64, u64) {
-        let grid = s.grid;
-        let ny = grid.ny;
-        let cw = CHUNK * ny;
-        let cells_per_col = ny - 1;
-        let p = self.p;
-        let q = self.quad;
-        let phi = &s.f.phi;
-        let dstore = &self.dstore;
+    /// Cell rows of each cell column c that node columns c and c+1 need in a sub-step.
+    fn cell_rows(&self, grid: Grid) -> Vec<(usize, usize)> {
         let active = &self.active;
-        // Cell rows of cell column c that node columns c and c+1 need.
-        let cell_rows = |c: usize| -> (usize, usize) {
-            let (a, b) = (active[c], active.get(c + 1).copied().unwrap_or((0, 0)));
-            let lo = if a.0 < a.1 { a.0 } else { b.0 }.min(if b.0 < b.1 { b.0 } else { a.0 });
-            let hi = a.1.max(b.1);
-            (lo.saturating_sub(1), hi.min(cells_per_col))
-        };
-        let dtp = p.dt / p.n_sub as f64;
-        let out: Vec<(f64, u64)> = self
-            .next
-            .phi
-            .par_chunks_mut(cw)
-            .zip(self.scratch.par_iter_mut())
-            .enumerate()
-            .map(|(k, (ophi, sc))| {
-                let i0 = k * CHUNK;
-                let i1 = (i0 + CHUNK).min(grid.nx);
-                let (mut diss, mut healed) = (0.0, 0u64);
-                if i0 > 0 {
-                    phi_cell_column(
-                        &q,
-                        &p,
-                        phi,
-                        dstore,
-                        grid,
-                        i0 - 1,
-                        cell_rows(i0 - 1),
-                        &mut sc.left,
-                    );
+        let ncell = grid.ny - 1;
+        (0..grid.nx)
+            .map(|c| {
+                if c + 1 >= grid.nx {
+                    return (0, 0);
                 }
-                for i in i0..i1 {
-                    let col = i * ny..(i + 1) * ny;
-                    ophi[col.start - i0 * ny..col.end - i0 * ny].copy_from_slice(&phi[col]);
-                    let (lo, hi) = active[i];
-                    if i + 1 == grid.nx || lo >= hi {
-                        std::mem::swap(&mut sc.left, &mut sc.right);
-                        if i + 1 < grid.nx {
-                            phi_cell_column(
-                                &q,
-                                &p,
-                                phi,
-                                dstore,
-                                grid,
-                                i,
-                                cell_rows(i),
-                                &mut sc.left,
-                            );
-                        }
-                        continue;
+                let (a, b) = (active[c], active[c + 1]);
+                let (mut lo, mut hi) = (usize::MAX, 0);
+                for (l, h) in [a, b] {
+                    if l < h {
+                        lo = lo.min(l);
+                        hi = hi.max(h);
                     }
-                    phi_cell_column(&q, &p, phi, dstore, grid, i, cell_rows(i), &mut sc.right);
-                    if i == 0 {
-                        sc.left.fill(CellOut::default());
-                    }
-                    for j in lo..hi {
-                        let a = grid.idx(i, j);
-                        let res = corner_sum(&sc.left, &sc.right, j, |c, k| c.r[k]);
-                        let pos = corner_sum(&sc.left, &sc.right, j, |c, k| c.pos[k]);
-                        let (new, d, h) = phi_update(
-                            phi[a],
-                            res,
-                            pos,
-                            grid.area(i, j),
-                            dtp,
-                            p.chi,
-                            p.irreversible,
-                        );
-                        ophi[a - i0 * ny] = new;
-                        diss += d;
-                        healed += h;
-                    }
-                    std::mem::swap(&mut sc.left, &mut sc.right);
                 }
-                (diss, healed)
+                if lo < hi {
+                    (lo.saturating_sub(1), hi.min(ncell))
+                } else {
+                    (0, 0)
+                }
             })
-            .collect();
-        std::mem::swap(&mut s.f.phi, &mut self.next.phi);
-        out.iter().fold((0.0, 0), |(d, h), (a, b)| (d + a, h + b))
+            .collect()
     }
 }
 
-/// The sum over the four cells around node row j of a node column: `lo` is the cell column to
-/// its left, `hi` to its right; missing cells (edges) give nothing. The order is fixed.
-#[inline(always)]
-fn corner_sum(lo: &[CellOut], hi: &[CellOut], j: usize, f: impl Fn(&CellOut, usize) -> f64) -> f64 {
-    let n = lo.len();
-    let mut s = 0.0;
-    if j > 0 {
-        s += f(&lo[j - 1], 3);
-    }
-    if j < n {
-        s += f(&lo[j], 1);
-    }
-    if j > 0 {
-        s += f(&hi[j - 1], 2);
-    }
-    if j < n {
-        s += f(&hi[j], 0);
-    }
-    s
-}
-
-/// φ at a quadrature point, clamped for g.
-#[inline(always)]
-fn interp(w: &[f64; 4], v: &[f64; 4]) -> f64 {
-    w[0] * v[0] + w[1] * v[1] + w[2] * v[2] + w[3] * v[3]
-}
-
-/// Everything one cell column c (between node columns c and c+1) gives its corners.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn cell_column<M: Material>(
-    mat: &M,
-    q: &Quadrature,
-    p: &StepParams,
-    f: &Fields,
-    grid: Grid,
-    c: usize,
-    out: &mut [CellOut],
-    mut dstore: Option<&mut [[f64; 4]]>,
-    energy: &mut [f64; 2],
-    st: &mut StepStats,
-) {
+/// Copies into the spare φ buffer `dst` the rows the sub-steps read but do not write, so that the
+/// two buffers agree there and the sub-steps can alternate between them.
+fn sync_halo(grid: Grid, cell_rows: &[(usize, usize)], src: &[f64], dst: &mut [f64]) {
     let ny = grid.ny;
-    for (r, o) in out.iter_mut().enumerate() {
-        let a0 = c * ny + r;
-        let ids = [a0, a0 + ny, a0 + 1, a0 + ny + 1];
-        let ux = ids.map(|a| f.ux[a]);
-        let uy = ids.map(|a| f.uy[a]);
-        let ph = ids.map(|a| f.phi[a]);
-        let v2 = if p.kinetic_term {
-            ids.map(|a| {
-                let m = f.mass[a];
-                (f.px[a] * f.px[a] + f.py[a] * f.py[a]) / (m * m)
-            })
-        } else {
-            [0.0; 4]
-        };
-        *o = CellOut::default();
-        let mut dq = [0.0; 4];
-        let mut hsum = Mat2::ZERO;
-        let mut gsum = 0.0;
-        for k in 0..4 {
-            let (n, gx, gy) = (&q.n[k], &q.gx[k], &q.gy[k]);
-            let h = Mat2::new(
-                interp(gx, &ux),
-                interp(gy, &ux),
-                interp(gx, &uy),
-                interp(gy, &uy),
-            );
-            let phq = interp(n, &ph).clamp(0.0, 1.0);
-            let (phx, phy) = (interp(gx, &ph), interp(gy, &ph));
-            let gq = g(phq);
-            let (e, pk) = mat.energy_stress(h);
-            let jdet = 1.0 + h.xx + h.yy + h.det();
-            if !(e.is_finite() && pk.xx.is_finite() && pk.yy.is_finite()) && st.failure.is_none() {
-                st.failure = Some(Failure::NonFinite { cell: (c, r) });
-            }
-            if jdet < st.min_j {
-                st.min_j = jdet;
-                st.min_j_cell = (c, r);
-            }
-            if phq >= 0.5 {
-                st.min_j_intact = st.min_j_intact.min(jdet);
-                if jdet <= 0.0 && st.failure.is_none() {
-                    st.failure = Some(Failure::NonPositiveJacobian {
-                        cell: (c, r),
-                        j: jdet,
-                    });
-                }
-            }
-            let wg = q.w * gq;
-            hsum = hsum + h;
-            gsum += gq;
-            for a in 0..4 {
-                o.fx[a] -= wg * (pk.xx * gx[a] + pk.xy * gy[a]);
-                o.fy[a] -= wg * (pk.yx * gx[a] + pk.yy * gy[a]);
-                o.m[a] += wg * n[a];
-            }
-            energy[0] += wg * e;
-            energy[1] += q.w * (0.5 * p.kappa * (phx * phx + phy * phy) + p.e_c * (1.0 - gq));
-            if !p.freeze_phi {
-                let d = e - p.e_c - 0.5 * interp(n, &v2);
-                dq[k] = d;
-                let (g1, g2) = (dg(phq), d2g(phq) * d);
-                for a in 0..4 {
-                    o.r[a] += q.w * (p.kappa * (phx * gx[a] + phy * gy[a]) + g1 * d * n[a]);
-                    o.pos[a] += q.w * g2.max(0.0) * n[a];
+    dst.par_chunks_mut(ny).enumerate().for_each(|(i, col)| {
+        let (mut lo, mut hi) = (usize::MAX, 0);
+        for c in [i.wrapping_sub(1), i] {
+            if let Some(&(l, h)) = cell_rows.get(c) {
+                if l < h {
+                    lo = lo.min(l);
+                    hi = hi.max(h + 1);
                 }
             }
         }
-        if let Some(ds) = dstore.as_deref_mut() {
-            ds[r] = dq;
+        if lo < hi {
+            col[lo..hi].copy_from_slice(&src[i * ny + lo..i * ny + hi]);
         }
-        let stiff = mat.stiffening(hsum * 0.25);
-        if gsum >= 4.0 * p.drag_g_thr {
-            st.stiffening = st.stiffening.max(stiff);
-        }
-        if p.mass_scaling {
-            for a in 0..4 {
-                o.ms[a] = o.m[a] * stiff;
-            }
-        }
-    }
-}
-
-/// The φ residual and the implicit weight of one cell column, with D_q from the last force pass.
-/// Only cell rows `rows` are computed; the others keep stale values nobody reads.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn phi_cell_column(
-    q: &Quadrature,
-    p: &StepParams,
-    phi: &[f64],
-    dstore: &[[f64; 4]],
-    grid: Grid,
-    c: usize,
-    rows: (usize, usize),
-    out: &mut [CellOut],
-) {
-    let ny = grid.ny;
-    let cells_per_col = ny - 1;
-    for r in rows.0..rows.1 {
-        let o = &mut out[r];
-        let a0 = c * ny + r;
-        let ph = [phi[a0], phi[a0 + ny], phi[a0 + 1], phi[a0 + ny + 1]];
-        let dq = dstore[c * cells_per_col + r];
-        o.r = [0.0; 4];
-        o.pos = [0.0; 4];
-        for k in 0..4 {
-            let (n, gx, gy) = (&q.n[k], &q.gx[k], &q.gy[k]);
-            let phq = interp(n, &ph).clamp(0.0, 1.0);
-            let (phx, phy) = (interp(gx, &ph), interp(gy, &ph));
-            let d = dq[k];
-            let (g1, g2) = (dg(phq), d2g(phq) * d);
-            for a in 0..4 {
-                o.r[a] += q.w * (p.kappa * (phx * gx[a] + phy * gy[a]) + g1 * d * n[a]);
-                o.pos[a] += q.w * g2.max(0.0) * n[a];
-            }
-        }
-    }
+    });
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    /// The semi-implicit increment Δφ_a = −Δt_φ χ R_a / (A_a + Δt_φ χ Σ_q w_q max(0, g″D_q) N_a).
+    fn phi_increment(res: f64, pos: f64, area: f64, dtp: f64, chi: f64) -> f64 {
+        -dtp * chi * res / (area + dtp * chi * pos)
+    }
+
     /// One unclamped φ sub-step at the centre node of a uniform patch with φ = φ0 and a wide-open D;
     /// `diag` replaces the row-sum weight by the diagonal Σ_q w g″D N_a² (4/9 of it here).
     fn centre_update(phi0: f64, d: f64, s: f64, diag: bool) -> f64 {
         let grid = Grid::new(9, 9, 0.25);
-        let q = Quadrature::new(grid.h);
         let p = StepParams {
             e_c: 0.1,
             kappa: 0.2,
@@ -762,14 +1717,21 @@ mod tests {
             eps0: 0.0,
             damping: 0.0,
         };
+        let st = Stepper::new(Linear, p, grid);
+        let k = st.consts();
+        let ny = grid.ny;
         let phi = vec![phi0; grid.nodes()];
-        let dstore = vec![[d; 4]; grid.nx * (grid.ny - 1)];
-        let mut lo = vec![CellOut::default(); grid.ny - 1];
-        let mut hi = lo.clone();
-        phi_cell_column(&q, &p, &phi, &dstore, grid, 3, (0, grid.ny - 1), &mut lo);
-        phi_cell_column(&q, &p, &phi, &dstore, grid, 4, (0, grid.ny - 1), &mut hi);
-        let res = corner_sum(&lo, &hi, 4, |c, k| c.r[k]);
-        let mut pos = corner_sum(&lo, &hi, 4, |c, k| c.pos[k]);
+        let ds = vec![d; 4 * (ny + PAD)];
+        let mut lo = Corners::new(ny);
+        let mut hi = Corners::new(ny);
+        phi_cell_column(&k, &phi, ny, 3, (0, ny - 1), &ds, &mut lo);
+        phi_cell_column(&k, &phi, ny, 4, (0, ny - 1), &ds, &mut hi);
+        let j = 4;
+        let sum = |q: usize| {
+            (lo.at(q, 1)[j + 1] + lo.at(q, 3)[j]) + (hi.at(q, 0)[j + 1] + hi.at(q, 2)[j])
+        };
+        let res = sum(RES);
+        let mut pos = sum(POS);
         if diag {
             pos *= 4.0 / 9.0;
         }
