@@ -90,15 +90,6 @@ pub fn main(a: BenchArgs) -> anyhow::Result<ExitCode> {
     if a.nx < 17 || a.ny < 17 {
         return Err(BadInput("--nx and --ny must be at least 17".into()).into());
     }
-    if !a.no_stream {
-        for &t in &threads {
-            let gbs = stream_triad(t);
-            println!(
-                "{}",
-                serde_json::json!({"stream_triad_gb_s": gbs, "threads": t, "bound_mcells_per_s": gbs * 1e3 / 80.0})
-            );
-        }
-    }
     for kind in kinds {
         for &t in &threads {
             let mut sets = vec![
@@ -120,6 +111,8 @@ pub fn main(a: BenchArgs) -> anyhow::Result<ExitCode> {
                     let mut sim = Simulation::new(m, scene.clone(), setup.clone(), observers);
                     while sim.state.t < a.warmup && sim.step() == Control::Continue {}
                     let mut times = Vec::new();
+                    let tip0 = sim.tips.last().map(|s| s.x_tip);
+                    let t_sim0 = sim.state.t;
                     for _ in 0..a.repeats {
                         let t0 = Instant::now();
                         for _ in 0..a.steps {
@@ -127,6 +120,13 @@ pub fn main(a: BenchArgs) -> anyhow::Result<ExitCode> {
                         }
                         times.push(t0.elapsed().as_secs_f64());
                     }
+                    let wall: f64 = times.iter().sum();
+                    let advance = sim
+                        .tips
+                        .last()
+                        .map(|s| s.x_tip)
+                        .zip(tip0)
+                        .map(|(b, a)| b - a);
                     times.sort_by(f64::total_cmp);
                     let secs = times[times.len() / 2];
                     let cells = sim.state.grid.cells() as f64;
@@ -141,11 +141,34 @@ pub fn main(a: BenchArgs) -> anyhow::Result<ExitCode> {
                         "n_sub": sim.stepper.p.n_sub,
                         "dt": sim.stepper.p.dt,
                         "tip_x": sim.tips.last().map(|s| s.x_tip),
+                        "isa": format!("{:?}", sim.stepper.isa()),
+                        // Simulated time and crack advance per wall second over the timed steps.
+                        "sim_time_per_s": (sim.state.t - t_sim0) / wall,
+                        "wall_s_per_xi": advance.filter(|d| *d > 0.0).map(|d| wall / d),
+                        "peak_rss_mib": peak_rss_mib(),
                     })
                 })
             });
             println!("{line}");
         }
     }
+    // After the runs, so that the peak memory of a run does not include the STREAM arrays.
+    if !a.no_stream {
+        for &t in &threads {
+            let gbs = stream_triad(t);
+            println!(
+                "{}",
+                serde_json::json!({"stream_triad_gb_s": gbs, "threads": t, "bound_mcells_per_s": gbs * 1e3 / 80.0})
+            );
+        }
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The process's peak resident memory (VmHWM) in MiB, where /proc has it.
+fn peak_rss_mib() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
 }

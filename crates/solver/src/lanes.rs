@@ -15,9 +15,10 @@ pub const LANES: usize = 8;
 #[repr(C, align(64))]
 pub struct V(pub [f64; LANES]);
 
-/// Eight lane conditions.
+/// Eight lane conditions, as all-ones or all-zeros bit patterns (what vector compares give, so
+/// selects are bit operations and never go through bytes).
 #[derive(Clone, Copy, Debug)]
-pub struct Mask(pub [bool; LANES]);
+pub struct Mask(pub [u64; LANES]);
 
 macro_rules! binop {
     ($tr:ident, $f:ident, $op:tt) => {
@@ -65,9 +66,9 @@ macro_rules! cmp {
     ($f:ident, $op:tt) => {
         #[inline(always)]
         pub fn $f(self, o: V) -> Mask {
-            let mut r = [false; LANES];
+            let mut r = [0u64; LANES];
             for l in 0..LANES {
-                r[l] = self.0[l] $op o.0[l];
+                r[l] = if self.0[l] $op o.0[l] { !0 } else { 0 };
             }
             Mask(r)
         }
@@ -191,9 +192,14 @@ impl V {
     /// Lanes that are finite.
     #[inline(always)]
     pub fn is_finite(self) -> Mask {
-        let mut r = [false; LANES];
+        let mut r = [0u64; LANES];
         for l in 0..LANES {
-            r[l] = self.0[l].is_finite();
+            // Finite ⟺ the exponent bits are not all ones.
+            r[l] = if self.0[l].to_bits() & 0x7ff0_0000_0000_0000 != 0x7ff0_0000_0000_0000 {
+                !0
+            } else {
+                0
+            };
         }
         Mask(r)
     }
@@ -208,28 +214,33 @@ impl Mask {
     /// Lanes l < n.
     #[inline(always)]
     pub fn first(n: usize) -> Mask {
-        let mut r = [false; LANES];
+        let mut r = [0u64; LANES];
         for (l, x) in r.iter_mut().enumerate() {
-            *x = l < n;
+            *x = if l < n { !0 } else { 0 };
         }
         Mask(r)
     }
     #[inline(always)]
     pub fn splat(b: bool) -> Mask {
-        Mask([b; LANES])
+        Mask([if b { !0 } else { 0 }; LANES])
+    }
+    /// Lane l's condition.
+    #[inline(always)]
+    pub fn lane(&self, l: usize) -> bool {
+        self.0[l] != 0
     }
     /// `if self { a } else { b }`, lane by lane.
     #[inline(always)]
     pub fn select(self, a: V, b: V) -> V {
         let mut r = [0.0; LANES];
         for l in 0..LANES {
-            r[l] = if self.0[l] { a.0[l] } else { b.0[l] };
+            r[l] = f64::from_bits((a.0[l].to_bits() & self.0[l]) | (b.0[l].to_bits() & !self.0[l]));
         }
         V(r)
     }
     #[inline(always)]
     pub fn and(self, o: Mask) -> Mask {
-        let mut r = [false; LANES];
+        let mut r = [0u64; LANES];
         for l in 0..LANES {
             r[l] = self.0[l] & o.0[l];
         }
@@ -237,7 +248,7 @@ impl Mask {
     }
     #[inline(always)]
     pub fn or(self, o: Mask) -> Mask {
-        let mut r = [false; LANES];
+        let mut r = [0u64; LANES];
         for l in 0..LANES {
             r[l] = self.0[l] | o.0[l];
         }
@@ -245,7 +256,7 @@ impl Mask {
     }
     #[inline(always)]
     pub fn not(self) -> Mask {
-        let mut r = [false; LANES];
+        let mut r = [0u64; LANES];
         for l in 0..LANES {
             r[l] = !self.0[l];
         }
@@ -253,19 +264,19 @@ impl Mask {
     }
     #[inline(always)]
     pub fn any(self) -> bool {
-        let mut a = false;
+        let mut a = 0;
         for l in 0..LANES {
             a |= self.0[l];
         }
-        a
+        a != 0
     }
     #[inline(always)]
     pub fn all(self) -> bool {
-        let mut a = true;
+        let mut a = !0;
         for l in 0..LANES {
             a &= self.0[l];
         }
-        a
+        a != 0
     }
 }
 

@@ -293,19 +293,40 @@ fn scatter_grad(k: &Consts, xs: [V; 2], ys: [V; 2]) -> [V; 4] {
     ]
 }
 
+/// ∂ₓ at the two Gauss rows and ∂ᵧ at the two Gauss columns of a bilinear field.
+#[inline(always)]
+fn grad_parts(k: &Consts, f: &[V; 4]) -> ([V; 2], [V; 2]) {
+    let (n0, n1, ih) = (k.n0, k.n1, k.ih);
+    let (b, t, l, r) = (f[1] - f[0], f[3] - f[2], f[2] - f[0], f[3] - f[1]);
+    (
+        [(n1 * b + n0 * t) * ih, (n0 * b + n1 * t) * ih],
+        [(n1 * l + n0 * r) * ih, (n0 * l + n1 * r) * ih],
+    )
+}
+
+/// The sum at node row j..j+8 of a node column over its four cells, in a fixed order: the cell
+/// column to its left (corners 1 and 3), then the one to its right (corners 0 and 2).
+#[inline(always)]
+fn gather(left: &Corners, right: &Corners, q: usize, j: usize) -> V {
+    (V::load(left.at(q, 1), j + 1) + V::load(left.at(q, 3), j))
+        + (V::load(right.at(q, 0), j + 1) + V::load(right.at(q, 2), j))
+}
+
+/// A node field at rows a..a+8 (the first `n` real).
+#[inline(always)]
+fn load_n(f: &[f64], a: usize, n: usize, pad: f64) -> V {
+    if n == LANES {
+        V::load(f, a)
+    } else {
+        V::load_partial(f, a, n, pad)
+    }
+}
+
 /// H at the four Gauss points from the corner displacements.
 #[inline(always)]
 fn gradients(k: &Consts, ux: &[V; 4], uy: &[V; 4]) -> [M2; 4] {
-    let (n0, n1, ih) = (k.n0, k.n1, k.ih);
-    let d = |f: &[V; 4]| {
-        let (b, t, l, r) = (f[1] - f[0], f[3] - f[2], f[2] - f[0], f[3] - f[1]);
-        (
-            [(n1 * b + n0 * t) * ih, (n0 * b + n1 * t) * ih],
-            [(n1 * l + n0 * r) * ih, (n0 * l + n1 * r) * ih],
-        )
-    };
-    let (xx, xy) = d(ux);
-    let (yx, yy) = d(uy);
+    let (xx, xy) = grad_parts(k, ux);
+    let (yx, yy) = grad_parts(k, uy);
     [
         M2::new(xx[0], xy[0], yx[0], yy[0]),
         M2::new(xx[0], xy[1], yx[0], yy[1]),
@@ -513,8 +534,8 @@ fn cell_column<M: Material>(
                 pv[2].clamp01(),
                 pv[3].clamp01(),
             ];
-            let gq = pc.map(|x| x * x * x * (4.0 - 3.0 * x));
-            wg = gq.map(|g| w * g);
+            let gq = [g_l(pc[0]), g_l(pc[1]), g_l(pc[2]), g_l(pc[3])];
+            wg = [w * gq[0], w * gq[1], w * gq[2], w * gq[3]];
             gsum = gq[0] + gq[1] + gq[2] + gq[3];
             mass = scatter(k, &wg);
             // ½κ|∇φ|² + e_c(1 − g) at each point.
@@ -531,8 +552,8 @@ fn cell_column<M: Material>(
                 ca.surface = ca.surface + valid.select(surf, V::ZERO);
             }
             if phi_on {
-                let g1 = pc.map(|x| 12.0 * x * x * (1.0 - x));
-                let g2 = pc.map(|x| x * (24.0 - 36.0 * x));
+                let g1 = [dg_l(pc[0]), dg_l(pc[1]), dg_l(pc[2]), dg_l(pc[3])];
+                let g2 = [d2g_l(pc[0]), d2g_l(pc[1]), d2g_l(pc[2]), d2g_l(pc[3])];
                 let react = scatter(
                     k,
                     &[
@@ -562,8 +583,12 @@ fn cell_column<M: Material>(
             phq = pc;
         }
         // Forces −Σ_q w g P_q ∇N_a: P_x· pairs with ∂ₓN (sums over a), P_·y with ∂ᵧN (over b).
-        let s = |q: usize| pk[q].scale(wg[q]);
-        let (s0, s1, s2, s3) = (s(0), s(1), s(2), s(3));
+        let (s0, s1, s2, s3) = (
+            pk[0].scale(wg[0]),
+            pk[1].scale(wg[1]),
+            pk[2].scale(wg[2]),
+            pk[3].scale(wg[3]),
+        );
         let fx = scatter_grad(
             k,
             [s0.xx + s1.xx, s2.xx + s3.xx],
@@ -581,24 +606,17 @@ fn cell_column<M: Material>(
             0.5 * (hq[0].yy + hq[1].yy),
         );
         let stiff = mat.stiffening_lanes(hmean);
-        let z = |v: V| {
-            if n == LANES {
-                v
-            } else {
-                valid.select(v, V::ZERO)
-            }
-        };
         for a in 0..4 {
             // Forces are −∂U/∂u: scatter_grad gave +Σ S·∇N.
-            out.put(FX, a, r, z(-fx[a]));
-            out.put(FY, a, r, z(-fy[a]));
-            out.put(MASS, a, r, z(mass[a]));
+            out.put(FX, a, r, zero_beyond(n, valid, -fx[a]));
+            out.put(FY, a, r, zero_beyond(n, valid, -fy[a]));
+            out.put(MASS, a, r, zero_beyond(n, valid, mass[a]));
             if p.mass_scaling {
-                out.put(MS, a, r, z(mass[a] * stiff));
+                out.put(MS, a, r, zero_beyond(n, valid, mass[a] * stiff));
             }
             if phi_on {
-                out.put(RES, a, r, z(res[a]));
-                out.put(POS, a, r, z(pos[a]));
+                out.put(RES, a, r, zero_beyond(n, valid, res[a]));
+                out.put(POS, a, r, zero_beyond(n, valid, pos[a]));
             }
         }
         if let Some((ds, (lo, hi))) = dst.as_mut() {
@@ -641,7 +659,7 @@ fn cell_column<M: Material>(
             if bad.and(valid).any() && st.failure.is_none() {
                 'lanes: for l in 0..n {
                     for q in 0..4 {
-                        if nf[q].0[l] {
+                        if nf[q].lane(l) {
                             st.failure = Some(Failure::NonFinite { cell: (c, r + l) });
                             break 'lanes;
                         }
@@ -657,6 +675,30 @@ fn cell_column<M: Material>(
             }
         }
         r += LANES;
+    }
+}
+
+/// g(φ) = φ³(4 − 3φ), g′ = 12φ²(1 − φ), g″ = φ(24 − 36φ) on lanes (as in [`crate::phasefield`]).
+#[inline(always)]
+fn g_l(x: V) -> V {
+    x * x * x * (4.0 - 3.0 * x)
+}
+#[inline(always)]
+fn dg_l(x: V) -> V {
+    12.0 * x * x * (1.0 - x)
+}
+#[inline(always)]
+fn d2g_l(x: V) -> V {
+    x * (24.0 - 36.0 * x)
+}
+
+/// Lanes beyond the first n set to zero (the cells past the top of a column give nothing).
+#[inline(always)]
+fn zero_beyond(n: usize, valid: Mask, v: V) -> V {
+    if n == LANES {
+        v
+    } else {
+        valid.select(v, V::ZERO)
     }
 }
 
@@ -733,10 +775,6 @@ fn node_column(
     let dt_kick = 0.5 * (p.dt + p.dt_prev);
     let dtp = p.dt / p.n_sub as f64;
     let [oux, ouy, opx, opy, ophi, omass] = out;
-    let gather = |q: usize, j: usize| {
-        (V::load(left.at(q, 1), j + 1) + V::load(left.at(q, 3), j))
-            + (V::load(right.at(q, 0), j + 1) + V::load(right.at(q, 2), j))
-    };
     let (mut ke, mut drag, mut diss, mut healed) = (V::ZERO, V::ZERO, V::ZERO, V::ZERO);
     let (mut vmax2, mut vrow) = (V::ZERO, V::ZERO);
     let (mut lo, mut hi) = (V::splat(f64::INFINITY), V::splat(f64::NEG_INFINITY));
@@ -745,28 +783,21 @@ fn node_column(
         let n = (ny - j).min(LANES);
         let valid = Mask::first(n);
         let a = i * ny + j;
-        let ld = |f: &[f64], pad: f64| {
-            if n == LANES {
-                V::load(f, a)
-            } else {
-                V::load_partial(f, a, n, pad)
-            }
-        };
         let (ux, uy, px0, py0, phi) = (
-            ld(&cur.ux, 0.0),
-            ld(&cur.uy, 0.0),
-            ld(&cur.px, 0.0),
-            ld(&cur.py, 0.0),
-            ld(&cur.phi, 1.0),
+            load_n(&cur.ux, a, n, 0.0),
+            load_n(&cur.uy, a, n, 0.0),
+            load_n(&cur.px, a, n, 0.0),
+            load_n(&cur.py, a, n, 0.0),
+            load_n(&cur.phi, a, n, 1.0),
         );
         let ar = V::load(area, j);
-        let fx = gather(FX, j);
-        let fy = gather(FY, j);
-        let mut m = gather(MASS, j).max(p.g_floor * ar);
+        let fx = gather(left, right, FX, j);
+        let fy = gather(left, right, FY, j);
+        let mut m = gather(left, right, MASS, j).max(p.g_floor * ar);
         if p.mass_scaling {
             // Light cells that stiffen (a wide-open broken band) are not in the adaptive Δt;
             // their nodes get the mass that keeps ω Δt stable.
-            m = m.max(gather(MS, j) / p.s_allow);
+            m = m.max(gather(left, right, MS, j) / p.s_allow);
         }
         // Momentum with the implicit drag on nearly massless nodes (SPEC §9, item 3).
         let ratio = m / ar;
@@ -804,8 +835,8 @@ fn node_column(
         } else {
             let (new, d, h) = phi_update_lanes(
                 phi,
-                gather(RES, j),
-                gather(POS, j),
+                gather(left, right, RES, j),
+                gather(left, right, POS, j),
                 ar,
                 dtp,
                 p.chi,
@@ -922,8 +953,8 @@ fn phi_cell_column(
             pv[2].clamp01(),
             pv[3].clamp01(),
         ];
-        let g1 = pc.map(|x| 12.0 * x * x * (1.0 - x));
-        let g2 = pc.map(|x| x * (24.0 - 36.0 * x));
+        let g1 = [dg_l(pc[0]), dg_l(pc[1]), dg_l(pc[2]), dg_l(pc[3])];
+        let g2 = [d2g_l(pc[0]), d2g_l(pc[1]), d2g_l(pc[2]), d2g_l(pc[3])];
         let react = scatter(
             k,
             &[
@@ -1187,10 +1218,6 @@ fn sub_chunk<M: Material>(
         if i + 1 < grid.nx && lo < hi {
             let area = if i == 0 { &areas.1 } else { &areas.0 };
             let (left, right) = (&sc.left, &sc.right);
-            let gather = |q: usize, j: usize| {
-                (V::load(left.at(q, 1), j + 1) + V::load(left.at(q, 3), j))
-                    + (V::load(right.at(q, 0), j + 1) + V::load(right.at(q, 2), j))
-            };
             let mut j = lo;
             while j < hi {
                 let n = (hi - j).min(LANES);
@@ -1203,8 +1230,8 @@ fn sub_chunk<M: Material>(
                 };
                 let (new, d, h) = phi_update_lanes(
                     ph,
-                    gather(RES, j),
-                    gather(POS, j),
+                    gather(left, right, RES, j),
+                    gather(left, right, POS, j),
                     V::load(area, j),
                     dtp,
                     p.chi,

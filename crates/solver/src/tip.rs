@@ -13,31 +13,46 @@ pub struct Tip {
     pub y: f64,
 }
 
-/// The x of the rightmost φ = ½ crossing in row j, if the row has broken material.
-fn row_crossing(grid: &Grid, phi: &[f64], j: usize, i_max: usize) -> Option<f64> {
-    let mut i = i_max;
-    loop {
-        let a = grid.idx(i, j);
-        if phi[a] < 0.5 {
-            if i + 1 >= grid.nx {
-                return Some(grid.x(i));
+/// The x of the rightmost φ = ½ crossing of every row (`None` where a row has no broken node):
+/// the rightmost node with φ < ½, interpolated towards its right neighbour. The grid is scanned
+/// column by column from the right (y is contiguous), stopping once every row has been found, so
+/// the cost is one pass over φ at most, with no strided access.
+fn row_crossings(grid: &Grid, phi: &[f64]) -> Vec<Option<f64>> {
+    let ny = grid.ny;
+    let mut found: Vec<Option<usize>> = vec![None; ny];
+    let mut missing = ny;
+    for i in (0..grid.nx).rev() {
+        let col = &phi[i * ny..(i + 1) * ny];
+        for (&v, f) in col.iter().zip(found.iter_mut()) {
+            if v < 0.5 && f.is_none() {
+                *f = Some(i);
+                missing -= 1;
             }
-            let b = phi[grid.idx(i + 1, j)];
-            let t = (0.5 - phi[a]) / (b - phi[a]);
-            return Some(grid.x(i) + t.clamp(0.0, 1.0) * grid.h);
         }
-        if i == 0 {
-            return None;
+        if missing == 0 {
+            break;
         }
-        i -= 1;
     }
+    found
+        .iter()
+        .enumerate()
+        .map(|(j, f)| {
+            f.map(|i| {
+                let a = phi[grid.idx(i, j)];
+                if i + 1 >= grid.nx {
+                    return grid.x(i);
+                }
+                let b = phi[grid.idx(i + 1, j)];
+                let t = (0.5 - a) / (b - a);
+                grid.x(i) + t.clamp(0.0, 1.0) * grid.h
+            })
+        })
+        .collect()
 }
 
 /// Finds the tip, or `None` when no node is broken.
 pub fn find_tip(grid: &Grid, phi: &[f64]) -> Option<Tip> {
-    let xs: Vec<Option<f64>> = (0..grid.ny)
-        .map(|j| row_crossing(grid, phi, j, grid.nx - 1))
-        .collect();
+    let xs = row_crossings(grid, phi);
     let (jm, xm) = xs
         .iter()
         .enumerate()
