@@ -381,11 +381,44 @@ fn ctrl_c_marks_running_jobs_interrupted_and_resume_finishes() {
     assert_eq!(st.code(), Some(130));
     let s = statuses(&db);
     assert_eq!(s.get("running"), None, "{s:?}");
-    assert!(s.get("interrupted").copied().unwrap_or(0) >= 1, "{s:?}");
+    let interrupted = s.get("interrupted").copied().unwrap_or(0);
+    assert!(interrupted >= 1, "{s:?}");
+    // Each interrupted job left a checkpoint to resume from.
+    let ckpts = |dir: &Path| -> usize {
+        std::fs::read_dir(dir)
+            .map(|r| {
+                r.flatten()
+                    .filter(|e| e.path().extension().is_some_and(|x| x == "pfck"))
+                    .count()
+            })
+            .unwrap_or(0)
+    };
+    let ckpt_dir = d.join("i.db.checkpoints");
+    assert_eq!(ckpts(&ckpt_dir) as i64, interrupted);
     let out = run(&["sweep", "resume", c, "--db", dbs], d);
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert_eq!(finished(&db), 6);
     assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 6);
+    assert_eq!(ckpts(&ckpt_dir), 0, "finished jobs keep no checkpoint");
+    // Resumed from their checkpoints, the interrupted jobs logged the same tip series as an
+    // uninterrupted run of the same campaign.
+    let fresh = d.join("fresh.db");
+    let out = run(&["sweep", "run", c, "--db", fresh.to_str().unwrap()], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let tips = |db: &Path| -> BTreeMap<String, String> {
+        sql(db, |c| {
+            Box::pin(async move {
+                sqlx::query("SELECT j.key, t.csv FROM tip_series t JOIN jobs j ON j.id = t.job_id")
+                    .fetch_all(c)
+                    .await
+                    .unwrap()
+                    .iter()
+                    .map(|r| (r.get(0), r.get(1)))
+                    .collect()
+            })
+        })
+    };
+    assert_eq!(tips(&db), tips(&fresh));
     let out = run(&["sweep", "status", "int", "--db", dbs], d);
     assert!(out.status.success());
     assert!(

@@ -1,2 +1,5 @@
+mod checkpoint;
+mod common;
+mod observe;
 mod solver;
 mod sweep;

@@ -9,6 +9,8 @@ mod cmd_run;
 mod cmd_study;
 mod cmd_sweep;
 mod font;
+mod snapshot;
+mod study_convergence;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

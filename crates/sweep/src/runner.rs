@@ -4,7 +4,9 @@
 //! cleanly when its cancel flag is set: running jobs see the same flag and end `interrupted`.
 
 use crate::store::{Claimed, Finish, JobStatus, Owner, Store, StoreError};
+use pfrac_solver::simulation::CheckpointPolicy;
 use pfrac_solver::{output, RunOptions, Scene};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -58,6 +60,11 @@ pub struct RunnerConfig {
     pub heartbeat_every: Duration,
     /// A running job whose heartbeat is older than this is taken over by another runner.
     pub stale_after: Duration,
+    /// Where jobs keep their checkpoints (`<job key>.pfck`), so an interrupted or killed job
+    /// resumes where it was instead of from t = 0; `None` turns checkpoints off.
+    pub checkpoint_dir: Option<PathBuf>,
+    /// Wall time between checkpoints of a running job (an interrupted job always writes one).
+    pub checkpoint_every: Duration,
 }
 
 impl Default for RunnerConfig {
@@ -70,6 +77,8 @@ impl Default for RunnerConfig {
             max_failures: 3,
             heartbeat_every: Duration::from_secs(10),
             stale_after: Duration::from_secs(120),
+            checkpoint_dir: None,
+            checkpoint_every: Duration::from_secs(600),
         }
     }
 }
@@ -178,7 +187,13 @@ impl Runner {
                     let threads = cfg.split.threads_per_job;
                     let c = cancel.clone();
                     let j = job.clone();
-                    let ran = tokio::task::spawn_blocking(move || run_job(&j, threads, c)).await;
+                    let ckpt = cfg.checkpoint_dir.as_ref().map(|dir| CheckpointPolicy {
+                        path: dir.join(format!("{}.pfck", job.key)),
+                        every_steps: 0,
+                        every_seconds: cfg.checkpoint_every.as_secs_f64(),
+                    });
+                    let ran =
+                        tokio::task::spawn_blocking(move || run_job(&j, threads, c, ckpt)).await;
                     let ran = match ran {
                         Ok(r) => r,
                         Err(e) => Ran::Failed(format!("the solver panicked: {}", panic_text(e))),
@@ -238,16 +253,29 @@ enum Ran {
     Failed(String),
 }
 
-fn run_job(job: &Claimed, threads: usize, cancel: Arc<AtomicBool>) -> Ran {
+fn run_job(
+    job: &Claimed,
+    threads: usize,
+    cancel: Arc<AtomicBool>,
+    checkpoint: Option<CheckpointPolicy>,
+) -> Ran {
     // The stored canonical JSON is the scene exactly as hashed; parse it back the same way.
     let scene: Scene = match serde_json::from_str(&job.scene_json) {
         Ok(s) => s,
         Err(e) => return Ran::Failed(format!("stored scene does not parse: {e}")),
     };
+    if let Some(dir) = checkpoint.as_ref().and_then(|p| p.path.parent()) {
+        if let Err(e) = std::fs::create_dir_all(dir) {
+            return Ran::Failed(format!("checkpoint folder {}: {e}", dir.display()));
+        }
+    }
+    // The solver resumes from the checkpoint when it holds this very scene, writes one when
+    // interrupted, and removes it when the run ends.
     let opts = RunOptions {
         threads: Some(threads),
         cancel: Some(cancel),
-        progress: None,
+        checkpoint,
+        ..Default::default()
     };
     match pfrac_solver::run(&scene, opts, Vec::new()) {
         Ok(out) => Ran::Output {
