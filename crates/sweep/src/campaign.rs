@@ -42,12 +42,35 @@ pub enum CampaignError {
     },
 }
 
-/// One swept key and its values, in the order the file gives them.
+/// One swept key and its values, in the order the file gives them. A paired axis
+/// (`"e_c+lx+ly" = [[0.005, 150, 150], [0.1, 300, 300]]`) moves several keys together: each of
+/// its values is a list with one entry per key.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Axis {
-    /// A scene key, possibly dotted (`observe.tip_every`), or [`GAMMA0_AXIS`].
+    /// A scene key, possibly dotted (`observe.tip_every`), or [`GAMMA0_AXIS`]; or such keys
+    /// joined by `+`.
     pub key: String,
     pub values: Vec<toml::Value>,
+}
+
+impl Axis {
+    /// The scene keys this axis sets.
+    pub fn keys(&self) -> impl Iterator<Item = &str> {
+        self.key.split('+').map(str::trim)
+    }
+
+    /// The (key, value) settings of its `i`-th value.
+    pub fn settings(&self, i: usize) -> Vec<(String, toml::Value)> {
+        let v = &self.values[i];
+        match v {
+            toml::Value::Array(a) if self.key.contains('+') => self
+                .keys()
+                .zip(a.iter())
+                .map(|(k, x)| (k.to_string(), x.clone()))
+                .collect(),
+            _ => vec![(self.key.clone(), v.clone())],
+        }
+    }
 }
 
 /// A parsed campaign file.
@@ -148,9 +171,37 @@ impl Campaign {
             if values.is_empty() {
                 return Err(aerr("has no values".into()));
             }
+            let keys = key.split('+').map(str::trim).collect::<Vec<_>>();
+            if keys.len() > 1 {
+                if keys.iter().any(|k| k.is_empty()) {
+                    return Err(aerr("a paired axis is KEY+KEY+…, with no empty key".into()));
+                }
+                for v in &values {
+                    match v {
+                        toml::Value::Array(a) if a.len() == keys.len() => {}
+                        other => {
+                            return Err(aerr(format!(
+                                "a paired axis of {} keys needs lists of {} values, not {other}",
+                                keys.len(),
+                                keys.len()
+                            )))
+                        }
+                    }
+                }
+            }
             axes.push(Axis { key, values });
         }
-        if axes.iter().any(|a| a.key == GAMMA0_AXIS) && axes.iter().any(|a| a.key == "e_c") {
+        let swept: Vec<&str> = axes.iter().flat_map(|a| a.keys()).collect();
+        for (i, k) in swept.iter().enumerate() {
+            if swept[..i].contains(k) {
+                return Err(CampaignError::Axis {
+                    path: path.to_path_buf(),
+                    axis: k.to_string(),
+                    message: "is swept by two axes".into(),
+                });
+            }
+        }
+        if swept.contains(&GAMMA0_AXIS) && swept.contains(&"e_c") {
             return Err(CampaignError::Axis {
                 path: path.to_path_buf(),
                 axis: GAMMA0_AXIS.into(),
@@ -279,6 +330,21 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("not both"), "{e}");
+    }
+
+    #[test]
+    fn paired_axis_needs_lists_of_its_width() {
+        let c = parse("name = \"x\"\n[axes]\n\"lx+ly\" = [[40, 20], [80, 40]]\n").unwrap();
+        assert_eq!(c.axes[0].keys().collect::<Vec<_>>(), vec!["lx", "ly"]);
+        assert_eq!(c.axes[0].settings(1)[1].0, "ly");
+        let e = parse("name = \"x\"\n[axes]\n\"lx+ly\" = [[40, 20], [80]]\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("lists of 2"), "{e}");
+        let e = parse("name = \"x\"\n[axes]\n\"lx+ly\" = [[40, 20]]\nlx = [3]\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("two axes"), "{e}");
     }
 
     #[test]

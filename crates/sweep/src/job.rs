@@ -161,7 +161,7 @@ pub fn expand(campaign: &Campaign) -> Result<Expansion, CampaignError> {
         let point: Vec<(String, toml::Value)> = axes
             .iter()
             .zip(&idx)
-            .map(|(a, &i)| (a.key.clone(), a.values[i].clone()))
+            .flat_map(|(a, &i)| a.settings(i))
             .collect();
         let scene = resolve(campaign, &point)?;
         let key = JobKey::of(&scene);
@@ -269,6 +269,19 @@ mod tests {
         let c = campaign("name = \"x\"\n[scene]\nlx = 20\nly = 10\nh = 0.5\n[axes]\nec = [0.1]\n");
         let err = expand(&c).unwrap_err().to_string();
         assert!(err.contains("ec"), "{err}");
+    }
+
+    #[test]
+    fn paired_axis_moves_its_keys_together() {
+        let c = campaign(
+            "name = \"x\"\n[scene]\nh = 0.5\n[axes]\n\"e_c+lx+ly\" = [[0.05, 20, 10], [0.1, 40, 20]]\n\
+             w_over_gamma0 = [1.5, 2.0]\n",
+        );
+        let e = expand(&c).unwrap();
+        assert_eq!(e.jobs.len(), 4);
+        assert_eq!(e.jobs[3].label(), "e_c=0.1 lx=40 ly=20 w_over_gamma0=2.0");
+        assert_eq!((e.jobs[3].scene.lx, e.jobs[3].scene.ly), (40.0, 20.0));
+        assert_eq!(e.jobs[3].point_json()["ly"], serde_json::json!(20));
     }
 
     #[test]
