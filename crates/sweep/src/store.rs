@@ -715,40 +715,32 @@ impl Store {
         } = how
         {
             if status.is_final() {
-                let o = &result.observables;
-                sqlx::query(&format!(
-                    "INSERT INTO results (job_id, status, outcome, split_kind, reason, v_steady, v_onset, \
-                     wavelength, amplitude, periods, ell_05, ell_03, gamma_measured, distance, steps, \
-                     cells, wall_seconds, eps0, x_tip, y_tip, t_final, host, threads, result_json, finished_at) \
-                     VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, {NOW})"
-                ))
-                .bind(job_id)
-                .bind(result.status.as_str())
-                .bind(&o.outcome)
-                .bind(&o.split_kind)
-                .bind(&result.reason)
-                .bind(o.v_steady)
-                .bind(o.v_onset)
-                .bind(o.wavelength)
-                .bind(o.amplitude)
-                .bind(o.periods)
-                .bind(o.ell_05)
-                .bind(o.ell_03)
-                .bind(o.gamma_measured)
-                .bind(o.distance)
-                .bind(result.steps as i64)
-                .bind(result.cells as i64)
-                .bind(result.wall_seconds)
-                .bind(result.eps0)
-                .bind(result.x_tip)
-                .bind(result.y_tip)
-                .bind(result.t_final)
-                .bind(&me.host)
-                .bind(threads as i64)
-                .bind(serde_json::to_string(result).expect("a result serialises"))
-                .execute(&mut *tx)
-                .await
-                .map_err(self.db("finish"))?;
+                // Columns are read from result.json as serialised, not from the struct, so fields
+                // the solver adds or retypes later cannot break the store: they are in result_json.
+                let v = serde_json::to_value(result).expect("a result serialises");
+                let f = |k: &str| v.get(k).and_then(Value::as_f64);
+                let i = |k: &str| v.get(k).and_then(Value::as_i64);
+                let t = |k: &str| v.get(k).and_then(Value::as_str).map(str::to_string);
+                let sql = format!(
+                    "INSERT INTO results (job_id, status, host, threads, result_json, {}, finished_at) \
+                     VALUES (?, ?, ?, ?, ?, {}, {NOW})",
+                    RESULT_COLUMNS.map(|(c, _)| c).join(", "),
+                    RESULT_COLUMNS.map(|_| "?").join(", "),
+                );
+                let mut q = sqlx::query(&sql)
+                    .bind(job_id)
+                    .bind(result.status.as_str())
+                    .bind(&me.host)
+                    .bind(threads as i64)
+                    .bind(v.to_string());
+                for (c, kind) in RESULT_COLUMNS {
+                    q = match kind {
+                        Col::Text => q.bind(t(c)),
+                        Col::Real => q.bind(f(c)),
+                        Col::Int => q.bind(i(c)),
+                    };
+                }
+                q.execute(&mut *tx).await.map_err(self.db("finish"))?;
                 sqlx::query("INSERT INTO tip_series (job_id, csv) VALUES (?, ?)")
                     .bind(job_id)
                     .bind(tips_csv)
@@ -914,6 +906,38 @@ impl Store {
         Ok(r.map(|r| r.get(0)))
     }
 }
+
+enum Col {
+    Text,
+    Real,
+    Int,
+}
+
+/// The result.json fields that `results` keeps as columns (besides `status` and `result_json`).
+const RESULT_COLUMNS: [(&str, Col); 22] = [
+    ("outcome", Col::Text),
+    ("split_kind", Col::Text),
+    ("outcome_reason", Col::Text),
+    ("reason", Col::Text),
+    ("v_steady", Col::Real),
+    ("v_onset", Col::Real),
+    ("onset_distance", Col::Real),
+    ("wavelength", Col::Real),
+    ("amplitude", Col::Real),
+    ("periods", Col::Real),
+    ("ell_05", Col::Real),
+    ("ell_03", Col::Real),
+    ("gamma_measured", Col::Real),
+    ("distance", Col::Real),
+    ("steps", Col::Int),
+    ("cells", Col::Int),
+    ("wall_seconds", Col::Real),
+    ("eps0", Col::Real),
+    ("x_tip", Col::Real),
+    ("y_tip", Col::Real),
+    ("t_final", Col::Real),
+    ("min_j", Col::Real),
+];
 
 /// Nested objects become dotted keys: {"observe": {"tip_every": 10}} → observe.tip_every.
 fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) {
