@@ -14,6 +14,13 @@ use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 
+/// Where a store's running jobs keep their checkpoints.
+pub fn checkpoint_dir(db: &std::path::Path) -> PathBuf {
+    let mut name = db.file_name().unwrap_or_default().to_os_string();
+    name.push(".checkpoints");
+    db.with_file_name(name)
+}
+
 /// The store used when --db is not given: `pfrac.db` in the current directory.
 pub const DEFAULT_DB: &str = "pfrac.db";
 
@@ -209,13 +216,6 @@ async fn run(a: SweepRunArgs, resume: bool) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::SUCCESS
     })
-}
-
-/// `pfrac.db` → `pfrac.db.checkpoints/`, beside the store.
-pub fn checkpoint_dir(db: &Path) -> PathBuf {
-    let mut name = db.file_name().unwrap_or_default().to_os_string();
-    name.push(".checkpoints");
-    db.with_file_name(name)
 }
 
 fn status_line(c: &pfrac_sweep::Counts) -> String {

@@ -100,6 +100,9 @@ pub fn run(
             sim.progress = opts.progress;
             let mut last_save = (Instant::now(), sim.state.step);
             let save = |sim: &Simulation<_>, p: &CheckpointPolicy| {
+                if let Some(dir) = p.path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    let _ = std::fs::create_dir_all(dir);
+                }
                 if let Err(e) = crate::output::write_atomic(&p.path, &sim.checkpoint()) {
                     tracing::warn!("checkpoint {}: {e}", p.path.display());
                 }

@@ -6,7 +6,6 @@
 use crate::store::{Claimed, Finish, JobStatus, Owner, Store, StoreError};
 use pfrac_solver::simulation::CheckpointPolicy;
 use pfrac_solver::{output, RunOptions, Scene};
-use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -60,10 +59,10 @@ pub struct RunnerConfig {
     pub heartbeat_every: Duration,
     /// A running job whose heartbeat is older than this is taken over by another runner.
     pub stale_after: Duration,
-    /// Where jobs keep their checkpoints (`<job key>.pfck`), so an interrupted or killed job
-    /// resumes where it was instead of from t = 0; `None` turns checkpoints off.
-    pub checkpoint_dir: Option<PathBuf>,
-    /// Wall time between checkpoints of a running job (an interrupted job always writes one).
+    /// Where jobs write their checkpoints (`<key>.pfck`); a job started again — after an
+    /// interruption, a SIGKILL, a resubmitted task — continues from its checkpoint.
+    pub checkpoint_dir: Option<std::path::PathBuf>,
+    /// Wall time between checkpoints of a running job.
     pub checkpoint_every: Duration,
 }
 
@@ -187,13 +186,13 @@ impl Runner {
                     let threads = cfg.split.threads_per_job;
                     let c = cancel.clone();
                     let j = job.clone();
-                    let ckpt = cfg.checkpoint_dir.as_ref().map(|dir| CheckpointPolicy {
-                        path: dir.join(format!("{}.pfck", job.key)),
+                    let ck = cfg.checkpoint_dir.as_ref().map(|d| CheckpointPolicy {
+                        path: d.join(format!("{}.pfck", job.key)),
                         every_steps: 0,
                         every_seconds: cfg.checkpoint_every.as_secs_f64(),
                     });
                     let ran =
-                        tokio::task::spawn_blocking(move || run_job(&j, threads, c, ckpt)).await;
+                        tokio::task::spawn_blocking(move || run_job(&j, threads, c, ck)).await;
                     let ran = match ran {
                         Ok(r) => r,
                         Err(e) => Ran::Failed(format!("the solver panicked: {}", panic_text(e))),
@@ -274,8 +273,8 @@ fn run_job(
     let opts = RunOptions {
         threads: Some(threads),
         cancel: Some(cancel),
+        progress: None,
         checkpoint,
-        ..Default::default()
     };
     match pfrac_solver::run(&scene, opts, Vec::new()) {
         Ok(out) => Ran::Output {
