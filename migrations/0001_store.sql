@@ -63,11 +63,9 @@ CREATE TABLE results (
     status         TEXT NOT NULL,          -- result.json status: completed | diverged
     outcome        TEXT,                   -- arrested | straight | oscillatory | tip-split | inconclusive | NULL
     split_kind     TEXT,
-    outcome_reason TEXT,
     reason         TEXT,
     v_steady       REAL,
     v_onset        REAL,
-    onset_distance REAL,
     wavelength     REAL,
     amplitude      REAL,
     periods        REAL,
@@ -82,7 +80,6 @@ CREATE TABLE results (
     x_tip          REAL,
     y_tip          REAL,
     t_final        REAL,
-    min_j          REAL,
     host           TEXT,
     threads        INTEGER,
     result_json    TEXT NOT NULL,          -- result.json, whole
