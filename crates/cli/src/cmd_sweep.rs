@@ -52,6 +52,11 @@ pub struct SweepRunArgs {
     /// A job that failed as a computation this many times is not retried again.
     #[arg(long, default_value_t = 3)]
     max_failures: u32,
+    /// Minutes of wall time between a job's checkpoints, kept in DB.checkpoints/ so that an
+    /// interrupted or killed job resumes where it was; an interrupted job always writes one.
+    /// 0 turns checkpoints off.
+    #[arg(long, default_value_t = 10.0)]
+    checkpoint_minutes: f64,
 }
 
 #[derive(Args)]
@@ -139,13 +144,20 @@ async fn run(a: SweepRunArgs, resume: bool) -> anyhow::Result<ExitCode> {
             split.jobs, split.threads_per_job
         );
     }
+    if !(a.checkpoint_minutes >= 0.0 && a.checkpoint_minutes.is_finite()) {
+        return Err(BadInput(format!(
+            "--checkpoint-minutes {}: allowed ≥ 0",
+            a.checkpoint_minutes
+        ))
+        .into());
+    }
     let runner = Runner::new(
         store.clone(),
         RunnerConfig {
             split,
             max_failures: a.max_failures.max(1),
-            // Checkpoints beside the store: `pfrac.db.checkpoints/<job key>.pfck`.
-            checkpoint_dir: Some(checkpoint_dir(&a.db)),
+            checkpoint_dir: (a.checkpoint_minutes > 0.0).then(|| checkpoint_dir(&a.db)),
+            checkpoint_every: std::time::Duration::from_secs_f64(a.checkpoint_minutes * 60.0),
             ..Default::default()
         },
     );

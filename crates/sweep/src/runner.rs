@@ -263,6 +263,13 @@ fn run_job(
         Ok(s) => s,
         Err(e) => return Ran::Failed(format!("stored scene does not parse: {e}")),
     };
+    if let Some(dir) = checkpoint.as_ref().and_then(|p| p.path.parent()) {
+        if let Err(e) = std::fs::create_dir_all(dir) {
+            return Ran::Failed(format!("checkpoint folder {}: {e}", dir.display()));
+        }
+    }
+    // The solver resumes from the checkpoint when it holds this very scene, writes one when
+    // interrupted, and removes it when the run ends.
     let opts = RunOptions {
         threads: Some(threads),
         cancel: Some(cancel),
