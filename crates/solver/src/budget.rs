@@ -158,6 +158,30 @@ impl Observer for BudgetObserver {
     fn schedule(&self) -> Schedule {
         Schedule::Steps(self.every)
     }
+    fn save(&self, w: &mut crate::checkpoint::Writer) {
+        w.u64(self.last_shift);
+        w.f64(self.dropped_surface);
+        w.f64(self.dropped_broken);
+        w.u64(self.consumed.len() as u64);
+        for &(a, b, c) in &self.consumed {
+            w.f64(a);
+            w.f64(b);
+            w.f64(c);
+        }
+    }
+    fn load(
+        &mut self,
+        r: &mut crate::checkpoint::Reader<'_>,
+    ) -> Result<(), crate::checkpoint::CheckpointError> {
+        self.last_shift = r.u64()?;
+        self.dropped_surface = r.f64()?;
+        self.dropped_broken = r.f64()?;
+        let n = r.u64()? as usize;
+        self.consumed = (0..n)
+            .map(|_| Ok((r.f64()?, r.f64()?, r.f64()?)))
+            .collect::<Result<_, crate::checkpoint::CheckpointError>>()?;
+        Ok(())
+    }
     fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
         // The tip sample of this step was taken before the treadmill moved: its surface still
         // holds the columns dropped just now, so C uses the dropped total from before them.

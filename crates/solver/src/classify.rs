@@ -491,6 +491,17 @@ impl Observer for SplitObserver {
     fn schedule(&self) -> Schedule {
         Schedule::Time(self.every)
     }
+    fn save(&self, w: &mut crate::checkpoint::Writer) {
+        w.str(&serde_json::to_string(&self.first).expect("a split event serialises"));
+    }
+    fn load(
+        &mut self,
+        r: &mut crate::checkpoint::Reader<'_>,
+    ) -> Result<(), crate::checkpoint::CheckpointError> {
+        self.first = serde_json::from_str(&r.str()?)
+            .map_err(|_| crate::checkpoint::CheckpointError::Corrupt)?;
+        Ok(())
+    }
     fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
         self.look(view.state);
         Ok(())

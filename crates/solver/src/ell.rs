@@ -233,6 +233,29 @@ impl Observer for EllObserver {
     fn schedule(&self) -> Schedule {
         Schedule::Time(self.every)
     }
+    fn save(&self, w: &mut crate::checkpoint::Writer) {
+        w.u64(self.samples.len() as u64);
+        for s in &self.samples {
+            for v in s {
+                // NaN marks a missing value (a checkpoint keeps bits, not JSON).
+                w.f64(v.unwrap_or(f64::NAN));
+            }
+        }
+    }
+    fn load(
+        &mut self,
+        r: &mut crate::checkpoint::Reader<'_>,
+    ) -> Result<(), crate::checkpoint::CheckpointError> {
+        let n = r.u64()? as usize;
+        let mut out = Vec::with_capacity(n);
+        for _ in 0..n {
+            let a = r.f64()?;
+            let b = r.f64()?;
+            out.push([Some(a).filter(|x| !x.is_nan()), Some(b).filter(|x| !x.is_nan())]);
+        }
+        self.samples = out;
+        Ok(())
+    }
     fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
         let t0 = (1.0 - view.scene.classify.window_fraction) * view.scene.t_end;
         if view.state.t >= t0 {
