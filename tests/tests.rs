@@ -3,3 +3,4 @@ mod common;
 mod observe;
 mod solver;
 mod sweep;
+mod slurm;

@@ -1,4 +1,4 @@
-//! `pfrac sweep run|resume|status`: register a campaign file in the store, run its jobs with a
+//! `pfrac sweep run|resume|status` (`submit` and `collect` are in cmd_slurm): register a campaign file in the store, run its jobs with a
 //! progress bar (on a terminal) or one line per job (otherwise), stop cleanly on Ctrl-C or
 //! SIGTERM, and report counts.
 
@@ -34,6 +34,12 @@ pub enum SweepCmd {
     Resume(SweepRunArgs),
     /// Counts by job status and by outcome, for one campaign (name or file) or all.
     Status(SweepStatusArgs),
+    /// Submit the jobs without a result as one Slurm job array (`--slurm`); never a job that is
+    /// already queued or running there.
+    Submit(crate::cmd_slurm::SubmitArgs),
+    /// Ingest the result files of finished Slurm tasks into the store (idempotent) and put back
+    /// the tasks that ended without one, for the next `submit`.
+    Collect(crate::cmd_slurm::CollectArgs),
 }
 
 #[derive(Args)]
@@ -68,6 +74,8 @@ pub fn main(cmd: SweepCmd) -> anyhow::Result<ExitCode> {
         SweepCmd::Run(a) => rt.block_on(run(a, false)),
         SweepCmd::Resume(a) => rt.block_on(run(a, true)),
         SweepCmd::Status(a) => rt.block_on(status(a)),
+        SweepCmd::Submit(a) => rt.block_on(crate::cmd_slurm::submit(a)),
+        SweepCmd::Collect(a) => rt.block_on(crate::cmd_slurm::collect(a)),
     }
 }
 
@@ -365,6 +373,9 @@ async fn status(a: SweepStatusArgs) -> anyhow::Result<ExitCode> {
         }
         for (params, owner, age) in &n.running {
             println!("  running: {params} (by {owner}, heartbeat {age:.0} s ago)");
+        }
+        for line in crate::cmd_slurm::status_lines(&store, c.id).await? {
+            println!("{line}");
         }
     }
     store.close().await;

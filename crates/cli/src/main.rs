@@ -6,6 +6,7 @@ mod cmd_diagram;
 mod cmd_material;
 mod cmd_query;
 mod cmd_run;
+mod cmd_slurm;
 mod cmd_study;
 mod cmd_sweep;
 mod font;
@@ -44,6 +45,8 @@ enum Command {
     Query(cmd_query::QueryArgs),
     /// The stability phase diagram of a campaign (Fig. 4), as SVG or PNG.
     Diagram(cmd_diagram::DiagramArgs),
+    /// Run one task of a Slurm array from its manifest (what `sweep submit --slurm` submits).
+    Worker(cmd_slurm::WorkerArgs),
 }
 
 /// An error that is the user's input (exit code 2), not a failure of the run (exit code 1).
@@ -73,6 +76,7 @@ fn main() -> ExitCode {
         Command::Sweep(c) => cmd_sweep::main(c),
         Command::Query(a) => cmd_query::main(a),
         Command::Diagram(a) => cmd_diagram::main(a),
+        Command::Worker(a) => cmd_slurm::worker(a),
     };
     match r {
         Ok(code) => code,

@@ -61,6 +61,9 @@ pub struct Campaign {
     pub path: PathBuf,
     /// The file text as read.
     pub text: String,
+    /// `results_dir`: where Slurm workers write their result files and checkpoints (relative to
+    /// the campaign file); `None` means `<db>.results/<name>/`. Not part of the jobs' identity.
+    pub results_dir: Option<PathBuf>,
 }
 
 #[derive(Deserialize)]
@@ -72,6 +75,8 @@ struct CampaignFile {
     scene: Option<toml::Value>,
     #[serde(default)]
     axes: toml::Table,
+    #[serde(default)]
+    results_dir: Option<String>,
 }
 
 /// `{ from, to, count }` (linear, ends included) or with `scale = "log"` (geometric).
@@ -163,6 +168,9 @@ impl Campaign {
             axes,
             path: path.to_path_buf(),
             text: text.to_string(),
+            results_dir: file
+                .results_dir
+                .map(|d| path.parent().unwrap_or(Path::new(".")).join(d)),
         })
     }
 

@@ -1,13 +1,14 @@
 //! pfrac-sweep: campaigns. A campaign file ([`campaign`]) expands into jobs ([`job`]) whose
 //! identity is a content hash; the [`store`] (SQLite) keeps them, their results and tip series;
 //! the [`runner`] runs them concurrently and survives being killed; [`query`] and [`diagram`]
-//! read the results back. No clap, no plotting: those are the CLI's.
+//! read the results back; [`slurm`] runs them as Slurm job arrays. No clap, no plotting: those are the CLI's.
 
 pub mod campaign;
 pub mod diagram;
 pub mod job;
 pub mod query;
 pub mod runner;
+pub mod slurm;
 pub mod store;
 
 pub use campaign::{Axis, Campaign, CampaignError};

@@ -31,6 +31,8 @@ pub const BUSY_TIMEOUT: Duration = Duration::from_secs(60);
 static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("../../migrations");
 
 const NOW: &str = "strftime('%Y-%m-%dT%H:%M:%fZ', 'now')";
+/// A job submitted to Slurm and not yet settled by `collect` is not for a local runner.
+const NOT_ON_SLURM: &str = "id NOT IN (SELECT job_id FROM slurm_tasks WHERE active = 1)";
 
 /// Why the store refused or failed.
 #[derive(Debug, Error)]
@@ -281,7 +283,7 @@ pub type QueryRow = Vec<(String, Value)>;
 /// The store, a handle to a pool of connections to one file. Cheap to clone.
 #[derive(Clone, Debug)]
 pub struct Store {
-    pool: SqlitePool,
+    pub(crate) pool: SqlitePool,
     path: PathBuf,
 }
 
@@ -359,7 +361,7 @@ impl Store {
         &self.path
     }
 
-    fn db(&self, context: &'static str) -> impl FnOnce(sqlx::Error) -> StoreError + '_ {
+    pub(crate) fn db(&self, context: &'static str) -> impl FnOnce(sqlx::Error) -> StoreError + '_ {
         move |source| StoreError::Db {
             path: self.path.clone(),
             context,
@@ -621,14 +623,15 @@ impl Store {
         let mut row = None;
         for pick in [
             "SELECT id FROM jobs WHERE campaign_id = ?5 AND status IN ('pending', 'interrupted') \
-             AND ?6 IS NOT NULL ORDER BY ordinal LIMIT 1",
+             AND ?6 IS NOT NULL AND {NOT_ON_SLURM} ORDER BY ordinal LIMIT 1",
             "SELECT id FROM jobs WHERE campaign_id = ?5 AND status = 'failed' AND failures < ?6 \
-             ORDER BY ordinal LIMIT 1",
+             AND {NOT_ON_SLURM} ORDER BY ordinal LIMIT 1",
         ] {
             row = sqlx::query(&format!(
                 "UPDATE jobs SET status = 'running', owner = ?1, host = ?2, pid = ?3, heartbeat = ?4, \
                  attempts = attempts + 1, started_at = {NOW}, finished_at = NULL \
-                 WHERE id = ({pick}) RETURNING id, key, params_json, scene_json, attempts"
+                 WHERE id = ({}) RETURNING id, key, params_json, scene_json, attempts",
+                pick.replace("{NOT_ON_SLURM}", NOT_ON_SLURM)
             ))
             .bind(&me.id)
             .bind(&me.host)
@@ -715,44 +718,7 @@ impl Store {
         } = how
         {
             if status.is_final() {
-                let o = &result.observables;
-                sqlx::query(&format!(
-                    "INSERT INTO results (job_id, status, outcome, split_kind, reason, v_steady, v_onset, \
-                     wavelength, amplitude, periods, ell_05, ell_03, gamma_measured, distance, steps, \
-                     cells, wall_seconds, eps0, x_tip, y_tip, t_final, host, threads, result_json, finished_at) \
-                     VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, {NOW})"
-                ))
-                .bind(job_id)
-                .bind(result.status.as_str())
-                .bind(&o.outcome)
-                .bind(&o.split_kind)
-                .bind(&result.reason)
-                .bind(o.v_steady)
-                .bind(o.v_onset)
-                .bind(o.wavelength)
-                .bind(o.amplitude)
-                .bind(o.periods)
-                .bind(o.ell_05)
-                .bind(o.ell_03)
-                .bind(o.gamma_measured)
-                .bind(o.distance)
-                .bind(result.steps as i64)
-                .bind(result.cells as i64)
-                .bind(result.wall_seconds)
-                .bind(result.eps0)
-                .bind(result.x_tip)
-                .bind(result.y_tip)
-                .bind(result.t_final)
-                .bind(&me.host)
-                .bind(threads as i64)
-                .bind(serde_json::to_string(result).expect("a result serialises"))
-                .execute(&mut *tx)
-                .await
-                .map_err(self.db("finish"))?;
-                sqlx::query("INSERT INTO tip_series (job_id, csv) VALUES (?, ?)")
-                    .bind(job_id)
-                    .bind(tips_csv)
-                    .execute(&mut *tx)
+                insert_result(&mut tx, job_id, result, tips_csv, &me.host, threads)
                     .await
                     .map_err(self.db("finish"))?;
             }
@@ -913,6 +879,57 @@ impl Store {
         .map_err(self.db("tips"))?;
         Ok(r.map(|r| r.get(0)))
     }
+}
+
+/// The result row and the tip series of a finished job (inside the caller's transaction). Used by
+/// the local runner ([`Store::finish`]) and by `collect` for Slurm tasks, so both store the same.
+pub(crate) async fn insert_result(
+    tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
+    job_id: i64,
+    result: &RunResult,
+    tips_csv: &str,
+    host: &str,
+    threads: usize,
+) -> Result<(), sqlx::Error> {
+    let o = &result.observables;
+    sqlx::query(&format!(
+                    "INSERT INTO results (job_id, status, outcome, split_kind, reason, v_steady, v_onset, \
+                     wavelength, amplitude, periods, ell_05, ell_03, gamma_measured, distance, steps, \
+                     cells, wall_seconds, eps0, x_tip, y_tip, t_final, host, threads, result_json, finished_at) \
+                     VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, {NOW})"
+                ))
+                .bind(job_id)
+                .bind(result.status.as_str())
+                .bind(&o.outcome)
+                .bind(&o.split_kind)
+                .bind(&result.reason)
+                .bind(o.v_steady)
+                .bind(o.v_onset)
+                .bind(o.wavelength)
+                .bind(o.amplitude)
+                .bind(o.periods)
+                .bind(o.ell_05)
+                .bind(o.ell_03)
+                .bind(o.gamma_measured)
+                .bind(o.distance)
+                .bind(result.steps as i64)
+                .bind(result.cells as i64)
+                .bind(result.wall_seconds)
+                .bind(result.eps0)
+                .bind(result.x_tip)
+                .bind(result.y_tip)
+                .bind(result.t_final)
+                .bind(host)
+                .bind(threads as i64)
+                .bind(serde_json::to_string(result).expect("a result serialises"))
+                .execute(&mut **tx)
+                .await?;
+    sqlx::query("INSERT INTO tip_series (job_id, csv) VALUES (?, ?)")
+        .bind(job_id)
+        .bind(tips_csv)
+        .execute(&mut **tx)
+        .await?;
+    Ok(())
 }
 
 /// Nested objects become dotted keys: {"observe": {"tip_every": 10}} → observe.tip_every.

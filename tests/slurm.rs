@@ -1,0 +1,294 @@
+//! Campaigns on a real Slurm: `sweep submit --slurm`, the workers, `sweep collect`, against the
+//! single-node cluster that `.ci/slurm.sh start` runs (slurmctld + slurmd + munge on 127.0.0.1).
+//! The results must equal those of the same campaign run locally, field for field (wall time
+//! aside), tip series included; a task killed with scancel is put back by `collect`, submitted
+//! again, resumes from its checkpoint and completes, and no job ever gets two results.
+//!
+//! Without a Slurm that answers (`sinfo`), these tests print why and pass: the README's test
+//! command must pass on a machine without Slurm. `.ci/run` starts one, so CI runs them for real.
+//! `SLURM_CONF` is taken from the environment, or from `.ci/slurm.sh`'s state dir
+//! (`$SLURM_TEST_DIR`, default /tmp/slurm-local).
+
+use crate::common::pfrac;
+use serde_json::Value;
+use sqlx::sqlite::SqliteConnectOptions;
+use sqlx::{ConnectOptions, Row};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+/// The slurm.conf to use, if a controller answers with it.
+fn slurm() -> Option<String> {
+    let conf = std::env::var("SLURM_CONF").ok().or_else(|| {
+        let d = std::env::var("SLURM_TEST_DIR").unwrap_or_else(|_| "/tmp/slurm-local".into());
+        let p = Path::new(&d).join("slurm.conf");
+        p.exists().then(|| p.display().to_string())
+    });
+    let Some(conf) = conf else {
+        eprintln!("skipping: no Slurm here (no SLURM_CONF, no /tmp/slurm-local/slurm.conf); `.ci/slurm.sh install && .ci/slurm.sh start` makes one");
+        return None;
+    };
+    let ok = Command::new("sinfo")
+        .args(["-h", "-o", "%T"])
+        .env("SLURM_CONF", &conf)
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if !ok {
+        eprintln!("skipping: sinfo does not answer with SLURM_CONF={conf} (is slurmctld running? `.ci/slurm.sh start`)");
+        return None;
+    }
+    Some(conf)
+}
+
+fn pf(conf: &str, args: &[&str], dir: &Path) -> Output {
+    Command::new(pfrac())
+        .args(args)
+        .current_dir(dir)
+        .env("SLURM_CONF", conf)
+        .output()
+        .expect("run pfrac")
+}
+
+fn ok(o: Output, what: &str) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(
+        o.status.success(),
+        "{what}: {}\nstdout: {}\nstderr: {err}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned() + &err
+}
+
+/// A campaign on 16×8 ξ² boxes with φ frozen (about 0.2 ms per ξ/c_s of t_end).
+fn campaign(dir: &Path, name: &str, t_end: &[f64], seeds: &[u32]) -> PathBuf {
+    let list = |v: Vec<String>| v.join(", ");
+    let text = format!(
+        "name = \"{name}\"\n[scene]\nlx = 16\nly = 8\nh = 0.5\nfreeze_phi = true\n\
+         [scene.observe]\ntip_every = 100\n[axes]\nt_end = [{}]\nseed = [{}]\n",
+        list(t_end.iter().map(|t| format!("{t:?}")).collect()),
+        list(seeds.iter().map(|s| s.to_string()).collect()),
+    );
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Job key → (result.json without wall_seconds, tip.csv), and the number of result rows.
+fn stored(db: &Path) -> (BTreeMap<String, (Value, String)>, i64) {
+    let db = db.to_path_buf();
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap()
+        .block_on(async move {
+            let mut c = SqliteConnectOptions::new()
+                .filename(&db)
+                .read_only(true)
+                .busy_timeout(Duration::from_secs(30))
+                .connect()
+                .await
+                .unwrap();
+            let rows = sqlx::query(
+                "SELECT j.key, r.result_json, t.csv FROM results r JOIN jobs j ON j.id = r.job_id \
+                 JOIN tip_series t ON t.job_id = r.job_id",
+            )
+            .fetch_all(&mut c)
+            .await
+            .unwrap();
+            let n: i64 = sqlx::query("SELECT COUNT(*) FROM results")
+                .fetch_one(&mut c)
+                .await
+                .unwrap()
+                .get(0);
+            let m = rows
+                .iter()
+                .map(|r| {
+                    let mut v: Value = serde_json::from_str(&r.get::<String, _>(1)).unwrap();
+                    v.as_object_mut().unwrap().remove("wall_seconds");
+                    (r.get::<String, _>(0), (v, r.get::<String, _>(2)))
+                })
+                .collect();
+            (m, n)
+        })
+}
+
+fn job_status(db: &Path, key: &str) -> String {
+    let db = db.to_path_buf();
+    let key = key.to_string();
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap()
+        .block_on(async move {
+            let mut c = SqliteConnectOptions::new()
+                .filename(&db)
+                .read_only(true)
+                .connect()
+                .await
+                .unwrap();
+            sqlx::query("SELECT status FROM jobs WHERE key = ?")
+                .bind(key)
+                .fetch_one(&mut c)
+                .await
+                .unwrap()
+                .get(0)
+        })
+}
+
+/// Runs `collect` until every job of `db` has a result.
+fn collect_until_done(conf: &str, camp: &Path, db: &Path, jobs: usize, timeout: Duration) {
+    let t0 = Instant::now();
+    let dbs = db.display().to_string();
+    let cs = camp.display().to_string();
+    loop {
+        ok(
+            pf(conf, &["sweep", "collect", &cs, "--db", &dbs], camp.parent().unwrap()),
+            "collect",
+        );
+        if stored(db).0.len() == jobs {
+            return;
+        }
+        assert!(
+            t0.elapsed() < timeout,
+            "timed out waiting for {jobs} results; status:\n{}",
+            ok(
+                pf(conf, &["sweep", "status", &cs, "--db", &dbs], camp.parent().unwrap()),
+                "status"
+            )
+        );
+        std::thread::sleep(Duration::from_millis(300));
+    }
+}
+
+fn assert_same_results(local: &Path, remote: &Path, jobs: usize) {
+    let (a, na) = stored(local);
+    let (b, nb) = stored(remote);
+    assert_eq!(na as usize, jobs);
+    assert_eq!(nb as usize, jobs, "one result per job, never two");
+    assert_eq!(a.len(), b.len());
+    for (key, (ra, ta)) in &a {
+        let (rb, tb) = b.get(key).unwrap_or_else(|| panic!("job {key}: no Slurm result"));
+        assert_eq!(ra, rb, "job {key}: result.json differs");
+        assert_eq!(ta, tb, "job {key}: tip.csv differs");
+    }
+}
+
+#[test]
+fn slurm_campaign_round_trip_equals_local_run() {
+    let Some(conf) = slurm() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let camp = campaign(d, "slurm-rt", &[2.0], &[1, 2, 3]);
+    let cs = camp.display().to_string();
+    ok(pf(&conf, &["sweep", "run", &cs, "--db", "local.db"], d), "local run");
+
+    // The dry run prints the script and submits nothing.
+    let dry = ok(
+        pf(&conf, &["sweep", "submit", &cs, "--db", "slurm.db", "--slurm", "--max-parallel", "2", "--dry-run"], d),
+        "dry run",
+    );
+    assert!(dry.contains("#SBATCH --array=0-2%2"), "{dry}");
+    assert!(dry.contains(" worker "), "{dry}");
+
+    let t0 = Instant::now();
+    let out = ok(
+        pf(&conf, &["sweep", "submit", &cs, "--db", "slurm.db", "--slurm", "--max-parallel", "2"], d),
+        "submit",
+    );
+    assert!(out.contains("submitted 3 jobs"), "{out}");
+    // Queued or running: a second submit sends nothing.
+    let again = ok(
+        pf(&conf, &["sweep", "submit", &cs, "--db", "slurm.db", "--slurm"], d),
+        "second submit",
+    );
+    assert!(again.contains("nothing to submit"), "{again}");
+    let st = ok(pf(&conf, &["sweep", "status", &cs, "--db", "slurm.db"], d), "status");
+    assert!(st.contains("slurm:   3 jobs submitted"), "{st}");
+    collect_until_done(&conf, &camp, &d.join("slurm.db"), 3, Duration::from_secs(300));
+    eprintln!(
+        "slurm round trip (submit, 3 tasks of 16x8 xi^2 to t_end = 2, collect): {:.2} s",
+        t0.elapsed().as_secs_f64()
+    );
+    assert_same_results(&d.join("local.db"), &d.join("slurm.db"), 3);
+    // Collecting again changes nothing.
+    let again = ok(pf(&conf, &["sweep", "collect", &cs, "--db", "slurm.db"], d), "collect");
+    assert!(again.contains("0 results collected (0 were already in)"), "{again}");
+    assert_eq!(stored(&d.join("slurm.db")).1, 3);
+}
+
+#[test]
+fn scancelled_slurm_task_is_resubmitted_resumes_and_completes() {
+    let Some(conf) = slurm() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // One short job and one of several seconds, checkpointed every second.
+    let camp = campaign(d, "slurm-cancel", &[2.0, 30000.0], &[1]);
+    let cs = camp.display().to_string();
+    let c = pfrac_sweep::Campaign::from_file(&camp).unwrap();
+    let jobs = pfrac_sweep::expand(&c).unwrap().jobs;
+    let long = jobs
+        .iter()
+        .find(|j| j.scene.t_end > 100.0)
+        .unwrap()
+        .key
+        .0
+        .clone();
+
+    let out = ok(
+        pf(&conf, &["sweep", "submit", &cs, "--db", "slurm.db", "--slurm", "--checkpoint-every", "1"], d),
+        "submit",
+    );
+    let array = out.lines().next().unwrap().trim().to_string();
+    let results = d.join("slurm.db.results/slurm-cancel");
+    let ck = results.join(format!("{long}.pfck"));
+    let long_index = 1; // the expansion order: t_end = 2 first
+    let task = format!("{array}_{long_index}");
+    let t0 = Instant::now();
+    while !ck.exists() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "no checkpoint of the long job");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let sc = Command::new("scancel")
+        .arg(&task)
+        .env("SLURM_CONF", &conf)
+        .output()
+        .unwrap();
+    assert!(sc.status.success(), "scancel {task}");
+    // Wait until Slurm has ended it, then collect puts it back.
+    let t0 = Instant::now();
+    loop {
+        let q = Command::new("squeue")
+            .args(["--json"])
+            .env("SLURM_CONF", &conf)
+            .output()
+            .unwrap();
+        let states = pfrac_sweep::slurm::parse_squeue_json(&String::from_utf8_lossy(&q.stdout)).unwrap();
+        let st = states.get(&(array.clone(), long_index)).cloned();
+        if st.as_deref().map(pfrac_sweep::slurm::phase) != Some(pfrac_sweep::slurm::Phase::Live) {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "{task} still {st:?}");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let col = ok(pf(&conf, &["sweep", "collect", &cs, "--db", "slurm.db"], d), "collect");
+    assert!(col.contains(&format!("slurm task {task}")) && col.contains("CANCELLED"), "{col}");
+    assert_eq!(job_status(&d.join("slurm.db"), &long), "interrupted");
+    assert!(ck.exists(), "the cancelled task kept its checkpoint");
+
+    let out = ok(
+        pf(&conf, &["sweep", "submit", &cs, "--db", "slurm.db", "--slurm", "--checkpoint-every", "1"], d),
+        "resubmit",
+    );
+    assert!(out.contains("submitted 1 jobs"), "{out}");
+    collect_until_done(&conf, &camp, &d.join("slurm.db"), 2, Duration::from_secs(300));
+    let array2 = out.lines().next().unwrap().trim().to_string();
+    let log = std::fs::read_to_string(results.join(format!("slurm-{array2}_0.log"))).unwrap();
+    assert!(log.contains("resuming from"), "{log}");
+
+    // The same campaign run locally, without interruption.
+    ok(pf(&conf, &["sweep", "run", &cs, "--db", "local.db"], d), "local run");
+    assert_same_results(&d.join("local.db"), &d.join("slurm.db"), 2);
+}
