@@ -145,7 +145,11 @@ fn collect_until_done(conf: &str, camp: &Path, db: &Path, jobs: usize, timeout: 
     let cs = camp.display().to_string();
     loop {
         ok(
-            pf(conf, &["sweep", "collect", &cs, "--db", &dbs], camp.parent().unwrap()),
+            pf(
+                conf,
+                &["sweep", "collect", &cs, "--db", &dbs],
+                camp.parent().unwrap(),
+            ),
             "collect",
         );
         if stored(db).0.len() == jobs {
@@ -155,7 +159,11 @@ fn collect_until_done(conf: &str, camp: &Path, db: &Path, jobs: usize, timeout: 
             t0.elapsed() < timeout,
             "timed out waiting for {jobs} results; status:\n{}",
             ok(
-                pf(conf, &["sweep", "status", &cs, "--db", &dbs], camp.parent().unwrap()),
+                pf(
+                    conf,
+                    &["sweep", "status", &cs, "--db", &dbs],
+                    camp.parent().unwrap()
+                ),
                 "status"
             )
         );
@@ -170,7 +178,9 @@ fn assert_same_results(local: &Path, remote: &Path, jobs: usize) {
     assert_eq!(nb as usize, jobs, "one result per job, never two");
     assert_eq!(a.len(), b.len());
     for (key, (ra, ta)) in &a {
-        let (rb, tb) = b.get(key).unwrap_or_else(|| panic!("job {key}: no Slurm result"));
+        let (rb, tb) = b
+            .get(key)
+            .unwrap_or_else(|| panic!("job {key}: no Slurm result"));
         assert_eq!(ra, rb, "job {key}: result.json differs");
         assert_eq!(ta, tb, "job {key}: tip.csv differs");
     }
@@ -183,11 +193,28 @@ fn slurm_campaign_round_trip_equals_local_run() {
     let d = dir.path();
     let camp = campaign(d, "slurm-rt", &[2.0], &[1, 2, 3]);
     let cs = camp.display().to_string();
-    ok(pf(&conf, &["sweep", "run", &cs, "--db", "local.db"], d), "local run");
+    ok(
+        pf(&conf, &["sweep", "run", &cs, "--db", "local.db"], d),
+        "local run",
+    );
 
     // The dry run prints the script and submits nothing.
     let dry = ok(
-        pf(&conf, &["sweep", "submit", &cs, "--db", "slurm.db", "--slurm", "--max-parallel", "2", "--dry-run"], d),
+        pf(
+            &conf,
+            &[
+                "sweep",
+                "submit",
+                &cs,
+                "--db",
+                "slurm.db",
+                "--slurm",
+                "--max-parallel",
+                "2",
+                "--dry-run",
+            ],
+            d,
+        ),
         "dry run",
     );
     assert!(dry.contains("#SBATCH --array=0-2%2"), "{dry}");
@@ -195,27 +222,59 @@ fn slurm_campaign_round_trip_equals_local_run() {
 
     let t0 = Instant::now();
     let out = ok(
-        pf(&conf, &["sweep", "submit", &cs, "--db", "slurm.db", "--slurm", "--max-parallel", "2"], d),
+        pf(
+            &conf,
+            &[
+                "sweep",
+                "submit",
+                &cs,
+                "--db",
+                "slurm.db",
+                "--slurm",
+                "--max-parallel",
+                "2",
+            ],
+            d,
+        ),
         "submit",
     );
     assert!(out.contains("submitted 3 jobs"), "{out}");
     // Queued or running: a second submit sends nothing.
     let again = ok(
-        pf(&conf, &["sweep", "submit", &cs, "--db", "slurm.db", "--slurm"], d),
+        pf(
+            &conf,
+            &["sweep", "submit", &cs, "--db", "slurm.db", "--slurm"],
+            d,
+        ),
         "second submit",
     );
     assert!(again.contains("nothing to submit"), "{again}");
-    let st = ok(pf(&conf, &["sweep", "status", &cs, "--db", "slurm.db"], d), "status");
+    let st = ok(
+        pf(&conf, &["sweep", "status", &cs, "--db", "slurm.db"], d),
+        "status",
+    );
     assert!(st.contains("slurm:   3 jobs submitted"), "{st}");
-    collect_until_done(&conf, &camp, &d.join("slurm.db"), 3, Duration::from_secs(300));
+    collect_until_done(
+        &conf,
+        &camp,
+        &d.join("slurm.db"),
+        3,
+        Duration::from_secs(300),
+    );
     eprintln!(
         "slurm round trip (submit, 3 tasks of 16x8 xi^2 to t_end = 2, collect): {:.2} s",
         t0.elapsed().as_secs_f64()
     );
     assert_same_results(&d.join("local.db"), &d.join("slurm.db"), 3);
     // Collecting again changes nothing.
-    let again = ok(pf(&conf, &["sweep", "collect", &cs, "--db", "slurm.db"], d), "collect");
-    assert!(again.contains("0 results collected (0 were already in)"), "{again}");
+    let again = ok(
+        pf(&conf, &["sweep", "collect", &cs, "--db", "slurm.db"], d),
+        "collect",
+    );
+    assert!(
+        again.contains("0 results collected (0 were already in)"),
+        "{again}"
+    );
     assert_eq!(stored(&d.join("slurm.db")).1, 3);
 }
 
@@ -224,8 +283,8 @@ fn scancelled_slurm_task_is_resubmitted_resumes_and_completes() {
     let Some(conf) = slurm() else { return };
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    // One short job and one of several seconds, checkpointed every second.
-    let camp = campaign(d, "slurm-cancel", &[2.0, 30000.0], &[1]);
+    // One short job and one of several seconds, checkpointed every 0.2 s of wall time.
+    let camp = campaign(d, "slurm-cancel", &[2.0, 10000.0], &[1]);
     let cs = camp.display().to_string();
     let c = pfrac_sweep::Campaign::from_file(&camp).unwrap();
     let jobs = pfrac_sweep::expand(&c).unwrap().jobs;
@@ -238,7 +297,20 @@ fn scancelled_slurm_task_is_resubmitted_resumes_and_completes() {
         .clone();
 
     let out = ok(
-        pf(&conf, &["sweep", "submit", &cs, "--db", "slurm.db", "--slurm", "--checkpoint-every", "1"], d),
+        pf(
+            &conf,
+            &[
+                "sweep",
+                "submit",
+                &cs,
+                "--db",
+                "slurm.db",
+                "--slurm",
+                "--checkpoint-every",
+                "0.2",
+            ],
+            d,
+        ),
         "submit",
     );
     let array = out.lines().next().unwrap().trim().to_string();
@@ -248,7 +320,10 @@ fn scancelled_slurm_task_is_resubmitted_resumes_and_completes() {
     let task = format!("{array}_{long_index}");
     let t0 = Instant::now();
     while !ck.exists() {
-        assert!(t0.elapsed() < Duration::from_secs(120), "no checkpoint of the long job");
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no checkpoint of the long job"
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
     let sc = Command::new("scancel")
@@ -265,30 +340,62 @@ fn scancelled_slurm_task_is_resubmitted_resumes_and_completes() {
             .env("SLURM_CONF", &conf)
             .output()
             .unwrap();
-        let states = pfrac_sweep::slurm::parse_squeue_json(&String::from_utf8_lossy(&q.stdout)).unwrap();
+        let states =
+            pfrac_sweep::slurm::parse_squeue_json(&String::from_utf8_lossy(&q.stdout)).unwrap();
         let st = states.get(&(array.clone(), long_index)).cloned();
         if st.as_deref().map(pfrac_sweep::slurm::phase) != Some(pfrac_sweep::slurm::Phase::Live) {
             break;
         }
-        assert!(t0.elapsed() < Duration::from_secs(60), "{task} still {st:?}");
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "{task} still {st:?}"
+        );
         std::thread::sleep(Duration::from_millis(200));
     }
-    let col = ok(pf(&conf, &["sweep", "collect", &cs, "--db", "slurm.db"], d), "collect");
-    assert!(col.contains(&format!("slurm task {task}")) && col.contains("CANCELLED"), "{col}");
+    let col = ok(
+        pf(&conf, &["sweep", "collect", &cs, "--db", "slurm.db"], d),
+        "collect",
+    );
+    assert!(
+        col.contains(&format!("slurm task {task}")) && col.contains("CANCELLED"),
+        "{col}"
+    );
     assert_eq!(job_status(&d.join("slurm.db"), &long), "interrupted");
     assert!(ck.exists(), "the cancelled task kept its checkpoint");
 
     let out = ok(
-        pf(&conf, &["sweep", "submit", &cs, "--db", "slurm.db", "--slurm", "--checkpoint-every", "1"], d),
+        pf(
+            &conf,
+            &[
+                "sweep",
+                "submit",
+                &cs,
+                "--db",
+                "slurm.db",
+                "--slurm",
+                "--checkpoint-every",
+                "0.2",
+            ],
+            d,
+        ),
         "resubmit",
     );
     assert!(out.contains("submitted 1 jobs"), "{out}");
-    collect_until_done(&conf, &camp, &d.join("slurm.db"), 2, Duration::from_secs(300));
+    collect_until_done(
+        &conf,
+        &camp,
+        &d.join("slurm.db"),
+        2,
+        Duration::from_secs(300),
+    );
     let array2 = out.lines().next().unwrap().trim().to_string();
     let log = std::fs::read_to_string(results.join(format!("slurm-{array2}_0.log"))).unwrap();
     assert!(log.contains("resuming from"), "{log}");
 
     // The same campaign run locally, without interruption.
-    ok(pf(&conf, &["sweep", "run", &cs, "--db", "local.db"], d), "local run");
+    ok(
+        pf(&conf, &["sweep", "run", &cs, "--db", "local.db"], d),
+        "local run",
+    );
     assert_same_results(&d.join("local.db"), &d.join("slurm.db"), 2);
 }

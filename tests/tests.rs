@@ -1,6 +1,6 @@
 mod checkpoint;
 mod common;
 mod observe;
+mod slurm;
 mod solver;
 mod sweep;
-mod slurm;

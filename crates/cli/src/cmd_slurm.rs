@@ -103,10 +103,7 @@ async fn reconcile(
     campaign_id: i64,
     dir: &Path,
 ) -> anyhow::Result<slurm::Collected> {
-    let active = store
-        .active_tasks(campaign_id)
-        .await
-        .map_err(store_error)?;
+    let active = store.active_tasks(campaign_id).await.map_err(store_error)?;
     let queued = if active.is_empty() {
         Default::default()
     } else {
@@ -136,7 +133,9 @@ async fn reconcile(
 
 pub async fn submit(a: SubmitArgs) -> anyhow::Result<ExitCode> {
     if !a.slurm {
-        return Err(BadInput("submit needs --slurm (the only batch system supported)".into()).into());
+        return Err(
+            BadInput("submit needs --slurm (the only batch system supported)".into()).into(),
+        );
     }
     let (c, store, id) = open(&a.campaign, &a.db).await?;
     let dir = absolute(&results_dir(&c, &a.db))?;
@@ -157,11 +156,7 @@ pub async fn submit(a: SubmitArgs) -> anyhow::Result<ExitCode> {
         store.close().await;
         return Ok(ExitCode::SUCCESS);
     }
-    let stamp = format!(
-        "{}-{}",
-        chrono_stamp(),
-        std::process::id()
-    );
+    let stamp = format!("{}-{}", chrono_stamp(), std::process::id());
     let manifest_path = dir.join(format!("array-{stamp}.json"));
     let script_path = dir.join(format!("array-{stamp}.sh"));
     let manifest = Manifest {
@@ -250,16 +245,17 @@ pub async fn collect(a: CollectArgs) -> anyhow::Result<ExitCode> {
     );
     let finals = counts.get(pfrac_sweep::JobStatus::Completed)
         + counts.get(pfrac_sweep::JobStatus::Diverged);
-    eprintln!("campaign {}: {finals} of {} jobs finished", c.name, counts.total());
+    eprintln!(
+        "campaign {}: {finals} of {} jobs finished",
+        c.name,
+        counts.total()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
 /// Lines for `sweep status`: the campaign's jobs on Slurm, with live states where squeue answers.
 pub async fn status_lines(store: &Store, campaign_id: i64) -> anyhow::Result<Vec<String>> {
-    let active = store
-        .active_tasks(campaign_id)
-        .await
-        .map_err(store_error)?;
+    let active = store.active_tasks(campaign_id).await.map_err(store_error)?;
     if active.is_empty() {
         return Ok(Vec::new());
     }
@@ -377,7 +373,8 @@ pub fn worker(a: WorkerArgs) -> anyhow::Result<ExitCode> {
     };
     // The tip log first, the result last: a result file means both are complete.
     let tp = slurm::tips_path(dir, &task.key);
-    output::write_atomic(&tp, tips.as_bytes()).with_context(|| format!("writing {}", tp.display()))?;
+    output::write_atomic(&tp, tips.as_bytes())
+        .with_context(|| format!("writing {}", tp.display()))?;
     let rp = slurm::result_path(dir, &task.key);
     output::write_atomic(&rp, serde_json::to_string_pretty(&w)?.as_bytes())
         .with_context(|| format!("writing {}", rp.display()))?;

@@ -107,7 +107,9 @@ pub fn read_complete_result(dir: &Path, key: &str) -> Result<(WorkerResult, Stri
     let tips = std::fs::read_to_string(tips_path(dir, key))
         .map_err(|e| Incomplete::Invalid(format!("tip.csv: {e}")))?;
     if tips_hash(&tips) != r.tips_blake3 {
-        return Err(Incomplete::Invalid("tip.csv does not match the result".into()));
+        return Err(Incomplete::Invalid(
+            "tip.csv does not match the result".into(),
+        ));
     }
     Ok((r, tips))
 }
@@ -662,7 +664,10 @@ impl Store {
                 (None, Some(s)) => (s.clone(), None),
                 (None, None) => ("GONE".to_string(), None),
             };
-            let exit_txt = exit.as_deref().map(|e| format!(", exit {e}")).unwrap_or_default();
+            let exit_txt = exit
+                .as_deref()
+                .map(|e| format!(", exit {e}"))
+                .unwrap_or_default();
             let why = format!("{state}{exit_txt}, {why_file}");
             let failed = match phase(&state) {
                 Phase::Failed => true,
@@ -740,6 +745,8 @@ mod tests {
         let s = batch_script(Path::new("/r/array-1.json"), Path::new("/r"), 5, &o);
         assert!(s.contains("#SBATCH --array=0-4%2\n"), "{s}");
         assert!(s.contains("#SBATCH --time=1:00:00\n"));
-        assert!(s.contains("exec /opt/pfrac worker /r/array-1.json --index \"$SLURM_ARRAY_TASK_ID\""));
+        assert!(
+            s.contains("exec /opt/pfrac worker /r/array-1.json --index \"$SLURM_ARRAY_TASK_ID\"")
+        );
     }
 }
