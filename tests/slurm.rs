@@ -20,13 +20,17 @@ use std::time::{Duration, Instant};
 
 /// The slurm.conf to use, if a controller answers with it.
 fn slurm() -> Option<String> {
-    let conf = std::env::var("SLURM_CONF").ok().or_else(|| {
-        let d = std::env::var("SLURM_TEST_DIR").unwrap_or_else(|_| "/tmp/slurm-local".into());
-        let p = Path::new(&d).join("slurm.conf");
-        p.exists().then(|| p.display().to_string())
-    });
+    let dir = std::env::var("SLURM_TEST_DIR").unwrap_or_else(|_| "/tmp/slurm-local".into());
+    let in_dir = Path::new(&dir).join("slurm.conf");
+    let conf = std::env::var("SLURM_CONF")
+        .ok()
+        .or_else(|| in_dir.exists().then(|| in_dir.display().to_string()));
     let Some(conf) = conf else {
-        eprintln!("skipping: no Slurm here (no SLURM_CONF, no /tmp/slurm-local/slurm.conf); `.ci/slurm.sh install && .ci/slurm.sh start` makes one");
+        eprintln!(
+            "skipping: no Slurm here (no SLURM_CONF, no {}); \
+             `.ci/slurm.sh install && .ci/slurm.sh start` makes one",
+            in_dir.display()
+        );
         return None;
     };
     let ok = Command::new("sinfo")
