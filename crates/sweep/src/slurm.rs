@@ -749,4 +749,72 @@ mod tests {
             s.contains("exec /opt/pfrac worker /r/array-1.json --index \"$SLURM_ARRAY_TASK_ID\"")
         );
     }
+
+    /// A store with one campaign of two jobs, both submitted as array 42.
+    async fn submitted_store(dir: &Path) -> (Store, i64, Vec<Submittable>) {
+        let c = crate::Campaign::from_toml(
+            "name = \"s\"\n[scene]\nlx = 16\nly = 8\nh = 0.5\nt_end = 2\n[axes]\nseed = [1, 2]\n",
+            &dir.join("s.toml"),
+        )
+        .unwrap();
+        let jobs = crate::expand(&c).unwrap().jobs;
+        let store = Store::open(&dir.join("s.db")).await.unwrap();
+        let id = store.register(&c, &jobs, false).await.unwrap().campaign_id;
+        let sub = store.submittable(id, 3).await.unwrap();
+        assert_eq!(sub.len(), 2);
+        let ids: Vec<i64> = sub.iter().map(|s| s.job_id).collect();
+        store
+            .record_submission("42", &dir.join("m.json"), &ids)
+            .await
+            .unwrap();
+        (store, id, sub)
+    }
+
+    #[tokio::test]
+    async fn exit_0_without_a_result_file_is_not_done_and_live_tasks_are_not_resubmitted() {
+        let dir = tempfile::tempdir().unwrap();
+        let (store, id, _) = submitted_store(dir.path()).await;
+        // Both queued: nothing to submit, collect leaves them alone.
+        assert!(store.submittable(id, 3).await.unwrap().is_empty());
+        let mut queued = TaskStates::new();
+        queued.insert(("42".into(), 0), "RUNNING".into());
+        queued.insert(("42".into(), 1), "PENDING".into());
+        let c = store
+            .collect(id, dir.path(), &queued, &HashMap::new())
+            .await
+            .unwrap();
+        assert_eq!(c.live, 2);
+        assert!(store.submittable(id, 3).await.unwrap().is_empty());
+        // Task 0 ended COMPLETED with exit 0 but wrote nothing; task 1 hit its time limit.
+        let mut finals = HashMap::new();
+        finals.insert(("42".into(), 0), ("COMPLETED".into(), "0:0".into()));
+        finals.insert(("42".into(), 1), ("TIMEOUT".into(), "0:15".into()));
+        let c = store
+            .collect(id, dir.path(), &TaskStates::new(), &finals)
+            .await
+            .unwrap();
+        assert_eq!((c.live, c.ingested, c.requeued.len()), (0, 0, 2), "{c:?}");
+        let counts = store.counts(id).await.unwrap();
+        assert_eq!(counts.get(crate::JobStatus::Interrupted), 2);
+        assert_eq!(store.submittable(id, 3).await.unwrap().len(), 2);
+        assert!(store.active_tasks(id).await.unwrap().is_empty());
+    }
+
+    #[tokio::test]
+    async fn a_failed_task_counts_against_max_failures() {
+        let dir = tempfile::tempdir().unwrap();
+        let (store, id, _) = submitted_store(dir.path()).await;
+        let mut finals = HashMap::new();
+        finals.insert(("42".into(), 0), ("FAILED".into(), "1:0".into()));
+        let c = store
+            .collect(id, dir.path(), &TaskStates::new(), &finals)
+            .await
+            .unwrap();
+        assert_eq!(c.failed.len(), 1);
+        // Task 1 is in neither view: gone, so put back.
+        assert_eq!(c.requeued.len(), 1);
+        assert!(c.requeued[0].2.starts_with("GONE"), "{c:?}");
+        assert_eq!(store.submittable(id, 1).await.unwrap().len(), 1);
+        assert_eq!(store.submittable(id, 2).await.unwrap().len(), 2);
+    }
 }
