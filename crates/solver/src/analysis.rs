@@ -106,11 +106,12 @@ pub fn line_under_wave(x: &[f64], y: &[f64], k: f64) -> Option<(f64, f64)> {
         if m[col][col].abs() < 1e-12 {
             return None;
         }
-        for r in 0..4 {
+        let pivot = m[col];
+        for (r, row) in m.iter_mut().enumerate() {
             if r != col {
-                let f = m[r][col] / m[col][col];
-                for c in col..5 {
-                    m[r][c] -= f * m[col][c];
+                let f = row[col] / pivot[col];
+                for (x, p) in row.iter_mut().zip(pivot).skip(col) {
+                    *x -= f * p;
                 }
             }
         }
@@ -167,7 +168,7 @@ fn front(tips: &[TipSample]) -> Vec<TipSample> {
         .iter()
         .filter(|s| s.x_tip.is_finite() && s.y_tip.is_finite())
     {
-        if out.last().map_or(true, |p| s.x_tip > p.x_tip) {
+        if out.last().is_none_or(|p| s.x_tip > p.x_tip) {
             out.push(*s);
         }
     }

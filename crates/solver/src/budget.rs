@@ -61,10 +61,10 @@ pub fn surface_parts(
             ];
             for k in 0..4 {
                 let (mut p, mut px, mut py) = (0.0, 0.0, 0.0);
-                for a in 0..4 {
-                    p += q.n[k][a] * ph[a];
-                    px += q.gx[k][a] * ph[a];
-                    py += q.gy[k][a] * ph[a];
+                for (a, v) in ph.iter().enumerate() {
+                    p += q.n[k][a] * v;
+                    px += q.gx[k][a] * v;
+                    py += q.gy[k][a] * v;
                 }
                 grad += q.w * 0.5 * kappa * (px * px + py * py);
                 deg += q.w * e_c * (1.0 - g(p.clamp(0.0, 1.0)));

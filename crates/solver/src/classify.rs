@@ -331,7 +331,7 @@ pub fn find_split(grid: &Grid, phi: &[f64], shift: u64, min_branch_length: f64) 
                         branch_length: cols as f64 * grid.h,
                         branches: count[a],
                     };
-                    if best.map_or(true, |p| s.x > p.x) {
+                    if best.is_none_or(|p| s.x > p.x) {
                         best = Some(s);
                     }
                 }

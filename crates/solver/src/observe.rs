@@ -59,7 +59,7 @@ impl ObserveConfig {
             ("observe.split_every", self.split_every),
             ("observe.ell_every", self.ell_every),
         ] {
-            if !(v >= 0.0 && v <= 1e6) {
+            if !(0.0..=1e6).contains(&v) {
                 return Err(crate::scene::range_error(
                     key,
                     v,
