@@ -4,7 +4,8 @@
 //!
 //! How it is measured: every 2×2 Gauss point of a cell is a sub-cell of area h²/4 with its own H
 //! and φ. Within a square of half-side `ell_radius` around the tip, the sub-cells with r ≥ the
-//! threshold and φ ≥ ½ that are connected (4-neighbours) to one within `ell_seed_radius` of the
+//! threshold and φ ≥ `ell_phi_min` (½ by default, SPEC §3; the damaged shoulders of a wide-open
+//! band have φ > ½ and huge strains, so a larger value keeps them out) that are connected (4-neighbours) to one within `ell_seed_radius` of the
 //! tip form the region; A is their area. A region that reaches the edge of the square is not local
 //! to the tip (the far field itself is that nonlinear): ℓ is then `None`. The observer samples ℓ
 //! every `ell_every` over the final window and reports the mean of the samples.
@@ -44,6 +45,18 @@ fn phi_at(grid: &Grid, q: &Quadrature, f: &Fields, c: usize, r: usize, k: usize)
         .sum()
 }
 
+/// Where the nonlinear region is sought (`[observe]` keys `ell_radius`, `ell_seed_radius`,
+/// `ell_phi_min`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EllParams {
+    /// Half-side (ξ) of the square around the tip.
+    pub radius: f64,
+    /// Radius (ξ) around the tip within which the region must start.
+    pub seed_radius: f64,
+    /// Least φ of the material counted as intact (SPEC §3: ½).
+    pub phi_min: f64,
+}
+
 /// The areas A (ξ²) of the nonlinear region for each threshold, around a tip at (x_tip, y_tip)
 /// in the grid frame (module docs). `None` for a threshold whose region is not local to the tip.
 pub fn nonlinear_areas<M: Material>(
@@ -52,9 +65,9 @@ pub fn nonlinear_areas<M: Material>(
     f: &Fields,
     tip: (f64, f64),
     thresholds: &[f64],
-    radius: f64,
-    seed_radius: f64,
+    p: EllParams,
 ) -> Vec<Option<f64>> {
+    let (radius, seed_radius) = (p.radius, p.seed_radius);
     if M::IS_LINEAR {
         return thresholds.iter().map(|_| Some(0.0)).collect();
     }
@@ -80,7 +93,7 @@ pub fn nonlinear_areas<M: Material>(
                 let (sx, sy) = (2 * (c - c_lo) + kx, 2 * (r - r_lo) + ky);
                 let id = sy * w + sx;
                 pos[id] = (grid.x(c) + pts[kx] * h, grid.y(r) + pts[ky] * h);
-                if phi_at(grid, &q, f, c, r, k) >= 0.5 {
+                if phi_at(grid, &q, f, c, r, k) >= p.phi_min {
                     rv[id] = mat.nonlinearity(gradient(grid, &q, f, c, r, k));
                 }
             }
@@ -135,12 +148,7 @@ pub fn nonlinear_areas<M: Material>(
 }
 
 /// ℓ = √A for each of [`ELL_THRESHOLDS`] at the state's current tip; `None` without a tip.
-pub fn measure_ell(
-    kind: MaterialKind,
-    state: &State,
-    radius: f64,
-    seed_radius: f64,
-) -> Option<[Option<f64>; 2]> {
+pub fn measure_ell(kind: MaterialKind, state: &State, p: EllParams) -> Option<[Option<f64>; 2]> {
     let tip = find_tip(&state.grid, &state.f.phi)?;
     let a = crate::with_material!(kind, |m| nonlinear_areas(
         &m,
@@ -148,8 +156,7 @@ pub fn measure_ell(
         &state.f,
         (tip.x, tip.y),
         &ELL_THRESHOLDS,
-        radius,
-        seed_radius
+        p
     ));
     Some([a[0].map(f64::sqrt), a[1].map(f64::sqrt)])
 }
@@ -210,17 +217,15 @@ fn cell_maps_for<M: Material>(mat: &M, e_c: f64, state: &State) -> CellMaps {
 /// Samples ℓ over the final window (`observe.ell_every`); fills `ell_05`, `ell_03`.
 pub struct EllObserver {
     every: f64,
-    radius: f64,
-    seed_radius: f64,
+    params: EllParams,
     samples: Vec<[Option<f64>; 2]>,
 }
 
 impl EllObserver {
-    pub fn new(every: f64, radius: f64, seed_radius: f64) -> Self {
+    pub fn new(every: f64, params: EllParams) -> Self {
         EllObserver {
             every,
-            radius,
-            seed_radius,
+            params,
             samples: Vec::new(),
         }
     }
@@ -236,12 +241,7 @@ impl Observer for EllObserver {
     fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
         let t0 = (1.0 - view.scene.classify.window_fraction) * view.scene.t_end;
         if view.state.t >= t0 {
-            if let Some(s) = measure_ell(
-                view.scene.material,
-                view.state,
-                self.radius,
-                self.seed_radius,
-            ) {
+            if let Some(s) = measure_ell(view.scene.material, view.state, self.params) {
                 self.samples.push(s);
             }
         }
@@ -249,12 +249,7 @@ impl Observer for EllObserver {
     }
     fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), String> {
         if self.samples.is_empty() {
-            if let Some(s) = measure_ell(
-                view.scene.material,
-                view.state,
-                self.radius,
-                self.seed_radius,
-            ) {
+            if let Some(s) = measure_ell(view.scene.material, view.state, self.params) {
                 self.samples.push(s);
             }
         }
@@ -279,6 +274,12 @@ mod tests {
     use super::*;
     use crate::material::{Linear, NeoHookean};
 
+    const P8: EllParams = EllParams {
+        radius: 8.0,
+        seed_radius: 2.0,
+        phi_min: 0.5,
+    };
+
     /// A displacement field with a strong local strain around (x0, 0): u_y = a·y·exp(−ρ²/w²).
     fn bump(grid: Grid, x0: f64, amp: f64, width: f64) -> Fields {
         let mut f = Fields::zeros(grid.nodes());
@@ -298,15 +299,15 @@ mod tests {
         let small = bump(grid, 20.0, 0.05, 3.0);
         let large = bump(grid, 20.0, 1.2, 3.0);
         let nh = NeoHookean::default();
-        let a_small = nonlinear_areas(&nh, &grid, &small, (20.0, 0.0), &[0.5], 8.0, 2.0)[0];
-        let a_large = nonlinear_areas(&nh, &grid, &large, (20.0, 0.0), &[0.5], 8.0, 2.0)[0];
+        let a_small = nonlinear_areas(&nh, &grid, &small, (20.0, 0.0), &[0.5], P8)[0];
+        let a_large = nonlinear_areas(&nh, &grid, &large, (20.0, 0.0), &[0.5], P8)[0];
         assert_eq!(a_small, Some(0.0));
         let a = a_large.unwrap();
         assert!(a > 1.0 && a < 100.0, "{a}");
-        let lin = nonlinear_areas(&Linear, &grid, &large, (20.0, 0.0), &[0.5], 8.0, 2.0)[0];
+        let lin = nonlinear_areas(&Linear, &grid, &large, (20.0, 0.0), &[0.5], P8)[0];
         assert_eq!(lin, Some(0.0));
         // A lower threshold gives a larger region.
-        let both = nonlinear_areas(&nh, &grid, &large, (20.0, 0.0), &ELL_THRESHOLDS, 8.0, 2.0);
+        let both = nonlinear_areas(&nh, &grid, &large, (20.0, 0.0), &ELL_THRESHOLDS, P8);
         assert!(both[1].unwrap() >= both[0].unwrap());
     }
 
@@ -326,8 +327,7 @@ mod tests {
             &f,
             (20.0, 0.0),
             &[0.3],
-            5.0,
-            2.0,
+            EllParams { radius: 5.0, ..P8 },
         );
         assert_eq!(a[0], None);
     }

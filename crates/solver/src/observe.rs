@@ -24,6 +24,8 @@ pub struct ObserveConfig {
     pub ell_radius: f64,
     /// Radius (ξ) around the tip within which the nonlinear region must start.
     pub ell_seed_radius: f64,
+    /// Least φ of material counted as intact for ℓ (SPEC §3: ½).
+    pub ell_phi_min: f64,
 }
 
 impl Default for ObserveConfig {
@@ -35,6 +37,7 @@ impl Default for ObserveConfig {
             ell_every: 2.0,
             ell_radius: 25.0,
             ell_seed_radius: 2.0,
+            ell_phi_min: 0.5,
         }
     }
 }
@@ -79,6 +82,13 @@ impl ObserveConfig {
                 "observe.ell_seed_radius",
                 self.ell_seed_radius,
                 "0 < ell_seed_radius ≤ ell_radius (ξ)",
+            ));
+        }
+        if !(self.ell_phi_min >= 0.5 && self.ell_phi_min < 1.0) {
+            return Err(crate::scene::range_error(
+                "observe.ell_phi_min",
+                self.ell_phi_min,
+                "0.5 ≤ ell_phi_min < 1",
             ));
         }
         Ok(())
@@ -180,8 +190,11 @@ pub fn builtin_observers(scene: &Scene) -> Vec<Box<dyn Observer>> {
     if o.ell_every > 0.0 {
         v.push(Box::new(crate::ell::EllObserver::new(
             o.ell_every,
-            o.ell_radius,
-            o.ell_seed_radius,
+            crate::ell::EllParams {
+                radius: o.ell_radius,
+                seed_radius: o.ell_seed_radius,
+                phi_min: o.ell_phi_min,
+            },
         )));
     }
     v.push(Box::new(crate::classify::ClassifyObserver::new(
