@@ -30,7 +30,7 @@ use std::process::ExitCode;
 ///   [observe] tip_every (steps) [10], v_window (ξ/c_s) [2],
 ///             split_every (ξ/c_s; φ-field check for tip splitting, 0 = at the end only) [5],
 ///             ell_every (ξ/c_s; ℓ samples over the final window, 0 = off) [2],
-///             ell_radius, ell_seed_radius (ξ; where the r-region around the tip is sought) [25, 2],
+///             ell_radius, ell_seed_radius (ξ; where the r-region around the tip is sought) [50, 2],
 ///             ell_phi_min (least φ counted as intact for ℓ) [0.5]
 ///   [classify] window_fraction (final window / run time) [0.25], v_arrest (c_s) [0.05],
 ///             min_window_distance (ξ) [26], amp_threshold (ξ) [0.5], hysteresis_fraction [0.5],

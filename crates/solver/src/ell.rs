@@ -7,8 +7,9 @@
 //! threshold and φ ≥ `ell_phi_min` (½ by default, SPEC §3; the damaged shoulders of a wide-open
 //! band have φ > ½ and huge strains, so a larger value keeps them out) that are connected (4-neighbours) to one within `ell_seed_radius` of the
 //! tip form the region; A is their area. A region that reaches the edge of the square is not local
-//! to the tip (the far field itself is that nonlinear): ℓ is then `None`. The observer samples ℓ
-//! every `ell_every` over the final window and reports the mean of the samples.
+//! to the tip (the far field itself is that nonlinear, or a wave joins it to a far patch): that
+//! sample is `None`. The observer samples ℓ every `ell_every` over the final window and reports
+//! the mean of the local samples when they are at least half of all (`ell_samples` counts them).
 
 use crate::grid::{Grid, Quadrature};
 use crate::material::{Mat2, Material, MaterialKind};
@@ -253,18 +254,17 @@ impl Observer for EllObserver {
                 self.samples.push(s);
             }
         }
-        let mean = |k: usize| {
-            let v: Vec<f64> = self.samples.iter().filter_map(|s| s[k]).collect();
-            // A mean over samples of which some were not local would hide that: all or nothing.
-            if v.is_empty() || v.len() < self.samples.len() {
-                None
-            } else {
-                Some(v.iter().sum::<f64>() / v.len() as f64)
-            }
+        // Waves passing the tip now and then join the region to far-away patches: the mean is
+        // over the samples where it was local, if they are at least half of them.
+        let local = |k: usize| -> Vec<f64> { self.samples.iter().filter_map(|s| s[k]).collect() };
+        let mean = |v: &[f64]| {
+            (!v.is_empty() && 2 * v.len() >= self.samples.len())
+                .then(|| v.iter().sum::<f64>() / v.len() as f64)
         };
-        result.observables.ell_05 = mean(0);
-        result.observables.ell_03 = mean(1);
-        result.observables.ell_samples = Some(self.samples.len() as u32);
+        let (l5, l3) = (local(0), local(1));
+        result.observables.ell_05 = mean(&l5);
+        result.observables.ell_03 = mean(&l3);
+        result.observables.ell_samples = Some(l5.len() as u32);
         Ok(())
     }
 }

@@ -35,7 +35,7 @@ impl Default for ObserveConfig {
             v_window: 2.0,
             split_every: 5.0,
             ell_every: 2.0,
-            ell_radius: 25.0,
+            ell_radius: 50.0,
             ell_seed_radius: 2.0,
             ell_phi_min: 0.5,
         }

@@ -62,7 +62,7 @@ pub struct Observables {
     pub outcome_reason: Option<String>,
     /// The first split seen in the φ field (time, lab x and y of the split point, branches).
     pub split: Option<crate::classify::SplitEvent>,
-    /// How many samples ℓ is the mean of.
+    /// How many samples ℓ0.5 is the mean of (those where its region was local to the tip).
     pub ell_samples: Option<u32>,
     /// The energies at the end (μξ).
     pub energy: Option<crate::budget::EnergyBudget>,
