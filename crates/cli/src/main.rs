@@ -2,10 +2,15 @@
 //! and hands each subcommand to its module.
 
 mod cmd_bench;
+mod cmd_diagram;
 mod cmd_material;
+mod cmd_query;
 mod cmd_run;
+mod cmd_study;
+mod cmd_sweep;
 mod font;
 mod snapshot;
+mod study_convergence;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -26,9 +31,19 @@ enum Command {
     Run(cmd_run::RunArgs),
     /// Measure the stepping loop: Mcell/s per material and thread count, and the STREAM bound.
     Bench(cmd_bench::BenchArgs),
+    /// Studies that say how far a run can be trusted (stability suite).
+    #[command(subcommand)]
+    Study(cmd_study::StudyCmd),
     /// Material laws: the uniaxial stress–strain curve (Fig. 1d).
     #[command(subcommand)]
     Material(cmd_material::MaterialCmd),
+    /// Campaigns: run, resume, status.
+    #[command(subcommand)]
+    Sweep(cmd_sweep::SweepCmd),
+    /// One row per job of the store, with its parameters and observables.
+    Query(cmd_query::QueryArgs),
+    /// The stability phase diagram of a campaign (Fig. 4), as SVG or PNG.
+    Diagram(cmd_diagram::DiagramArgs),
 }
 
 /// An error that is the user's input (exit code 2), not a failure of the run (exit code 1).
@@ -53,7 +68,11 @@ fn main() -> ExitCode {
     let r = match cli.command {
         Command::Run(a) => cmd_run::main(a),
         Command::Bench(a) => cmd_bench::main(a),
+        Command::Study(c) => cmd_study::main(c),
         Command::Material(c) => cmd_material::main(c),
+        Command::Sweep(c) => cmd_sweep::main(c),
+        Command::Query(a) => cmd_query::main(a),
+        Command::Diagram(a) => cmd_diagram::main(a),
     };
     match r {
         Ok(code) => code,

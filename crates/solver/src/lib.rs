@@ -4,9 +4,11 @@
 
 pub mod analysis;
 pub mod budget;
+pub mod checkpoint;
 pub mod classify;
 pub mod ell;
 pub mod grid;
+pub mod lanes;
 pub mod material;
 pub mod observe;
 pub mod output;
