@@ -2,6 +2,11 @@
 //! Bouchbinder, PRL 121, 134301 (2018)) — materials, scene, discretisation, stepping, observers.
 //! No async, no SQL, no CLI.
 
+pub mod analysis;
+pub mod budget;
+pub mod checkpoint;
+pub mod classify;
+pub mod ell;
 pub mod grid;
 pub mod lanes;
 pub mod material;
