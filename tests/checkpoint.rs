@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const SCENE: &str = "lx = 30\nly = 16\nt_end = 14\nw_over_gamma0 = 2.5\n";
+const SCENE: &str = "lx = 30\nly = 16\nt_end = 60\nw_over_gamma0 = 2.5\n";
 
 fn run_to_end(scene: &Path, out: &Path) -> std::process::Output {
     Command::new(pfrac())

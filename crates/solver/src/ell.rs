@@ -257,7 +257,10 @@ impl Observer for EllObserver {
         for _ in 0..n {
             let a = r.f64()?;
             let b = r.f64()?;
-            out.push([Some(a).filter(|x| !x.is_nan()), Some(b).filter(|x| !x.is_nan())]);
+            out.push([
+                Some(a).filter(|x| !x.is_nan()),
+                Some(b).filter(|x| !x.is_nan()),
+            ]);
         }
         self.samples = out;
         Ok(())
