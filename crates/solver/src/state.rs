@@ -61,34 +61,22 @@ impl State {
     /// y = seed_offset from x = 0 to seed_length·L_x (the static profile of a broken band, rounded
     /// at its tip), and noise −noise·U[0,1) on φ within noise_band of the crack line.
     pub fn initial(scene: &Scene, grid: Grid, eps0: f64) -> State {
-        let mut f = Fields::zeros(grid.nodes());
+        let mut s = State::intact(grid, eps0);
         let profile = BandProfile::new();
         let x_seed = scene.seed_length * grid.lx();
         for i in 0..grid.nx {
             let x = grid.x(i);
             for j in 0..grid.ny {
-                let y = grid.y(j);
-                let a = grid.idx(i, j);
-                f.uy[a] = eps0 * y;
-                let dy = y - scene.seed_offset;
+                let dy = grid.y(j) - scene.seed_offset;
                 let dx = (x - x_seed).max(0.0);
-                let d = (dx * dx + dy * dy).sqrt();
-                let mut phi = profile.at(d);
+                let mut phi = profile.at((dx * dx + dy * dy).sqrt());
                 if scene.noise > 0.0 && dy.abs() <= scene.noise_band && i + 1 < grid.nx {
                     phi -= scene.noise * hash_uniform(scene.seed, i as u64, j as u64);
                 }
-                f.phi[a] = phi.clamp(0.0, 1.0);
-                f.mass[a] = grid.area(i, j);
+                s.f.phi[grid.idx(i, j)] = phi.clamp(0.0, 1.0);
             }
         }
-        State {
-            grid,
-            f,
-            t: 0.0,
-            step: 0,
-            shift: 0,
-            eps0,
-        }
+        s
     }
 
     /// An intact strip (φ = 1) under the uniform pre-strain u = (0, ε₀y), at rest: the starting

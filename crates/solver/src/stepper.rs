@@ -1290,103 +1290,63 @@ fn fill_chunk<M: Material>(
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-mod isa_avx512 {
-    use super::*;
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    pub unsafe fn main_chunk<M: Material>(
-        mat: &M,
-        k: &Consts,
-        cur: &Fields,
-        grid: Grid,
-        kc: usize,
-        ch: &mut MainChunk<'_>,
-        dband: &[(usize, usize)],
-        areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
-    ) {
-        super::main_chunk::<M>(mat, k, cur, grid, kc, ch, dband, areas)
-    }
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    pub unsafe fn sub_chunk<M: Material>(
-        k: &Consts,
-        grid: Grid,
-        kc: usize,
-        phi: &[f64],
-        ophi: &mut [f64],
-        sc: &mut Scratch,
-        dstore: &[f64],
-        active: &[(usize, usize)],
-        cell_rows: &[(usize, usize)],
-        areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
-    ) {
-        super::sub_chunk::<M>(k, grid, kc, phi, ophi, sc, dstore, active, cell_rows, areas)
-    }
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    pub unsafe fn fill_chunk<M: Material>(
-        mat: &M,
-        k: &Consts,
-        old: &Fields,
-        grid: Grid,
-        kc: usize,
-        dst: &mut [f64],
-        dband: &[(usize, usize)],
-        cell_rows: &[(usize, usize)],
-    ) {
-        super::fill_chunk::<M>(mat, k, old, grid, kc, dst, dband, cell_rows)
-    }
+/// The same three entry points compiled for one instruction set: `$features` is the
+/// `target_feature` list, so each ISA gets its own machine code of the one generic body.
+macro_rules! isa_module {
+    ($name:ident, $features:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        mod $name {
+            use super::*;
+            #[target_feature(enable = $features)]
+            #[allow(clippy::too_many_arguments)]
+            pub unsafe fn main_chunk<M: Material>(
+                mat: &M,
+                k: &Consts,
+                cur: &Fields,
+                grid: Grid,
+                kc: usize,
+                ch: &mut MainChunk<'_>,
+                dband: &[(usize, usize)],
+                areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
+            ) {
+                super::main_chunk::<M>(mat, k, cur, grid, kc, ch, dband, areas)
+            }
+            #[target_feature(enable = $features)]
+            #[allow(clippy::too_many_arguments)]
+            pub unsafe fn sub_chunk<M: Material>(
+                k: &Consts,
+                grid: Grid,
+                kc: usize,
+                phi: &[f64],
+                ophi: &mut [f64],
+                sc: &mut Scratch,
+                dstore: &[f64],
+                active: &[(usize, usize)],
+                cell_rows: &[(usize, usize)],
+                areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
+            ) {
+                super::sub_chunk::<M>(k, grid, kc, phi, ophi, sc, dstore, active, cell_rows, areas)
+            }
+            #[target_feature(enable = $features)]
+            #[allow(clippy::too_many_arguments)]
+            pub unsafe fn fill_chunk<M: Material>(
+                mat: &M,
+                k: &Consts,
+                old: &Fields,
+                grid: Grid,
+                kc: usize,
+                dst: &mut [f64],
+                dband: &[(usize, usize)],
+                cell_rows: &[(usize, usize)],
+            ) {
+                super::fill_chunk::<M>(mat, k, old, grid, kc, dst, dband, cell_rows)
+            }
+        }
+    };
 }
 
-#[cfg(target_arch = "x86_64")]
-mod isa_avx2 {
-    use super::*;
-    #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    pub unsafe fn main_chunk<M: Material>(
-        mat: &M,
-        k: &Consts,
-        cur: &Fields,
-        grid: Grid,
-        kc: usize,
-        ch: &mut MainChunk<'_>,
-        dband: &[(usize, usize)],
-        areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
-    ) {
-        super::main_chunk::<M>(mat, k, cur, grid, kc, ch, dband, areas)
-    }
-    #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    pub unsafe fn sub_chunk<M: Material>(
-        k: &Consts,
-        grid: Grid,
-        kc: usize,
-        phi: &[f64],
-        ophi: &mut [f64],
-        sc: &mut Scratch,
-        dstore: &[f64],
-        active: &[(usize, usize)],
-        cell_rows: &[(usize, usize)],
-        areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
-    ) {
-        super::sub_chunk::<M>(k, grid, kc, phi, ophi, sc, dstore, active, cell_rows, areas)
-    }
-    #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    pub unsafe fn fill_chunk<M: Material>(
-        mat: &M,
-        k: &Consts,
-        old: &Fields,
-        grid: Grid,
-        kc: usize,
-        dst: &mut [f64],
-        dband: &[(usize, usize)],
-        cell_rows: &[(usize, usize)],
-    ) {
-        super::fill_chunk::<M>(mat, k, old, grid, kc, dst, dband, cell_rows)
-    }
-}
+isa_module!(isa_avx512, "avx512f,avx512dq,avx512vl,avx2,fma");
+isa_module!(isa_avx2, "avx2,fma");
 
 /// The stepper: the double buffer, the stored D_q for sub-steps, and the scratch.
 pub struct Stepper<M: Material> {
