@@ -357,7 +357,14 @@ fn crack_does_not_advance_below_threshold_and_runs_above() {
 fn crack_face_nodes_get_quadrature_lumped_mass_and_the_open_seed_is_stable() {
     // The seed's centre nodes have φ = 0, so a nodal lumping g(φ_a)A_a gives them no mass at all;
     // the quadrature lumping gives them the mass of the partly intact material around them.
-    let scene = small_scene(&["freeze_phi=true", "w_over_gamma0=2.5", "t_end=30"]);
+    // The floor is lowered to the prototype's 1e-4 so that it cannot be what gives the mass.
+    let scene = small_scene(&[
+        "freeze_phi=true",
+        "w_over_gamma0=2.5",
+        "t_end=30",
+        "g_floor=1e-4",
+        "drag_gamma=20",
+    ]);
     let out = run(&scene, RunOptions::default(), vec![]).unwrap();
     assert_eq!(
         out.result.status,
@@ -377,24 +384,66 @@ fn crack_face_nodes_get_quadrature_lumped_mass_and_the_open_seed_is_stable() {
 }
 
 #[test]
-fn broken_band_needs_the_drag_and_stays_stable_with_it() {
-    // Without the drag on nearly massless nodes the broken band's centre nodes run away and a
-    // cell collapses within a few time units (SPEC §9, item 3); with it the run is clean.
-    let with = run(&small_scene(&["t_end=20"]), RunOptions::default(), vec![]).unwrap();
-    let without = run(
-        &small_scene(&["t_end=20", "drag_gamma=0"]),
+fn broken_band_needs_a_regularisation_and_stays_stable_with_either() {
+    // With a bare mass floor (1e-4) and no drag the broken band's centre nodes run away and a
+    // cell collapses within a few time units (SPEC §9, item 3). SPEC §9's drag (γ = 20) cures it,
+    // and so does the default: a 5% mass floor without drag.
+    let bare = run(
+        &small_scene(&["t_end=20", "g_floor=1e-4", "drag_gamma=0"]),
         RunOptions::default(),
         vec![],
     )
     .unwrap();
+    let drag = run(
+        &small_scene(&["t_end=20", "g_floor=1e-4", "drag_gamma=20"]),
+        RunOptions::default(),
+        vec![],
+    )
+    .unwrap();
+    let floor = run(&small_scene(&["t_end=20"]), RunOptions::default(), vec![]).unwrap();
+    assert_eq!(bare.result.status, Status::Diverged);
+    assert!(bare.result.reason.is_some());
+    for (name, o) in [("drag", &drag), ("5% mass floor", &floor)] {
+        assert_eq!(
+            o.result.status,
+            Status::Completed,
+            "{name}: {:?}",
+            o.result.reason
+        );
+    }
     assert_eq!(
-        with.result.status,
+        floor.result.observables.energy.as_ref().map(|e| e.drag),
+        Some(0.0),
+        "the default has no drag"
+    );
+}
+
+#[test]
+fn fine_grid_broken_band_is_stable_with_the_mass_floor() {
+    // At h = 0.125 the drag cure of SPEC §9 fails: at t ≈ 34 a light node at the tip (m/A ≈ 0.03,
+    // above most of the drag's ramp) is flung at > 10 c_s and crushes a cell. The 5% mass floor
+    // runs through the same event.
+    let sets = ["h=0.125", "t_end=40"];
+    let drag = run(
+        &small_scene(&[sets[0], sets[1], "g_floor=1e-4", "drag_gamma=20"]),
+        RunOptions::default(),
+        vec![],
+    )
+    .unwrap();
+    let floor = run(&small_scene(&sets), RunOptions::default(), vec![]).unwrap();
+    assert_eq!(
+        drag.result.status,
+        Status::Diverged,
+        "the drag cure held at h = 0.125 (t = {})",
+        drag.result.t_final
+    );
+    assert_eq!(
+        floor.result.status,
         Status::Completed,
         "{:?}",
-        with.result.reason
+        floor.result.reason
     );
-    assert_eq!(without.result.status, Status::Diverged);
-    assert!(without.result.reason.is_some());
+    assert!(floor.result.min_j > 0.3, "min J = {}", floor.result.min_j);
 }
 
 #[test]

@@ -23,6 +23,10 @@ pub struct DiagramArgs {
     /// Output file: .svg or .png.
     #[arg(long)]
     out: PathBuf,
+    /// Ring the points whose class differs between the resolutions (h, dt_factor, box) they were
+    /// run at, and list them. Where a point ran at several resolutions the finest is drawn either way.
+    #[arg(long)]
+    mark_changes: bool,
 }
 
 pub fn main(a: DiagramArgs) -> anyhow::Result<ExitCode> {
@@ -48,7 +52,34 @@ pub fn main(a: DiagramArgs) -> anyhow::Result<ExitCode> {
         rows
     })?;
     let diagram = PhaseDiagram::from_rows(&name, &rows);
-    render(&diagram, &a.out)?;
+    render(&diagram, &a.out, a.mark_changes)?;
+    if a.mark_changes {
+        for panel in &diagram.panels {
+            for c in panel.class_changes() {
+                let runs: Vec<String> = c
+                    .runs
+                    .iter()
+                    .map(|(r, k)| {
+                        format!(
+                            "{} at h={} dt_factor={} {}×{}",
+                            k.as_str(),
+                            r.h,
+                            r.dt_factor,
+                            r.lx,
+                            r.ly
+                        )
+                    })
+                    .collect();
+                eprintln!(
+                    "class changed: {} W/Γ0={} Γ0/μξ={:.4}: {}",
+                    panel.material,
+                    c.physical.w_over_gamma0,
+                    c.physical.gamma0_over_mu_xi,
+                    runs.join("; ")
+                );
+            }
+        }
+    }
     let counts: Vec<String> = diagram
         .counts()
         .iter()
@@ -68,7 +99,7 @@ pub fn main(a: DiagramArgs) -> anyhow::Result<ExitCode> {
 const PANEL: (u32, u32) = (520, 480);
 
 /// Draws the diagram to `out` (.svg or .png).
-pub fn render(d: &PhaseDiagram, out: &Path) -> anyhow::Result<()> {
+pub fn render(d: &PhaseDiagram, out: &Path, mark_changes: bool) -> anyhow::Result<()> {
     crate::font::ensure_font();
     let n = d.panels.len().max(1) as u32;
     let width = PANEL.0 * n;
@@ -79,11 +110,11 @@ pub fn render(d: &PhaseDiagram, out: &Path) -> anyhow::Result<()> {
         .is_some_and(|e| e.eq_ignore_ascii_case("png"));
     if is_png {
         let root = BitMapBackend::new(out, size).into_drawing_area();
-        draw(d, &root)?;
+        draw(d, &root, mark_changes)?;
         root.present()?;
     } else {
         let root = SVGBackend::new(out, size).into_drawing_area();
-        draw(d, &root)?;
+        draw(d, &root, mark_changes)?;
         root.present()?;
     }
     Ok(())
@@ -201,7 +232,11 @@ fn legend_height(counts: &[(PointClass, usize)], width: u32) -> u32 {
     rows * LEGEND_ROW + 8
 }
 
-fn draw<DB: DrawingBackend>(d: &PhaseDiagram, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>
+fn draw<DB: DrawingBackend>(
+    d: &PhaseDiagram,
+    root: &DrawingArea<DB, Shift>,
+    mark_changes: bool,
+) -> DrawResult<DB>
 where
     DB::ErrorType: 'static,
 {
@@ -246,11 +281,15 @@ where
             .collect();
         res.sort();
         res.dedup();
-        let caption = if res.len() == 1 {
+        let changes = panel.class_changes();
+        let mut caption = if res.len() == 1 {
             format!("({letter}) {} [{}]", panel.material, res[0])
         } else {
             format!("({letter}) {} [{} resolutions]", panel.material, res.len())
         };
+        if mark_changes && res.len() > 1 {
+            caption.push_str(&format!(" {} ringed: class changed", changes.len()));
+        }
         let mut chart = ChartBuilder::on(area)
             .caption(caption, ("sans-serif", 16))
             .margin(12)
@@ -269,9 +308,10 @@ where
             vec![(1.0, y0), (1.0, y1)],
             GREY.mix(0.6).stroke_width(1),
         )))?;
+        // One marker per physical point: its finest run.
+        let finest: Vec<_> = panel.by_physical_point().into_iter().map(|g| g[0]).collect();
         for (class, _) in &counts {
-            let pts: Vec<(f64, f64)> = panel
-                .points
+            let pts: Vec<(f64, f64)> = finest
                 .iter()
                 .filter(|p| p.class == *class)
                 .map(|p| (p.physical.w_over_gamma0, p.physical.gamma0_over_mu_xi))
@@ -279,6 +319,12 @@ where
             with_marker!(*class, mk => {
                 chart.draw_series(pts.into_iter().map(mk))?;
             });
+        }
+        if mark_changes {
+            chart.draw_series(changes.iter().map(|c| {
+                EmptyElement::at((c.physical.w_over_gamma0, c.physical.gamma0_over_mu_xi))
+                    + Circle::new((0, 0), R + 5, BLACK.stroke_width(2))
+            }))?;
         }
     }
     // The legend: every class that occurs, with its count, wrapped into rows.

@@ -76,11 +76,16 @@ pub struct Scene {
     pub kinetic_term: bool,
     /// Irreversibility: φ may not increase where φ < ½ (SPEC §2).
     pub irreversible: bool,
-    /// Floor of the lumped mass per area, m_a ≥ g_floor·A_a (the g → 0 regularisation).
+    /// Floor of the lumped mass per area, m_a ≥ g_floor·A_a: the g → 0 regularisation. At the
+    /// default 0.05 broken material keeps 5% of its inertia (and none of its stiffness), which
+    /// alone keeps the broken band stable down to h = 0.0875 (docs/convergence.md); the drag is
+    /// then off, since no node is lighter than drag_g_thr.
     pub g_floor: f64,
     /// Drag rate γ (c_s/ξ) on nearly massless nodes: force −γ r m v, r = max(0, 1 − (m/A)/g_thr)².
+    /// Off by default (0); SPEC §9's cure was γ = 20 with g_floor = 1e-4.
     pub drag_gamma: f64,
-    /// Mass-per-area threshold below which the drag acts (and cells leave the adaptive Δt).
+    /// Mass-per-area threshold below which the drag acts, and below which cells (by mean g) are
+    /// light: out of the adaptive Δt and mass-scaled instead.
     pub drag_g_thr: f64,
     /// Mass-scale light nodes whose cells stiffen beyond what Δt allows (see the stepper docs).
     pub mass_scaling: bool,
@@ -120,8 +125,8 @@ impl Default for Scene {
             noise_band: 3.0,
             kinetic_term: true,
             irreversible: true,
-            g_floor: 1e-4,
-            drag_gamma: 20.0,
+            g_floor: 0.05,
+            drag_gamma: 0.0,
             drag_g_thr: 0.05,
             mass_scaling: true,
             relax_time: 0.0,

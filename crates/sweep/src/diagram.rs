@@ -189,6 +189,72 @@ impl PhaseDiagram {
     }
 }
 
+/// One physical point of a panel that was run at more than one resolution with different classes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClassChange {
+    pub physical: PhysicalPoint,
+    /// Every run of the point, finest resolution first, with its class.
+    pub runs: Vec<(Resolution, PointClass)>,
+}
+
+impl Resolution {
+    /// Orders resolutions finest first: smaller h, then smaller dt_factor, then the larger box.
+    pub fn finer_first(a: &Resolution, b: &Resolution) -> std::cmp::Ordering {
+        a.h.total_cmp(&b.h)
+            .then(a.dt_factor.total_cmp(&b.dt_factor))
+            .then((b.lx * b.ly).total_cmp(&(a.lx * a.ly)))
+    }
+}
+
+impl PhysicalPoint {
+    /// The same experiment: same material and β, and W/Γ0 and Γ0/μξ equal to 1e-9 (relative).
+    pub fn same(&self, o: &PhysicalPoint) -> bool {
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()) || a == b;
+        self.material == o.material
+            && close(self.w_over_gamma0, o.w_over_gamma0)
+            && close(self.gamma0_over_mu_xi, o.gamma0_over_mu_xi)
+            && close(self.beta, o.beta)
+    }
+}
+
+impl Panel {
+    /// The panel's points grouped by physical point (first appearance order), each group finest
+    /// resolution first.
+    pub fn by_physical_point(&self) -> Vec<Vec<&DiagramPoint>> {
+        let mut groups: Vec<Vec<&DiagramPoint>> = Vec::new();
+        for p in &self.points {
+            match groups.iter_mut().find(|g| g[0].physical.same(&p.physical)) {
+                Some(g) => g.push(p),
+                None => groups.push(vec![p]),
+            }
+        }
+        for g in &mut groups {
+            g.sort_by(|a, b| Resolution::finer_first(&a.resolution, &b.resolution));
+        }
+        groups
+    }
+
+    /// Physical points whose class differs between the resolutions they were run at. Points that
+    /// have not run yet (or failed as computations) have no class to compare and are left out.
+    pub fn class_changes(&self) -> Vec<ClassChange> {
+        self.by_physical_point()
+            .into_iter()
+            .filter_map(|g| {
+                let runs: Vec<(Resolution, PointClass)> = g
+                    .iter()
+                    .filter(|p| !matches!(p.class, PointClass::NotRun | PointClass::Failed))
+                    .map(|p| (p.resolution, p.class))
+                    .collect();
+                let changed = runs.iter().any(|(_, c)| *c != runs[0].1);
+                changed.then(|| ClassChange {
+                    physical: g[0].physical.clone(),
+                    runs,
+                })
+            })
+            .collect()
+    }
+}
+
 /// The value of a JSON row cell, for callers that build rows by hand.
 pub fn cell<'a>(row: &'a QueryRow, key: &str) -> Option<&'a Value> {
     row.iter().find(|(k, _)| k == key).map(|(_, v)| v)
@@ -233,5 +299,53 @@ mod tests {
             ]
         );
         assert_eq!(d.panels[1].points[0].resolution.h, 0.25);
+    }
+
+    fn point(w: f64, h: f64, class: PointClass) -> DiagramPoint {
+        DiagramPoint {
+            job: format!("{w}-{h}"),
+            physical: PhysicalPoint {
+                material: "neo-hookean".into(),
+                w_over_gamma0: w,
+                gamma0_over_mu_xi: 0.2866,
+                beta: 0.3,
+            },
+            class,
+            split_kind: None,
+            resolution: Resolution {
+                h,
+                dt_factor: 0.4,
+                lx: 40.0,
+                ly: 20.0,
+            },
+        }
+    }
+
+    #[test]
+    fn class_changes_between_resolutions() {
+        use PointClass::*;
+        let panel = Panel {
+            material: "neo-hookean".into(),
+            points: vec![
+                point(2.0, 0.25, Straight),
+                point(2.0, 0.125, Straight),
+                point(3.0, 0.25, Straight),
+                point(3.0, 0.125, Oscillatory),
+                point(3.0, 0.175, NotRun),
+                point(4.0, 0.25, TipSplit),
+            ],
+        };
+        let groups = panel.by_physical_point();
+        assert_eq!(groups.len(), 3);
+        // Finest first inside a group.
+        let hs: Vec<f64> = groups[1].iter().map(|p| p.resolution.h).collect();
+        assert_eq!(hs, vec![0.125, 0.175, 0.25]);
+        let ch = panel.class_changes();
+        assert_eq!(ch.len(), 1, "only W/Γ0 = 3 changed class: {ch:?}");
+        assert_eq!(ch[0].physical.w_over_gamma0, 3.0);
+        assert_eq!(
+            ch[0].runs.iter().map(|(r, c)| (r.h, *c)).collect::<Vec<_>>(),
+            vec![(0.125, Oscillatory), (0.25, Straight)]
+        );
     }
 }
