@@ -21,7 +21,11 @@ use std::time::{Duration, Instant};
 fn tiny_campaign(dir: &Path, name: &str, seeds: usize, t_end: f64) -> PathBuf {
     let seeds: Vec<String> = (1..=seeds).map(|s| s.to_string()).collect();
     let text = format!(
+        // SPEC §9's drag instead of the default mass floor: in a 16×8 box with φ frozen the
+        // undamped broken seed rings for thousands of time units, and the floor's energy drifts
+        // past the blow-up tolerance by t ≈ 2900 for two seeds in six (docs/validation.md).
         "name = \"{name}\"\n[scene]\nlx = 16\nly = 8\nh = 0.5\nt_end = {t_end}\nfreeze_phi = true\n\
+         g_floor = 1e-4\ndrag_gamma = 20\n\
          [scene.observe]\ntip_every = 100\n[axes]\nseed = [{}]\n",
         seeds.join(", ")
     );
@@ -737,5 +741,102 @@ fn campaign_of_10000_jobs_expands_registers_and_resumes() {
         t_reregister.as_secs_f64(),
         t_cycle.as_secs_f64() * 1e3,
         t_status.as_secs_f64()
+    );
+}
+
+#[test]
+fn convergence_study_writes_its_report_and_ladder_campaigns() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scene = d.join("conv.toml");
+    std::fs::write(&scene, "lx = 16\nly = 8\nh = 0.5\nt_end = 4\n").unwrap();
+    let out = run(
+        &[
+            "study",
+            "convergence",
+            scene.to_str().unwrap(),
+            "--out",
+            "rep",
+            "--ladder",
+            "h=0.5,0.35",
+            "--ladder",
+            "box=1,1.5",
+        ],
+        d,
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let md = std::fs::read_to_string(d.join("rep/report.md")).unwrap();
+    assert!(
+        md.contains("### Ladder `h`") && md.contains("### Ladder `box`"),
+        "{md}"
+    );
+    assert!(md.contains("Fitted orders"), "{md}");
+    let csv = std::fs::read_to_string(d.join("rep/report.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 4, "{csv}");
+    assert!(image::open(d.join("rep/work_precision.png")).is_ok());
+    // Each ladder is a campaign that expands to its rungs; the box ladder moves lx, ly and t_end
+    // together.
+    for (key, n) in [("h", 2), ("box", 2)] {
+        let c = Campaign::from_file(&d.join(format!("rep/ladder-{key}.toml"))).unwrap();
+        let jobs = expand(&c).unwrap().jobs;
+        assert_eq!(jobs.len(), n, "ladder {key}");
+        if key == "box" {
+            let big = jobs.iter().map(|j| j.scene.ly).fold(0.0, f64::max);
+            assert_eq!(big, 12.0);
+            let t = jobs.iter().map(|j| j.scene.t_end).fold(0.0, f64::max);
+            assert_eq!(t, 6.0);
+        }
+    }
+}
+
+#[test]
+fn diagram_marks_points_whose_class_changes_with_resolution() {
+    // The same physical point at two time-step factors: 0.3 runs, 1.0 (the bare wave limit, which
+    // a running crack exceeds) diverges.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = d.join("mc.toml");
+    std::fs::write(
+        &c,
+        "name = \"mc\"\n[scene]\nlx = 16\nly = 8\nh = 0.5\nt_end = 30\nw_over_gamma0 = 3.0\n\
+         [axes]\ndt_factor = [0.3, 1.0]\nw_over_gamma0 = [2.0, 3.0]\n",
+    )
+    .unwrap();
+    let db = d.join("mc.db");
+    let dbs = db.to_str().unwrap();
+    assert!(run(&["sweep", "run", c.to_str().unwrap(), "--db", dbs], d)
+        .status
+        .success());
+    let svg = d.join("mc.svg");
+    let out = run(
+        &[
+            "diagram",
+            "--db",
+            dbs,
+            "--campaign",
+            "mc",
+            "--out",
+            svg.to_str().unwrap(),
+            "--mark-changes",
+        ],
+        d,
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let err = text(&out.stderr);
+    let changed: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("class changed"))
+        .collect();
+    assert!(
+        changed
+            .iter()
+            .any(|l| l.contains("W/Γ0=3") && l.contains("diverged at h=0.5 dt_factor=1")),
+        "{err}"
+    );
+    let s = std::fs::read_to_string(&svg).unwrap();
+    assert!(s.contains("ringed: class changed"), "no ring caption");
+    assert!(
+        s.contains(&format!("{} ringed", changed.len())),
+        "caption count differs from the listed changes: {err}"
     );
 }

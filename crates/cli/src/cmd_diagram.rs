@@ -276,7 +276,7 @@ where
             .iter()
             .map(|p| {
                 let r = p.resolution;
-                format!("h={} {}×{}", r.h, r.lx, r.ly)
+                format!("h={} Δt×{} {}×{}", r.h, r.dt_factor, r.lx, r.ly)
             })
             .collect();
         res.sort();
@@ -309,7 +309,11 @@ where
             GREY.mix(0.6).stroke_width(1),
         )))?;
         // One marker per physical point: its finest run.
-        let finest: Vec<_> = panel.by_physical_point().into_iter().map(|g| g[0]).collect();
+        let finest: Vec<_> = panel
+            .by_physical_point()
+            .into_iter()
+            .map(|g| g[0])
+            .collect();
         for (class, _) in &counts {
             let pts: Vec<(f64, f64)> = finest
                 .iter()

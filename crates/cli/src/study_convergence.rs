@@ -34,6 +34,9 @@ pub struct ConvergenceArgs {
 
 /// The observables compared across rungs (name, getter).
 type Getter = fn(&RunResult) -> Option<f64>;
+/// Observables near zero for a straight crack, compared by absolute error (in ξ), not relative.
+const ABSOLUTE: [&str; 1] = ["amplitude"];
+
 const OBSERVABLES: [(&str, Getter); 7] = [
     ("v_steady", |r| r.observables.v_steady),
     ("v_onset", |r| r.observables.v_onset),
@@ -103,8 +106,12 @@ pub fn main(a: ConvergenceArgs) -> anyhow::Result<ExitCode> {
                 "h" => scene.h = v,
                 "dt_factor" => scene.dt_factor = v,
                 _ => {
+                    // The start-up transient grows with the box (waves cross it), so a larger
+                    // box also runs longer; a smaller one keeps the base t_end, which the
+                    // classifier's final window needs.
                     scene.lx = base.lx * v;
                     scene.ly = base.ly * v;
+                    scene.t_end = base.t_end * v.max(1.0);
                 }
             }
             scene
@@ -144,7 +151,7 @@ fn write_campaign(
     key: &str,
     values: &[f64],
 ) -> anyhow::Result<()> {
-    let mut scene: toml::Table = toml::from_str(&base.to_toml())?;
+    let scene: toml::Table = toml::from_str(&base.to_toml())?;
     let name = format!(
         "convergence-{}-{key}",
         a.scene
@@ -154,17 +161,21 @@ fn write_campaign(
     );
     let mut axes = toml::Table::new();
     if key == "box" {
-        // A campaign axis is one key: the box ladder becomes a paired list of lx (ly follows the
-        // same factors in the campaign's note).
+        // The box ladder is a paired axis: lx, ly and t_end move together (as in the study).
         axes.insert(
-            "lx".into(),
+            "lx+ly+t_end".into(),
             values
                 .iter()
-                .map(|v| toml::Value::Float(base.lx * v))
+                .map(|v| {
+                    toml::Value::Array(vec![
+                        toml::Value::Float(base.lx * v),
+                        toml::Value::Float(base.ly * v),
+                        toml::Value::Float(base.t_end * v.max(1.0)),
+                    ])
+                })
                 .collect::<Vec<_>>()
                 .into(),
         );
-        scene.insert("ly".into(), toml::Value::Float(base.ly));
     } else {
         axes.insert(
             key.into(),
@@ -195,6 +206,8 @@ fn report(a: &ConvergenceArgs, rungs: &[Rung]) -> anyhow::Result<()> {
     let mut md = String::new();
     // (observable, ladder) → [(wall, error)]
     let mut curves: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    // (ladder, observable) → [(resolution, error)], for the fitted order.
+    let mut fits: Vec<(&str, &str, Vec<(f64, f64)>)> = Vec::new();
     let keys: Vec<&str> = {
         let mut k: Vec<&str> = rungs.iter().map(|r| r.key.as_str()).collect();
         k.dedup();
@@ -202,9 +215,15 @@ fn report(a: &ConvergenceArgs, rungs: &[Rung]) -> anyhow::Result<()> {
     };
     for key in keys {
         let ladder: Vec<&Rung> = rungs.iter().filter(|r| r.key == key).collect();
-        let finest = ladder.last().expect("ladders have rungs");
+        // The reference is the finest rung that completed (a diverged finest rung has nothing to
+        // compare against).
+        let fi = ladder
+            .iter()
+            .rposition(|r| r.result.status.as_str() == "completed")
+            .unwrap_or(ladder.len() - 1);
+        let finest = ladder[fi];
         md.push_str(&format!(
-            "### Ladder `{key}` (finest: {key} = {})\n\n| {key} | status | outcome | wall (s) |",
+            "### Ladder `{key}` (reference: {key} = {})\n\n| {key} | status | outcome | wall (s) |",
             finest.value
         ));
         for (n, _) in OBSERVABLES {
@@ -239,17 +258,22 @@ fn report(a: &ConvergenceArgs, rungs: &[Rung]) -> anyhow::Result<()> {
             for (n, get) in OBSERVABLES {
                 let v = get(res);
                 let fine = get(&finest.result);
-                let err = match (v, fine) {
-                    (Some(x), Some(f)) if i + 1 < ladder.len() => {
-                        Some((x - f).abs() / f.abs().max(1e-12))
+                let error = |x: f64, f: f64| {
+                    if ABSOLUTE.contains(&n) {
+                        (x - f).abs()
+                    } else {
+                        (x - f).abs() / f.abs().max(1e-12)
                     }
+                };
+                let err = match (v, fine) {
+                    (Some(x), Some(f)) if i < fi => Some(error(x, f)),
                     _ => None,
                 };
-                // Observed order from this rung and the next coarser-to-finer pair (against finest).
+                // Observed order from this rung and the next finer one (both against the reference).
                 let order = match (err, ladder.get(i + 1)) {
-                    (Some(e1), Some(next)) if i + 2 < ladder.len() => {
+                    (Some(e1), Some(next)) if i + 1 < fi => {
                         let e2 = match (get(&next.result), fine) {
-                            (Some(x), Some(f)) => Some((x - f).abs() / f.abs().max(1e-12)),
+                            (Some(x), Some(f)) => Some(error(x, f)),
                             _ => None,
                         };
                         e2.filter(|e2| *e2 > 0.0 && e1 > 0.0).map(|e2| {
@@ -268,6 +292,11 @@ fn report(a: &ConvergenceArgs, rungs: &[Rung]) -> anyhow::Result<()> {
                         Some((_, pts)) => pts.push((res.wall_seconds, e)),
                         None => curves.push((name, vec![(res.wall_seconds, e)])),
                     }
+                    let r = resolution(key, r.value);
+                    match fits.iter_mut().find(|(k, o, _)| *k == key && *o == n) {
+                        Some((_, _, pts)) => pts.push((r, e)),
+                        None => fits.push((key, n, vec![(r, e)])),
+                    }
                 }
             }
             csv.push('\n');
@@ -275,7 +304,16 @@ fn report(a: &ConvergenceArgs, rungs: &[Rung]) -> anyhow::Result<()> {
         }
         md.push('\n');
     }
-    md.push_str("Errors are relative, |x − x_finest|/|x_finest|; the order is log(e_i/e_{i+1})/log(r_i/r_{i+1}) with r = h, dt_factor or 1/box.\n");
+    md.push_str(
+        "### Fitted orders\n\n| ladder | observable | rungs | fitted order |\n|---|---|---|---|\n",
+    );
+    for (key, n, pts) in &fits {
+        let order = fitted_order(pts)
+            .map(|p| format!("{p:.2}"))
+            .unwrap_or_else(|| "-".into());
+        md.push_str(&format!("| {key} | {n} | {} | {order} |\n", pts.len()));
+    }
+    md.push_str("\nErrors are relative, |x − x_ref|/|x_ref| (amplitude: absolute, in ξ), against the finest completed rung; the order is log(e_i/e_{i+1})/log(r_i/r_{i+1}) with r = h, dt_factor or 1/box; the fitted order is the least-squares slope of log e against log r over the rungs with an error. The box ladder also scales t_end by the box factor where it is above 1.\n");
     std::fs::write(a.out.join("report.csv"), csv)?;
     std::fs::write(a.out.join("report.md"), md)?;
     plot(&a.out.join("work_precision.png"), &curves).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
@@ -284,6 +322,19 @@ fn report(a: &ConvergenceArgs, rungs: &[Rung]) -> anyhow::Result<()> {
         a.out.display()
     );
     Ok(())
+}
+
+/// Least-squares slope of log(error) against log(resolution), from at least two points.
+fn fitted_order(pts: &[(f64, f64)]) -> Option<f64> {
+    if pts.len() < 2 {
+        return None;
+    }
+    let (xs, ys): (Vec<f64>, Vec<f64>) = pts.iter().map(|(r, e)| (r.ln(), e.ln())).unzip();
+    let n = xs.len() as f64;
+    let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
+    let sxx: f64 = xs.iter().map(|x| (x - mx).powi(2)).sum();
+    let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+    (sxx > 0.0).then(|| sxy / sxx)
 }
 
 fn plot(

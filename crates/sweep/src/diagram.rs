@@ -344,7 +344,11 @@ mod tests {
         assert_eq!(ch.len(), 1, "only W/Γ0 = 3 changed class: {ch:?}");
         assert_eq!(ch[0].physical.w_over_gamma0, 3.0);
         assert_eq!(
-            ch[0].runs.iter().map(|(r, c)| (r.h, *c)).collect::<Vec<_>>(),
+            ch[0]
+                .runs
+                .iter()
+                .map(|(r, c)| (r.h, *c))
+                .collect::<Vec<_>>(),
             vec![(0.125, Oscillatory), (0.25, Straight)]
         );
     }
