@@ -367,7 +367,7 @@ fn plot(
     chart
         .configure_mesh()
         .x_desc("wall time (s)")
-        .y_desc("relative error against the finest run")
+        .y_desc("error against the reference run (relative; amplitude in ξ)")
         .label_style(("sans-serif", 16))
         .draw()?;
     for (k, (name, pts)) in curves.iter().enumerate() {
