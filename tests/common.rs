@@ -1,6 +1,10 @@
-//! Helpers shared by the integration tests: the real `pfrac` binary.
+//! Helpers shared by the integration tests: the real `pfrac` binary, its output as text, and
+//! read-only SQL on a store.
 
+use sqlx::sqlite::SqliteConnectOptions;
+use sqlx::ConnectOptions;
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 /// `target/<profile>/pfrac`, refusing a binary older than the sources it is built from.
 pub fn pfrac() -> PathBuf {
@@ -53,4 +57,32 @@ fn newest_source(dir: &Path) -> Option<(std::time::SystemTime, PathBuf)> {
         }
     }
     best
+}
+
+pub fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+pub type BoxFuture<'a, T> = std::pin::Pin<Box<dyn std::future::Future<Output = T> + Send + 'a>>;
+
+/// Runs SQL against a store, read-only, from the test (a user's `sqlite3` would see the same).
+pub fn sql<T: Send + 'static>(
+    db: &Path,
+    f: impl FnOnce(&mut sqlx::SqliteConnection) -> BoxFuture<'_, T> + Send + 'static,
+) -> T {
+    let db = db.to_path_buf();
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap()
+        .block_on(async move {
+            let mut c = SqliteConnectOptions::new()
+                .filename(&db)
+                .read_only(true)
+                .busy_timeout(Duration::from_secs(30))
+                .connect()
+                .await
+                .unwrap();
+            f(&mut c).await
+        })
 }

@@ -9,10 +9,9 @@
 //! `SLURM_CONF` is taken from the environment, or from `.ci/slurm.sh`'s state dir
 //! (`$SLURM_TEST_DIR`, default /tmp/slurm-local).
 
-use crate::common::pfrac;
+use crate::common::{pfrac, sql};
 use serde_json::Value;
-use sqlx::sqlite::SqliteConnectOptions;
-use sqlx::{ConnectOptions, Row};
+use sqlx::Row;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -82,28 +81,17 @@ fn campaign(dir: &Path, name: &str, t_end: &[f64], seeds: &[u32]) -> PathBuf {
 
 /// Job key → (result.json without wall_seconds, tip.csv), and the number of result rows.
 fn stored(db: &Path) -> (BTreeMap<String, (Value, String)>, i64) {
-    let db = db.to_path_buf();
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap()
-        .block_on(async move {
-            let mut c = SqliteConnectOptions::new()
-                .filename(&db)
-                .read_only(true)
-                .busy_timeout(Duration::from_secs(30))
-                .connect()
-                .await
-                .unwrap();
+    sql(db, |c| {
+        Box::pin(async move {
             let rows = sqlx::query(
                 "SELECT j.key, r.result_json, t.csv FROM results r JOIN jobs j ON j.id = r.job_id \
                  JOIN tip_series t ON t.job_id = r.job_id",
             )
-            .fetch_all(&mut c)
+            .fetch_all(&mut *c)
             .await
             .unwrap();
             let n: i64 = sqlx::query("SELECT COUNT(*) FROM results")
-                .fetch_one(&mut c)
+                .fetch_one(&mut *c)
                 .await
                 .unwrap()
                 .get(0);
@@ -117,29 +105,21 @@ fn stored(db: &Path) -> (BTreeMap<String, (Value, String)>, i64) {
                 .collect();
             (m, n)
         })
+    })
 }
 
 fn job_status(db: &Path, key: &str) -> String {
-    let db = db.to_path_buf();
     let key = key.to_string();
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap()
-        .block_on(async move {
-            let mut c = SqliteConnectOptions::new()
-                .filename(&db)
-                .read_only(true)
-                .connect()
-                .await
-                .unwrap();
+    sql(db, move |c| {
+        Box::pin(async move {
             sqlx::query("SELECT status FROM jobs WHERE key = ?")
                 .bind(key)
-                .fetch_one(&mut c)
+                .fetch_one(c)
                 .await
                 .unwrap()
                 .get(0)
         })
+    })
 }
 
 /// Runs `collect` until every job of `db` has a result.

@@ -8,7 +8,7 @@
 //! boxes with φ frozen, so their run time is predictable whatever the solver's crack numerics do;
 //! statuses and counts are pinned, never the solver's numbers.
 
-use crate::common::pfrac;
+use crate::common::{pfrac, sql, text};
 use pfrac_sweep::{expand, Campaign, JobKey};
 use sqlx::sqlite::SqliteConnectOptions;
 use sqlx::{ConnectOptions, Row};
@@ -51,34 +51,6 @@ fn run(args: &[&str], dir: &Path) -> Output {
         .current_dir(dir)
         .output()
         .expect("run pfrac")
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
-
-type BoxFuture<'a, T> = std::pin::Pin<Box<dyn std::future::Future<Output = T> + Send + 'a>>;
-
-/// Runs SQL against a store, read-only, from the test (a user's `sqlite3` would see the same).
-fn sql<T: Send + 'static>(
-    db: &Path,
-    f: impl FnOnce(&mut sqlx::SqliteConnection) -> BoxFuture<'_, T> + Send + 'static,
-) -> T {
-    let db = db.to_path_buf();
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap()
-        .block_on(async move {
-            let mut c = SqliteConnectOptions::new()
-                .filename(&db)
-                .read_only(true)
-                .busy_timeout(Duration::from_secs(30))
-                .connect()
-                .await
-                .unwrap();
-            f(&mut c).await
-        })
 }
 
 /// Job status counts.
