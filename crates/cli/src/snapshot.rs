@@ -115,6 +115,7 @@ fn colour(field: Field, maps: &CellMaps, id: usize) -> RGBColor {
 }
 
 /// What a picture needs besides the maps.
+#[derive(Clone, Copy)]
 pub struct Frame<'a> {
     pub maps: &'a CellMaps,
     /// Lab-frame x of the left edge, ξ.
@@ -124,6 +125,35 @@ pub struct Frame<'a> {
     pub t: f64,
     pub x_tip: f64,
     pub v: f64,
+    /// The part drawn, (x from, x to, y from, y to) in the lab frame; `None` draws the box.
+    pub window: Option<(f64, f64, f64, f64)>,
+}
+
+/// The tip close-up of the snapshots, in ξ: from this far behind the tip to this far ahead, and
+/// this far either side of it (about the field of view of the paper's Figs. 1a,b and 3a).
+const TIP_WINDOW: (f64, f64, f64) = (90.0, 30.0, 30.0);
+
+impl Frame<'_> {
+    /// The frame cut to the window around the tip (clipped to the box); `None` if no tip.
+    fn tip_window(&self, y_tip: f64) -> Option<Self> {
+        if !self.x_tip.is_finite() || !y_tip.is_finite() {
+            return None;
+        }
+        let (back, ahead, side) = TIP_WINDOW;
+        let (bx0, bx1) = (self.x0, self.x0 + self.lx);
+        let (by0, by1) = (-0.5 * self.ly, 0.5 * self.ly);
+        let w = (
+            (self.x_tip - back).max(bx0),
+            (self.x_tip + ahead).min(bx1),
+            (y_tip - side).max(by0),
+            (y_tip + side).min(by1),
+        );
+        let inside = w.1 - w.0 < self.lx || w.3 - w.2 < self.ly;
+        inside.then_some(Frame {
+            window: Some(w),
+            ..*self
+        })
+    }
 }
 
 fn draw_err<E: std::fmt::Display>(e: E) -> String {
@@ -133,15 +163,16 @@ fn draw_err<E: std::fmt::Display>(e: E) -> String {
 /// Renders one field of a frame to a PNG.
 pub fn render(field: Field, fr: &Frame<'_>, path: &Path) -> Result<(), String> {
     ensure_font();
-    let aspect = fr.ly / fr.lx;
+    let (x0, x1, y0, y1) = fr
+        .window
+        .unwrap_or((fr.x0, fr.x0 + fr.lx, -0.5 * fr.ly, 0.5 * fr.ly));
+    let aspect = (y1 - y0) / (x1 - x0);
     let pw = (900.0f64).min(650.0 / aspect).round();
     let ph = (pw * aspect).round().max(60.0);
     let (w, h) = ((pw + 230.0) as u32, (ph + 110.0) as u32);
     let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
     let (left, right) = root.split_horizontally(w - 120);
-    let (x0, x1) = (fr.x0, fr.x0 + fr.lx);
-    let (y0, y1) = (-0.5 * fr.ly, 0.5 * fr.ly);
     let title = format!(
         "{}   t = {:.1} ξ/c_s,  x_tip = {:.1} ξ,  v = {:.3} c_s",
         field.label(),
@@ -167,10 +198,14 @@ pub fn render(field: Field, fr: &Frame<'_>, path: &Path) -> Result<(), String> {
     let (pw, ph) = chart.plotting_area().dim_in_pixel();
     let m = fr.maps;
     let mut buf = vec![0u8; (pw * ph * 3) as usize];
+    // The cell under each pixel centre.
+    let (cw, chh) = (fr.lx / m.cells_x as f64, fr.ly / m.cells_y as f64);
     for py in 0..ph {
-        let r = m.cells_y - 1 - ((py as usize * m.cells_y) / ph as usize).min(m.cells_y - 1);
+        let y = y1 - (py as f64 + 0.5) * (y1 - y0) / ph as f64;
+        let r = (((y + 0.5 * fr.ly) / chh).floor().max(0.0) as usize).min(m.cells_y - 1);
         for px in 0..pw {
-            let c = ((px as usize * m.cells_x) / pw as usize).min(m.cells_x - 1);
+            let x = x0 + (px as f64 + 0.5) * (x1 - x0) / pw as f64;
+            let c = (((x - fr.x0) / cw).floor().max(0.0) as usize).min(m.cells_x - 1);
             let col = colour(field, m, c * m.cells_y + r);
             let k = ((py * pw + px) * 3) as usize;
             buf[k] = col.0;
@@ -253,6 +288,7 @@ fn frame_of<'a>(view: &View<'_>, maps: &'a CellMaps) -> Frame<'a> {
         t: st.t,
         x_tip: last.map(|s| s.x_tip).unwrap_or(f64::NAN),
         v: last.map(|s| s.v).unwrap_or(f64::NAN),
+        window: None,
     }
 }
 
@@ -266,7 +302,8 @@ fn maps_of(view: &View<'_>) -> CellMaps {
 }
 
 /// Snapshots of every field every `every` (ξ/c_s) and at the end, in `dir`:
-/// `{field}_{k:04}.png` and `{field}_final.png`.
+/// `{field}_{k:04}.png` and `{field}_final.png`, each with a close-up of the tip
+/// (`{field}_tip_{k:04}.png`, [`TIP_WINDOW`]) where the box is larger than that.
 pub struct SnapshotObserver {
     every: f64,
     dir: PathBuf,
@@ -285,8 +322,16 @@ impl SnapshotObserver {
         std::fs::create_dir_all(&self.dir).map_err(|e| e.to_string())?;
         let maps = maps_of(view);
         let fr = frame_of(view, &maps);
+        let close = fr.tip_window(view.tips.last().map_or(f64::NAN, |s| s.y_tip));
         for f in Field::ALL {
             render(f, &fr, &self.dir.join(format!("{}_{tag}.png", f.as_str())))?;
+            if let Some(c) = &close {
+                render(
+                    f,
+                    c,
+                    &self.dir.join(format!("{}_tip_{tag}.png", f.as_str())),
+                )?;
+            }
         }
         Ok(())
     }
@@ -465,7 +510,17 @@ mod tests {
             t: 1.0,
             x_tip: 8.0,
             v: 0.5,
+            window: None,
         };
+        // A close-up inside the box draws too.
+        let close = Frame {
+            window: Some((6.0, 9.0, -1.0, 1.0)),
+            ..fr
+        };
+        let p = std::env::temp_dir().join(format!("pfrac-close-{}.png", std::process::id()));
+        render(Field::Phi, &close, &p).unwrap();
+        assert!(image::open(&p).is_ok());
+        std::fs::remove_file(&p).ok();
         let dir = std::env::temp_dir().join(format!("pfrac-snap-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let mut frames = Vec::new();
