@@ -207,7 +207,8 @@ fn report(a: &ConvergenceArgs, rungs: &[Rung]) -> anyhow::Result<()> {
     // (observable, ladder) → [(wall, error)]
     let mut curves: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     // (ladder, observable) → [(resolution, error)], for the fitted order.
-    let mut fits: Vec<(&str, &str, Vec<(f64, f64)>)> = Vec::new();
+    type Fit<'a> = (&'a str, &'a str, Vec<(f64, f64)>);
+    let mut fits: Vec<Fit> = Vec::new();
     let keys: Vec<&str> = {
         let mut k: Vec<&str> = rungs.iter().map(|r| r.key.as_str()).collect();
         k.dedup();
