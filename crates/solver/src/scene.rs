@@ -87,6 +87,10 @@ pub struct Scene {
     /// Mass-per-area threshold below which the drag acts, and below which cells (by mean g) are
     /// light: out of the adaptive Δt and mass-scaled instead.
     pub drag_g_thr: f64,
+    /// Velocity damping of every node during the run, rate in c_s/ξ (0 = none, the paper's model).
+    /// An experiment on the undamped ringing of the strip; its energy is booked with the drag, so
+    /// Γ_measured counts it as consumed at the tip.
+    pub damping: f64,
     /// Mass-scale light nodes whose cells stiffen beyond what Δt allows (see the stepper docs).
     pub mass_scaling: bool,
     /// Time (ξ/c_s) of damped relaxation with φ frozen before the clock starts; 0 to skip.
@@ -128,6 +132,7 @@ impl Default for Scene {
             g_floor: 0.05,
             drag_gamma: 0.0,
             drag_g_thr: 0.05,
+            damping: 0.0,
             mass_scaling: true,
             relax_time: 0.0,
             treadmill: true,
@@ -386,6 +391,13 @@ impl Scene {
                 "drag_g_thr",
                 self.drag_g_thr,
                 "0 ≤ drag_g_thr < 1",
+            ));
+        }
+        if !(self.damping >= 0.0 && self.damping <= 1.0) {
+            return Err(out_of_range(
+                "damping",
+                self.damping,
+                "0 ≤ damping ≤ 1 (in c_s/ξ)",
             ));
         }
         if !(self.relax_time >= 0.0 && self.relax_time <= 1e4) {

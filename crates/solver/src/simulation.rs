@@ -170,7 +170,7 @@ pub fn step_params(scene: &Scene, setup: &Setup) -> StepParams {
         mass_scaling: scene.mass_scaling,
         s_allow: (setup.dt_base / setup.dt).powi(2),
         eps0: setup.eps0,
-        damping: 0.0,
+        damping: scene.damping,
     }
 }
 

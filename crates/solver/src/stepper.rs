@@ -60,7 +60,8 @@ pub struct StepParams {
     /// The stiffening the current Δt tolerates, (Δt_base/Δt)².
     pub s_allow: f64,
     pub eps0: f64,
-    /// Extra velocity damping rate (only during the relaxation phase), in c_s/ξ.
+    /// Extra velocity damping rate of every node, in c_s/ξ: the scene's `damping`, raised during
+    /// the relaxation phase.
     pub damping: f64,
 }
 
