@@ -498,3 +498,28 @@ fn a_fixed_dt_above_the_limit_is_refused_by_name() {
     let e = Setup::new(&scene).unwrap_err();
     assert!(e.to_string().starts_with("dt = 0.5"), "{e}");
 }
+
+#[test]
+fn committed_scene_files_parse_and_validate() {
+    // The scene files under sweeps/ (not the campaigns) are run by hand from the docs: they must
+    // stay valid as keys change.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sweeps");
+    let mut n = 0;
+    for dir in ["convergence", "validation", "paper"] {
+        for e in std::fs::read_dir(root.join(dir)).unwrap().flatten() {
+            let p = e.path();
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            if p.extension().is_none_or(|x| x != "toml") || name.starts_with("fig4-") {
+                continue; // fig4-*.toml are campaigns (pfrac sweep run), not scenes
+            }
+            let text = std::fs::read_to_string(&p).unwrap();
+            let scene = Scene::from_toml_with_sets(&text, &[])
+                .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            scene
+                .validate()
+                .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            n += 1;
+        }
+    }
+    assert!(n >= 9, "found only {n} scene files");
+}
