@@ -79,6 +79,21 @@ fn campaign(dir: &Path, name: &str, t_end: &[f64], seeds: &[u32]) -> PathBuf {
     p
 }
 
+/// `sweep submit CAMPAIGN --slurm` on slurm.db with checkpoints every 0.2 minutes; its stdout.
+fn submit_with_checkpoints(conf: &str, campaign: &str, dir: &Path, what: &str) -> String {
+    let args = [
+        "sweep",
+        "submit",
+        campaign,
+        "--db",
+        "slurm.db",
+        "--slurm",
+        "--checkpoint-every",
+        "0.2",
+    ];
+    ok(pf(conf, &args, dir), what)
+}
+
 /// Job key → (result.json without wall_seconds, tip.csv), and the number of result rows.
 fn stored(db: &Path) -> (BTreeMap<String, (Value, String)>, i64) {
     sql(db, |c| {
@@ -280,23 +295,7 @@ fn scancelled_slurm_task_is_resubmitted_resumes_and_completes() {
         .0
         .clone();
 
-    let out = ok(
-        pf(
-            &conf,
-            &[
-                "sweep",
-                "submit",
-                &cs,
-                "--db",
-                "slurm.db",
-                "--slurm",
-                "--checkpoint-every",
-                "0.2",
-            ],
-            d,
-        ),
-        "submit",
-    );
+    let out = submit_with_checkpoints(&conf, &cs, d, "submit");
     let array = out.lines().next().unwrap().trim().to_string();
     let results = d.join("slurm.db.results/slurm-cancel");
     let ck = results.join(format!("{long}.pfck"));
@@ -347,23 +346,7 @@ fn scancelled_slurm_task_is_resubmitted_resumes_and_completes() {
     assert_eq!(job_status(&d.join("slurm.db"), &long), "interrupted");
     assert!(ck.exists(), "the cancelled task kept its checkpoint");
 
-    let out = ok(
-        pf(
-            &conf,
-            &[
-                "sweep",
-                "submit",
-                &cs,
-                "--db",
-                "slurm.db",
-                "--slurm",
-                "--checkpoint-every",
-                "0.2",
-            ],
-            d,
-        ),
-        "resubmit",
-    );
+    let out = submit_with_checkpoints(&conf, &cs, d, "resubmit");
     assert!(out.contains("submitted 1 jobs"), "{out}");
     collect_until_done(
         &conf,
