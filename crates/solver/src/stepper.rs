@@ -620,13 +620,12 @@ fn cell_column<M: Material>(
             corner_loads(&f.phi, ny, c, r, n, 1.0)
         };
         let hq = gradients(k, &ux, &uy);
-        let mut e = [V::ZERO; 4];
-        let mut pk = [M2::splat(crate::material::Mat2::ZERO); 4];
-        for q in 0..4 {
-            let (eq, pq) = mat.energy_stress_lanes(hq[q]);
-            e[q] = eq;
-            pk[q] = pq;
-        }
+        // Spelled out: as a loop over q, LLVM vectorises across the four points with scatters.
+        let (e0, p0) = mat.energy_stress_lanes(hq[0]);
+        let (e1, p1) = mat.energy_stress_lanes(hq[1]);
+        let (e2, p2) = mat.energy_stress_lanes(hq[2]);
+        let (e3, p3) = mat.energy_stress_lanes(hq[3]);
+        let (e, pk) = ([e0, e1, e2, e3], [p0, p1, p2, p3]);
         let d = if phi_on && (!calm || want_d) {
             let v2 = if p.kinetic_term {
                 corner_cols(v2l, v2r, r)
