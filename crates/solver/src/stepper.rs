@@ -412,16 +412,6 @@ fn gather(left: &Corners, right: &Corners, q: usize, j: usize) -> V {
         + (V::load(right.at(q, 0), j + 1) + V::load(right.at(q, 2), j))
 }
 
-/// A node field at rows a..a+8 (the first `n` real).
-#[inline(always)]
-fn load_n(f: &[f64], a: usize, n: usize, pad: f64) -> V {
-    if n == LANES {
-        V::load(f, a)
-    } else {
-        V::load_partial(f, a, n, pad)
-    }
-}
-
 /// H at the four Gauss points from the corner displacements.
 #[inline(always)]
 fn gradients(k: &Consts, ux: &[V; 4], uy: &[V; 4]) -> [M2; 4] {
@@ -890,7 +880,8 @@ fn drive_rows<M: Material>(
 }
 
 /// The node updates of node column i: momentum with the implicit drag, u, the mass, and the first
-/// φ sub-step; its measurements into `st`. Returns the rows where the new φ < [`PHI_ACTIVE`].
+/// φ sub-step; its measurements into `st`. Returns the column's kinetic energy, the rows where
+/// the new φ < [`PHI_ACTIVE`] and its largest |v|² (the caller finds that node: [`fastest_node`]).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn node_column(
@@ -907,150 +898,245 @@ fn node_column(
     sponge: f64,
     quiet: &Quiet,
     st: &mut StepStats,
-) -> (f64, (usize, usize)) {
-    let p = &k.p;
+) -> (f64, (usize, usize), f64) {
     let ny = grid.ny;
-    let right_edge = i + 1 == grid.nx;
-    let dt_kick = 0.5 * (p.dt + p.dt_prev);
-    let dtp = p.dt / p.n_sub as f64;
     let [oux, ouy, opx, opy, ophi, omass] = out;
-    let (mut ke, mut drag, mut diss, mut healed) = (V::ZERO, V::ZERO, V::ZERO, V::ZERO);
-    let mut absorbed = V::ZERO;
-    let (mut vmax2, mut vrow) = (V::ZERO, V::ZERO);
-    let (mut lo, mut hi) = (V::splat(f64::INFINITY), V::splat(f64::NEG_INFINITY));
+    let mut acc = NodeAcc {
+        ke: V::ZERO,
+        drag: V::ZERO,
+        diss: V::ZERO,
+        healed: V::ZERO,
+        absorbed: V::ZERO,
+        vmax2: V::ZERO,
+        band: (usize::MAX, 0),
+    };
+    let col = NodeCol {
+        k,
+        cur,
+        i,
+        ny,
+        right_edge: i + 1 == grid.nx,
+        left,
+        right,
+        area,
+        edge_y,
+        l0,
+        sponge,
+        quiet,
+    };
+    let mut outs = [oux, ouy, opx, opy, ophi, omass];
+    // Full blocks without masks; the last, partial one with them.
     let mut j = 0;
-    while j < ny {
-        let n = (ny - j).min(LANES);
-        let valid = Mask::first(n);
-        let a = i * ny + j;
-        let (ux, uy, px0, py0, phi) = (
-            load_n(&cur.ux, a, n, 0.0),
-            load_n(&cur.uy, a, n, 0.0),
-            load_n(&cur.px, a, n, 0.0),
-            load_n(&cur.py, a, n, 0.0),
-            load_n(&cur.phi, a, n, 1.0),
-        );
-        let ar = V::load(area, j);
-        let fx = gather(left, right, FX, j);
-        let fy = gather(left, right, FY, j);
-        let mut m = gather(left, right, MASS, j).max(p.g_floor * ar);
-        if p.mass_scaling {
-            // Light cells that stiffen (a wide-open broken band) are not in the adaptive Δt;
-            // their nodes get the mass that keeps ω Δt stable.
-            m = m.max(gather(left, right, MS, j) / p.s_allow);
-        }
-        let im = 1.0 / m;
-        // Momentum with the implicit drag on nearly massless nodes (SPEC §9, item 3).
-        let rd = if p.drag_gamma > 0.0 {
-            let ratio = m / ar;
-            let t = 1.0 - ratio / p.drag_g_thr;
-            ratio.lt(V::splat(p.drag_g_thr)).select(t * t, V::ZERO)
-        } else {
-            V::ZERO
-        };
-        // Dirichlet components take no force: u_y on the top and bottom edges, all of u on the
-        // right edge.
-        let sx = if right_edge {
-            V::ZERO
-        } else {
-            px0 + dt_kick * fx
-        };
-        let sy = if right_edge {
-            V::ZERO
-        } else {
-            V::load(edge_y, j)
-                .gt(V::ZERO)
-                .select(V::ZERO, py0 + dt_kick * fy)
-        };
-        // Implicit damping by the drag, the scene's damping and the sponge; the sponge's share of
-        // the energy taken leaves the box, the rest is booked with the drag.
-        let (npx, npy, dr) = if p.drag_gamma > 0.0 || p.damping > 0.0 || sponge > 0.0 {
-            let rate = p.drag_gamma * rd + p.damping;
-            let damp = 1.0 / (1.0 + p.dt * (rate + sponge));
-            let (npx, npy) = (sx * damp, sy * damp);
-            let lost = 0.5 * ((sx * sx + sy * sy) - (npx * npx + npy * npy)).pos_part() * im;
-            if sponge > 0.0 {
-                let share = sponge / (rate + sponge);
-                absorbed = absorbed + valid.select(lost * share, V::ZERO);
-                (npx, npy, lost - lost * share)
-            } else {
-                (npx, npy, lost)
-            }
-        } else {
-            (sx, sy, V::ZERO)
-        };
-        drag = drag + valid.select(dr, V::ZERO);
-        let kn = 0.25 * (px0 * px0 + py0 * py0 + npx * npx + npy * npy) * im;
-        ke = ke + valid.select(kn, V::ZERO);
-        let (vx, vy) = (npx * im, npy * im);
-        let nux = ux + p.dt * vx;
-        let nuy = uy + p.dt * vy;
-        let sp2 = valid.select(vx * vx + vy * vy, V::ZERO);
-        let faster = sp2.gt(vmax2);
-        vmax2 = faster.select(sp2, vmax2);
-        vrow = faster.select(V::splat(j as f64) + V::iota(), vrow);
-        // φ: the first sub-step, with φⁿ and D at uⁿ.
-        // A quiet block's residual is exactly zero: φ stays 1 with nothing dissipated.
-        let nphi = if p.freeze_phi || right_edge || quiet.node(i, j / LANES) {
-            phi
-        } else {
-            let (new, d, h) = phi_update_lanes(
-                phi,
-                gather(left, right, RES, j),
-                gather(left, right, POS, j),
-                ar,
-                dtp,
-                p.chi,
-                p.irreversible_below,
-            );
-            diss = diss + valid.select(d, V::ZERO);
-            healed = healed + h.and(valid).select(V::splat(1.0), V::ZERO);
-            new
-        };
-        let dmg = nphi.lt(V::splat(PHI_ACTIVE)).and(valid);
-        let rowv = V::splat(j as f64) + V::iota();
-        lo = dmg.select(rowv, V::splat(f64::INFINITY)).min(lo);
-        hi = dmg.select(rowv + 1.0, V::splat(f64::NEG_INFINITY)).max(hi);
-        let o = l0 + j;
-        if n == LANES {
-            nux.store(oux, o);
-            nuy.store(ouy, o);
-            npx.store(opx, o);
-            npy.store(opy, o);
-            nphi.store(ophi, o);
-            m.store(omass, o);
-        } else {
-            nux.store_partial(oux, o, n);
-            nuy.store_partial(ouy, o, n);
-            npx.store_partial(opx, o, n);
-            npy.store_partial(opy, o, n);
-            nphi.store_partial(ophi, o, n);
-            m.store_partial(omass, o, n);
-        }
+    while j + LANES <= ny {
+        node_block::<true>(&col, j, &mut outs, &mut acc);
         j += LANES;
     }
-    let ke_col = ke.hsum();
+    if j < ny {
+        node_block::<false>(&col, j, &mut outs, &mut acc);
+    }
+    let ke_col = acc.ke.hsum();
     st.kinetic += ke_col;
-    st.drag += drag.hsum();
-    st.absorbed += absorbed.hsum();
-    st.dissipated += diss.hsum();
-    st.healed += healed.hsum() as u64;
-    let (mut best, mut row) = (0.0, 0.0);
-    for l in 0..LANES {
-        let (v, r) = (vmax2.0[l], vrow.0[l]);
-        if v > best || (v == best && v > 0.0 && r < row) {
-            best = v;
-            row = r;
+    st.drag += acc.drag.hsum();
+    st.absorbed += acc.absorbed.hsum();
+    st.dissipated += acc.diss.hsum();
+    st.healed += acc.healed.hsum() as u64;
+    let band = if acc.band.0 < acc.band.1 {
+        acc.band
+    } else {
+        (0, 0)
+    };
+    (ke_col, band, acc.vmax2.hmax())
+}
+
+/// The fastest node of a chunk: the lowest row of column i (the first column with the chunk's
+/// largest |v|² `best`), found again from the stored momenta and masses with the same operations,
+/// so the same bits.
+fn fastest_node(
+    cur: &Fields,
+    ny: usize,
+    i: usize,
+    l0: usize,
+    out: &[&mut [f64]; 6],
+    area: &[f64],
+    best: f64,
+    st: &mut StepStats,
+) {
+    let (opx, opy, omass) = (
+        &out[2][l0..l0 + ny],
+        &out[3][l0..l0 + ny],
+        &out[5][l0..l0 + ny],
+    );
+    let jr = (0..ny)
+        .find(|&j| {
+            let im = 1.0 / omass[j];
+            let (vx, vy) = (opx[j] * im, opy[j] * im);
+            vx * vx + vy * vy == best
+        })
+        .expect("the largest |v|² is in its column");
+    st.vmax = best.sqrt();
+    st.vmax_mass = omass[jr] / area[jr];
+    st.vmax_phi = cur.phi[i * ny + jr];
+    st.vmax_node = (i, jr);
+}
+
+/// What [`node_block`] reads for one node column.
+struct NodeCol<'a> {
+    k: &'a Consts,
+    cur: &'a Fields,
+    i: usize,
+    ny: usize,
+    right_edge: bool,
+    left: &'a Corners,
+    right: &'a Corners,
+    area: &'a [f64],
+    edge_y: &'a [f64],
+    l0: usize,
+    sponge: f64,
+    quiet: &'a Quiet,
+}
+
+/// The lane sums a node column collects, and its damaged rows.
+struct NodeAcc {
+    ke: V,
+    drag: V,
+    diss: V,
+    healed: V,
+    absorbed: V,
+    vmax2: V,
+    band: (usize, usize),
+}
+
+/// The node updates of rows j..j+8 of a node column; `FULL`: all eight rows exist.
+#[inline(always)]
+fn node_block<const FULL: bool>(
+    c: &NodeCol<'_>,
+    j: usize,
+    out: &mut [&mut [f64]; 6],
+    acc: &mut NodeAcc,
+) {
+    let (k, cur, ny) = (c.k, c.cur, c.ny);
+    let p = &k.p;
+    let dt_kick = 0.5 * (p.dt + p.dt_prev);
+    let dtp = p.dt / p.n_sub as f64;
+    let n = if FULL { LANES } else { ny - j };
+    let valid = Mask::first(n);
+    let keep = |v: V| if FULL { v } else { valid.select(v, V::ZERO) };
+    let a = c.i * ny + j;
+    let ld = |f: &[f64], pad: f64| {
+        if FULL {
+            V::load(f, a)
+        } else {
+            V::load_partial(f, a, n, pad)
+        }
+    };
+    let (ux, uy, px0, py0, phi) = (
+        ld(&cur.ux, 0.0),
+        ld(&cur.uy, 0.0),
+        ld(&cur.px, 0.0),
+        ld(&cur.py, 0.0),
+        ld(&cur.phi, 1.0),
+    );
+    let (left, right) = (c.left, c.right);
+    let ar = V::load(c.area, j);
+    let fx = gather(left, right, FX, j);
+    let fy = gather(left, right, FY, j);
+    let mut m = gather(left, right, MASS, j).max(p.g_floor * ar);
+    if p.mass_scaling {
+        // Light cells that stiffen (a wide-open broken band) are not in the adaptive Δt;
+        // their nodes get the mass that keeps ω Δt stable.
+        m = m.max(gather(left, right, MS, j) / p.s_allow);
+    }
+    let im = 1.0 / m;
+    // Momentum with the implicit drag on nearly massless nodes (SPEC §9, item 3).
+    let rd = if p.drag_gamma > 0.0 {
+        let ratio = m / ar;
+        let t = 1.0 - ratio / p.drag_g_thr;
+        ratio.lt(V::splat(p.drag_g_thr)).select(t * t, V::ZERO)
+    } else {
+        V::ZERO
+    };
+    // Dirichlet components take no force: u_y on the top and bottom edges, all of u on the
+    // right edge.
+    let sx = if c.right_edge {
+        V::ZERO
+    } else {
+        px0 + dt_kick * fx
+    };
+    let sy = if c.right_edge {
+        V::ZERO
+    } else {
+        V::load(c.edge_y, j)
+            .gt(V::ZERO)
+            .select(V::ZERO, py0 + dt_kick * fy)
+    };
+    // Implicit damping by the drag, the scene's damping and the sponge; the sponge's share of
+    // the energy taken leaves the box, the rest is booked with the drag.
+    let sponge = c.sponge;
+    let (npx, npy) = if p.drag_gamma > 0.0 || p.damping > 0.0 || sponge > 0.0 {
+        let rate = p.drag_gamma * rd + p.damping;
+        let damp = 1.0 / (1.0 + p.dt * (rate + sponge));
+        let (npx, npy) = (sx * damp, sy * damp);
+        let lost = 0.5 * ((sx * sx + sy * sy) - (npx * npx + npy * npy)).pos_part() * im;
+        let dr = if sponge > 0.0 {
+            let share = sponge / (rate + sponge);
+            acc.absorbed = acc.absorbed + keep(lost * share);
+            lost - lost * share
+        } else {
+            lost
+        };
+        acc.drag = acc.drag + keep(dr);
+        (npx, npy)
+    } else {
+        (sx, sy)
+    };
+    let kn = 0.25 * (px0 * px0 + py0 * py0 + npx * npx + npy * npy) * im;
+    acc.ke = acc.ke + keep(kn);
+    let (vx, vy) = (npx * im, npy * im);
+    let nux = ux + p.dt * vx;
+    let nuy = uy + p.dt * vy;
+    acc.vmax2 = keep(vx * vx + vy * vy).max(acc.vmax2);
+    // φ: the first sub-step, with φⁿ and D at uⁿ.
+    // A quiet block's residual is exactly zero: φ stays 1 with nothing dissipated.
+    let still = p.freeze_phi || c.right_edge || c.quiet.node(c.i, j / LANES);
+    let nphi = if still {
+        phi
+    } else {
+        let (new, d, h) = phi_update_lanes(
+            phi,
+            gather(left, right, RES, j),
+            gather(left, right, POS, j),
+            ar,
+            dtp,
+            p.chi,
+            p.irreversible_below,
+        );
+        acc.diss = acc.diss + keep(d);
+        acc.healed = acc.healed + h.and(valid).select(V::splat(1.0), V::ZERO);
+        new
+    };
+    if nphi.lt(V::splat(PHI_ACTIVE)).and(valid).any() {
+        for l in 0..n {
+            if nphi.0[l] < PHI_ACTIVE {
+                acc.band = (acc.band.0.min(j + l), acc.band.1.max(j + l + 1));
+            }
         }
     }
-    if best > st.vmax * st.vmax {
-        let jr = row as usize;
-        st.vmax = best.sqrt();
-        st.vmax_mass = omass[l0 + jr] / area[jr];
-        st.vmax_phi = cur.phi[i * ny + jr];
-        st.vmax_node = (i, jr);
+    let o = c.l0 + j;
+    let [oux, ouy, opx, opy, ophi, omass] = out;
+    for (f, v) in [
+        (&mut **oux, nux),
+        (&mut **ouy, nuy),
+        (&mut **opx, npx),
+        (&mut **opy, npy),
+        (&mut **ophi, nphi),
+        (&mut **omass, m),
+    ] {
+        if FULL {
+            v.store(f, o);
+        } else {
+            v.store_partial(f, o, n);
+        }
     }
-    (ke_col, band_of(lo.hmin(), hi.hmax()))
 }
 
 /// A row range from lane minima and maxima (empty when nothing was found).
@@ -1297,6 +1383,8 @@ fn main_chunk<M: Material>(
     } else {
         sc.left.clear();
     }
+    // The chunk's largest |v|² and the first column that has it.
+    let mut fastest = (0.0, i0);
     for i in i0..i1 {
         let mut e = [0.0; 2];
         if i + 1 < grid.nx {
@@ -1342,7 +1430,7 @@ fn main_chunk<M: Material>(
             &areas.0
         };
         let [a, b, c, d, f, g] = &mut ch.out;
-        let (ke_col, raw) = node_column(
+        let (ke_col, raw, vmax2) = node_column(
             k,
             cur,
             grid,
@@ -1357,9 +1445,21 @@ fn main_chunk<M: Material>(
             &sc.quiet,
             &mut st,
         );
+        if vmax2 > fastest.0 {
+            fastest = (vmax2, i);
+        }
         sc.raw.push(raw);
         sc.col_energy[i - i0] = [e[0], e[1], ke_col];
         std::mem::swap(&mut sc.left, &mut sc.right);
+    }
+    if fastest.0 > 0.0 {
+        let (best, i) = fastest;
+        let area = if i == 0 || i + 1 == grid.nx {
+            &areas.1
+        } else {
+            &areas.0
+        };
+        fastest_node(cur, ny, i, (i - i0) * ny, &ch.out, area, best, &mut st);
     }
     sc.stats = st;
 }
