@@ -310,6 +310,14 @@ impl Corners {
         let o = (q * 4 + corner) * self.stride + r + 1;
         v.store(&mut self.data, o);
     }
+    /// Quantity q at the four corners of cell rows r..r+8.
+    #[inline(always)]
+    fn put4(&mut self, q: usize, r: usize, v: [V; 4]) {
+        self.put(q, 0, r, v[0]);
+        self.put(q, 1, r, v[1]);
+        self.put(q, 2, r, v[2]);
+        self.put(q, 3, r, v[3]);
+    }
     fn clear(&mut self) {
         self.data.fill(0.0);
     }
@@ -571,7 +579,7 @@ impl CellAcc {
 }
 
 /// Everything one cell column c (between node columns c and c+1) gives its corners, 8 cell rows
-/// at a time; its D_q where `dst` asks for them; its measurements where `acc` is given.
+/// at a time, and its D_q where `dst` asks for them (the measurements: [`measure_column`]).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn cell_column<M: Material>(
@@ -585,23 +593,247 @@ fn cell_column<M: Material>(
     out: &mut Corners,
     quiet: &Quiet,
     mut dst: Option<(&mut [f64], (usize, usize))>,
-    mut acc: Option<(&mut CellAcc, &mut StepStats)>,
     stiffest: &mut V,
 ) {
+    let cols = CellCol {
+        mat,
+        k,
+        f,
+        ny,
+        c,
+        v2l,
+        v2r,
+        quiet,
+    };
+    // Full blocks without masks; the last, partial one with them.
+    let ncell = ny - 1;
+    let mut r = 0;
+    while r + LANES <= ncell {
+        cell_block::<M, true>(&cols, r, out, &mut dst, stiffest);
+        r += LANES;
+    }
+    if r < ncell {
+        cell_block::<M, false>(&cols, r, out, &mut dst, stiffest);
+    }
+}
+
+/// What [`cell_block`] reads for one cell column.
+struct CellCol<'a, M> {
+    mat: &'a M,
+    k: &'a Consts,
+    f: &'a Fields,
+    ny: usize,
+    c: usize,
+    v2l: &'a [f64],
+    v2r: &'a [f64],
+    quiet: &'a Quiet,
+}
+
+/// Cell rows r..r+8 of a cell column; `FULL`: all eight cells exist.
+#[inline(always)]
+fn cell_block<M: Material, const FULL: bool>(
+    cols: &CellCol<'_, M>,
+    r: usize,
+    out: &mut Corners,
+    dst: &mut Option<(&mut [f64], (usize, usize))>,
+    stiffest: &mut V,
+) {
+    let CellCol {
+        mat,
+        k,
+        f,
+        ny,
+        c,
+        v2l,
+        v2r,
+        quiet,
+    } = *cols;
     let p = &k.p;
     let ncell = ny - 1;
     let phi_on = !p.freeze_phi;
     let w = k.w;
     let dstride = ny + PAD;
+    let n = if FULL { LANES } else { ncell - r };
+    let valid = Mask::first(n);
+    // A quiet block is intact and nobody reads its φ residual: D_q only if stored.
+    let calm = phi_on && quiet.cell(c, r / LANES);
+    let want_d = dst
+        .as_ref()
+        .is_some_and(|(_, (lo, hi))| r < *hi && r + LANES > *lo);
+    let ux = corner_loads(&f.ux, ny, c, r, n, 0.0);
+    let uy = corner_loads(&f.uy, ny, c, r, n, 0.0);
+    let ph = if calm {
+        [V::splat(1.0); 4]
+    } else {
+        corner_loads(&f.phi, ny, c, r, n, 1.0)
+    };
+    let hq = gradients(k, &ux, &uy);
+    // Spelled out: as a loop over q, LLVM vectorises across the four points with scatters.
+    let (e0, p0) = mat.energy_stress_lanes(hq[0]);
+    let (e1, p1) = mat.energy_stress_lanes(hq[1]);
+    let (e2, p2) = mat.energy_stress_lanes(hq[2]);
+    let (e3, p3) = mat.energy_stress_lanes(hq[3]);
+    let (e, pk) = ([e0, e1, e2, e3], [p0, p1, p2, p3]);
+    let d = if phi_on && (!calm || want_d) {
+        let v2 = if p.kinetic_term {
+            corner_cols(v2l, v2r, r)
+        } else {
+            [V::ZERO; 4]
+        };
+        drive(k, &e, &v2)
+    } else {
+        [V::ZERO; 4]
+    };
+    // Intact cells (φ = 1 at all corners, in all lanes): g = 1, g′ = 0, g″ = −12, ∇φ = 0.
+    // The general path gives the same bits there; this one skips the work.
+    let intact = calm
+        || ph[0]
+            .min(ph[1])
+            .min(ph[2])
+            .min(ph[3])
+            .eq(V::splat(1.0))
+            .all();
+    let (wg, gsum);
+    let mut res = [V::ZERO; 4];
+    let mut pos = [V::ZERO; 4];
+    let mass;
+    if intact {
+        wg = [V::splat(w); 4];
+        gsum = V::splat(4.0);
+        mass = k.m_intact;
+        if phi_on && !calm {
+            let gd = [
+                w * (-12.0 * d[0]).pos_part(),
+                w * (-12.0 * d[1]).pos_part(),
+                w * (-12.0 * d[2]).pos_part(),
+                w * (-12.0 * d[3]).pos_part(),
+            ];
+            pos = scatter(k, &gd);
+        }
+    } else {
+        let (pv, dx, dy) = interp(k, &ph);
+        let pc = [
+            pv[0].clamp01(),
+            pv[1].clamp01(),
+            pv[2].clamp01(),
+            pv[3].clamp01(),
+        ];
+        let gq = [g_l(pc[0]), g_l(pc[1]), g_l(pc[2]), g_l(pc[3])];
+        wg = [w * gq[0], w * gq[1], w * gq[2], w * gq[3]];
+        gsum = gq[0] + gq[1] + gq[2] + gq[3];
+        mass = scatter(k, &wg);
+        let kap = p.kappa;
+        if phi_on {
+            let g1 = [dg_l(pc[0]), dg_l(pc[1]), dg_l(pc[2]), dg_l(pc[3])];
+            let g2 = [d2g_l(pc[0]), d2g_l(pc[1]), d2g_l(pc[2]), d2g_l(pc[3])];
+            let react = scatter(
+                k,
+                &[
+                    w * (g1[0] * d[0]),
+                    w * (g1[1] * d[1]),
+                    w * (g1[2] * d[2]),
+                    w * (g1[3] * d[3]),
+                ],
+            );
+            // κ w Σ_q ∇φ_q·∇N_a: ∂ₓφ is the same at both points of a Gauss row.
+            let kw2 = 2.0 * kap * w;
+            let diff = scatter_grad(k, [kw2 * dx[0], kw2 * dx[1]], [kw2 * dy[0], kw2 * dy[1]]);
+            res = [
+                diff[0] + react[0],
+                diff[1] + react[1],
+                diff[2] + react[2],
+                diff[3] + react[3],
+            ];
+            let gd = [
+                w * (g2[0] * d[0]).pos_part(),
+                w * (g2[1] * d[1]).pos_part(),
+                w * (g2[2] * d[2]).pos_part(),
+                w * (g2[3] * d[3]).pos_part(),
+            ];
+            pos = scatter(k, &gd);
+        }
+    }
+    // Forces −Σ_q w g P_q ∇N_a: P_x· pairs with ∂ₓN (sums over a), P_·y with ∂ᵧN (over b).
+    let (s0, s1, s2, s3) = (
+        pk[0].scale(wg[0]),
+        pk[1].scale(wg[1]),
+        pk[2].scale(wg[2]),
+        pk[3].scale(wg[3]),
+    );
+    let fx = scatter_grad(
+        k,
+        [s0.xx + s1.xx, s2.xx + s3.xx],
+        [s0.xy + s2.xy, s1.xy + s3.xy],
+    );
+    let fy = scatter_grad(
+        k,
+        [s0.yx + s1.yx, s2.yx + s3.yx],
+        [s0.yy + s2.yy, s1.yy + s3.yy],
+    );
+    let hmean = M2::new(
+        0.5 * (hq[0].xx + hq[2].xx),
+        0.5 * (hq[0].xy + hq[1].xy),
+        0.5 * (hq[0].yx + hq[2].yx),
+        0.5 * (hq[0].yy + hq[1].yy),
+    );
+    let stiff = mat.stiffening_lanes(hmean);
+    // Spelled out over the corners (as a loop, LLVM kept an indexed stack array).
+    let keep = |v: V| if FULL { v } else { valid.select(v, V::ZERO) };
+    // Forces are −∂U/∂u: scatter_grad gave +Σ S·∇N.
+    out.put4(FX, r, [-fx[0], -fx[1], -fx[2], -fx[3]].map(keep));
+    out.put4(FY, r, [-fy[0], -fy[1], -fy[2], -fy[3]].map(keep));
+    out.put4(MASS, r, mass.map(keep));
+    if p.mass_scaling {
+        out.put4(
+            MS,
+            r,
+            [
+                mass[0] * stiff,
+                mass[1] * stiff,
+                mass[2] * stiff,
+                mass[3] * stiff,
+            ]
+            .map(keep),
+        );
+    }
+    if phi_on && !calm {
+        out.put4(RES, r, res.map(keep));
+        out.put4(POS, r, pos.map(keep));
+    }
+    let loaded = gsum.ge(V::splat(4.0 * p.drag_g_thr)).and(valid);
+    *stiffest = loaded.select(stiff, V::ZERO).max(*stiffest);
+    if let Some((ds, _)) = dst.as_mut() {
+        if want_d {
+            for q in 0..4 {
+                d[q].store(ds, q * dstride + r);
+            }
+        }
+    }
+}
+
+/// The measurements of cell column c (elastic and surface energy, min J, the blow-up checks)
+/// into `ca` and `st`: the same expressions as [`cell_block`], in a loop of their own that runs
+/// on the measuring steps only, so that the force loop keeps nothing alive for them.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn measure_column<M: Material>(
+    mat: &M,
+    k: &Consts,
+    f: &Fields,
+    ny: usize,
+    c: usize,
+    quiet: &Quiet,
+    ca: &mut CellAcc,
+    st: &mut StepStats,
+) {
+    let p = &k.p;
+    let ncell = ny - 1;
+    let w = k.w;
     let mut r = 0;
     while r < ncell {
         let n = (ncell - r).min(LANES);
         let valid = Mask::first(n);
-        // A quiet block is intact and nobody reads its φ residual: D_q only if stored.
-        let calm = phi_on && quiet.cell(c, r / LANES);
-        let want_d = dst
-            .as_ref()
-            .is_some_and(|(_, (lo, hi))| r < *hi && r + LANES > *lo);
+        let calm = !p.freeze_phi && quiet.cell(c, r / LANES);
         let ux = corner_loads(&f.ux, ny, c, r, n, 0.0);
         let uy = corner_loads(&f.uy, ny, c, r, n, 0.0);
         let ph = if calm {
@@ -610,24 +842,11 @@ fn cell_column<M: Material>(
             corner_loads(&f.phi, ny, c, r, n, 1.0)
         };
         let hq = gradients(k, &ux, &uy);
-        // Spelled out: as a loop over q, LLVM vectorises across the four points with scatters.
         let (e0, p0) = mat.energy_stress_lanes(hq[0]);
         let (e1, p1) = mat.energy_stress_lanes(hq[1]);
         let (e2, p2) = mat.energy_stress_lanes(hq[2]);
         let (e3, p3) = mat.energy_stress_lanes(hq[3]);
         let (e, pk) = ([e0, e1, e2, e3], [p0, p1, p2, p3]);
-        let d = if phi_on && (!calm || want_d) {
-            let v2 = if p.kinetic_term {
-                corner_cols(v2l, v2r, r)
-            } else {
-                [V::ZERO; 4]
-            };
-            drive(k, &e, &v2)
-        } else {
-            [V::ZERO; 4]
-        };
-        // Intact cells (φ = 1 at all corners, in all lanes): g = 1, g′ = 0, g″ = −12, ∇φ = 0.
-        // The general path gives the same bits there; this one skips the work.
         let intact = calm
             || ph[0]
                 .min(ph[1])
@@ -635,24 +854,10 @@ fn cell_column<M: Material>(
                 .min(ph[3])
                 .eq(V::splat(1.0))
                 .all();
-        let (wg, phq, gsum);
-        let mut res = [V::ZERO; 4];
-        let mut pos = [V::ZERO; 4];
-        let mass;
+        let (wg, phq);
         if intact {
             wg = [V::splat(w); 4];
             phq = [V::splat(1.0); 4];
-            gsum = V::splat(4.0);
-            mass = k.m_intact;
-            if phi_on && !calm {
-                let gd = [
-                    w * (-12.0 * d[0]).pos_part(),
-                    w * (-12.0 * d[1]).pos_part(),
-                    w * (-12.0 * d[2]).pos_part(),
-                    w * (-12.0 * d[3]).pos_part(),
-                ];
-                pos = scatter(k, &gd);
-            }
         } else {
             let (pv, dx, dy) = interp(k, &ph);
             let pc = [
@@ -663,8 +868,6 @@ fn cell_column<M: Material>(
             ];
             let gq = [g_l(pc[0]), g_l(pc[1]), g_l(pc[2]), g_l(pc[3])];
             wg = [w * gq[0], w * gq[1], w * gq[2], w * gq[3]];
-            gsum = gq[0] + gq[1] + gq[2] + gq[3];
-            mass = scatter(k, &wg);
             // ½κ|∇φ|² + e_c(1 − g) at each point.
             let kap = p.kappa;
             let mut surf = V::ZERO;
@@ -675,87 +878,10 @@ fn cell_column<M: Material>(
                         + w * (0.5 * kap * (dx[b] * dx[b] + dy[a] * dy[a]) + p.e_c * (1.0 - gq[q]));
                 }
             }
-            if let Some((ca, _)) = acc.as_mut() {
-                ca.surface = ca.surface + valid.select(surf, V::ZERO);
-            }
-            if phi_on {
-                let g1 = [dg_l(pc[0]), dg_l(pc[1]), dg_l(pc[2]), dg_l(pc[3])];
-                let g2 = [d2g_l(pc[0]), d2g_l(pc[1]), d2g_l(pc[2]), d2g_l(pc[3])];
-                let react = scatter(
-                    k,
-                    &[
-                        w * (g1[0] * d[0]),
-                        w * (g1[1] * d[1]),
-                        w * (g1[2] * d[2]),
-                        w * (g1[3] * d[3]),
-                    ],
-                );
-                // κ w Σ_q ∇φ_q·∇N_a: ∂ₓφ is the same at both points of a Gauss row.
-                let kw2 = 2.0 * kap * w;
-                let diff = scatter_grad(k, [kw2 * dx[0], kw2 * dx[1]], [kw2 * dy[0], kw2 * dy[1]]);
-                res = [
-                    diff[0] + react[0],
-                    diff[1] + react[1],
-                    diff[2] + react[2],
-                    diff[3] + react[3],
-                ];
-                let gd = [
-                    w * (g2[0] * d[0]).pos_part(),
-                    w * (g2[1] * d[1]).pos_part(),
-                    w * (g2[2] * d[2]).pos_part(),
-                    w * (g2[3] * d[3]).pos_part(),
-                ];
-                pos = scatter(k, &gd);
-            }
+            ca.surface = ca.surface + valid.select(surf, V::ZERO);
             phq = pc;
         }
-        // Forces −Σ_q w g P_q ∇N_a: P_x· pairs with ∂ₓN (sums over a), P_·y with ∂ᵧN (over b).
-        let (s0, s1, s2, s3) = (
-            pk[0].scale(wg[0]),
-            pk[1].scale(wg[1]),
-            pk[2].scale(wg[2]),
-            pk[3].scale(wg[3]),
-        );
-        let fx = scatter_grad(
-            k,
-            [s0.xx + s1.xx, s2.xx + s3.xx],
-            [s0.xy + s2.xy, s1.xy + s3.xy],
-        );
-        let fy = scatter_grad(
-            k,
-            [s0.yx + s1.yx, s2.yx + s3.yx],
-            [s0.yy + s2.yy, s1.yy + s3.yy],
-        );
-        let hmean = M2::new(
-            0.5 * (hq[0].xx + hq[2].xx),
-            0.5 * (hq[0].xy + hq[1].xy),
-            0.5 * (hq[0].yx + hq[2].yx),
-            0.5 * (hq[0].yy + hq[1].yy),
-        );
-        let stiff = mat.stiffening_lanes(hmean);
-        for a in 0..4 {
-            // Forces are −∂U/∂u: scatter_grad gave +Σ S·∇N.
-            out.put(FX, a, r, zero_beyond(n, valid, -fx[a]));
-            out.put(FY, a, r, zero_beyond(n, valid, -fy[a]));
-            out.put(MASS, a, r, zero_beyond(n, valid, mass[a]));
-            if p.mass_scaling {
-                out.put(MS, a, r, zero_beyond(n, valid, mass[a] * stiff));
-            }
-            if phi_on && !calm {
-                out.put(RES, a, r, zero_beyond(n, valid, res[a]));
-                out.put(POS, a, r, zero_beyond(n, valid, pos[a]));
-            }
-        }
-        let loaded = gsum.ge(V::splat(4.0 * p.drag_g_thr)).and(valid);
-        *stiffest = loaded.select(stiff, V::ZERO).max(*stiffest);
-        if let Some((ds, _)) = dst.as_mut() {
-            if want_d {
-                for q in 0..4 {
-                    d[q].store(ds, q * dstride + r);
-                }
-            }
-        }
-        if let Some((ca, st)) = acc.as_mut() {
+        {
             let mut el = V::ZERO;
             let mut cellmin = V::splat(f64::INFINITY);
             let mut bad = Mask::splat(false);
@@ -817,16 +943,6 @@ fn dg_l(x: V) -> V {
 #[inline(always)]
 fn d2g_l(x: V) -> V {
     x * (24.0 - 36.0 * x)
-}
-
-/// Lanes beyond the first n set to zero (the cells past the top of a column give nothing).
-#[inline(always)]
-fn zero_beyond(n: usize, valid: Mask, v: V) -> V {
-    if n == LANES {
-        v
-    } else {
-        valid.select(v, V::ZERO)
-    }
 }
 
 /// D_q of cell rows `rows` of cell column c, from the fields the step started from: the same
@@ -1377,16 +1493,22 @@ fn main_chunk<M: Material>(
             &mut sc.left,
             &sc.quiet,
             None,
-            None,
             &mut halo_stiffening,
         );
     } else {
         sc.left.clear();
     }
+    if measure {
+        for i in i0..i1.min(grid.nx - 1) {
+            let (mut acc, mut e) = (CellAcc::new(), [0.0; 2]);
+            measure_column(mat, k, cur, ny, i, &sc.quiet, &mut acc, &mut st);
+            acc.finish(i, &mut st, &mut e);
+            sc.col_energy[i - i0] = [e[0], e[1], 0.0];
+        }
+    }
     // The chunk's largest |v|² and the first column that has it.
     let mut fastest = (0.0, i0);
     for i in i0..i1 {
-        let mut e = [0.0; 2];
         if i + 1 < grid.nx {
             // v2r holds column i; make it v2l and compute column i + 1.
             std::mem::swap(&mut sc.v2l, &mut sc.v2r);
@@ -1401,7 +1523,6 @@ fn main_chunk<M: Material>(
             } else {
                 None
             };
-            let mut acc = CellAcc::new();
             let mut stiffest = V::ZERO;
             cell_column(
                 mat,
@@ -1414,13 +1535,9 @@ fn main_chunk<M: Material>(
                 &mut sc.right,
                 &sc.quiet,
                 d,
-                measure.then_some((&mut acc, &mut st)),
                 &mut stiffest,
             );
             st.stiffening = st.stiffening.max(stiffest.hmax());
-            if measure {
-                acc.finish(i, &mut st, &mut e);
-            }
         } else {
             sc.right.clear();
         }
@@ -1449,7 +1566,7 @@ fn main_chunk<M: Material>(
             fastest = (vmax2, i);
         }
         sc.raw.push(raw);
-        sc.col_energy[i - i0] = [e[0], e[1], ke_col];
+        sc.col_energy[i - i0][2] = ke_col;
         std::mem::swap(&mut sc.left, &mut sc.right);
     }
     if fastest.0 > 0.0 {
