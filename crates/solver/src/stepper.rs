@@ -578,6 +578,60 @@ impl CellAcc {
     }
 }
 
+/// What every pass over a block of cells starts from: H, e and P at the four Gauss points and φ
+/// at the corners (1 for a quiet block).
+struct Points {
+    hq: [M2; 4],
+    e: [V; 4],
+    pk: [M2; 4],
+    ph: [V; 4],
+    /// φ = 1 at all corners in all lanes: g = 1, g′ = 0, g″ = −12, ∇φ = 0, so the general φ path
+    /// would give the same bits there and can be skipped.
+    intact: bool,
+}
+
+/// [`Points`] of cell rows r..r+8 of cell column c (`n` real); `calm`: the block is quiet.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn points<M: Material>(
+    mat: &M,
+    k: &Consts,
+    f: &Fields,
+    ny: usize,
+    c: usize,
+    r: usize,
+    n: usize,
+    calm: bool,
+) -> Points {
+    let ux = corner_loads(&f.ux, ny, c, r, n, 0.0);
+    let uy = corner_loads(&f.uy, ny, c, r, n, 0.0);
+    let ph = if calm {
+        [V::splat(1.0); 4]
+    } else {
+        corner_loads(&f.phi, ny, c, r, n, 1.0)
+    };
+    let hq = gradients(k, &ux, &uy);
+    // Spelled out: as a loop over q, LLVM vectorises across the four points with scatters.
+    let (e0, p0) = mat.energy_stress_lanes(hq[0]);
+    let (e1, p1) = mat.energy_stress_lanes(hq[1]);
+    let (e2, p2) = mat.energy_stress_lanes(hq[2]);
+    let (e3, p3) = mat.energy_stress_lanes(hq[3]);
+    let intact = calm
+        || ph[0]
+            .min(ph[1])
+            .min(ph[2])
+            .min(ph[3])
+            .eq(V::splat(1.0))
+            .all();
+    Points {
+        hq,
+        e: [e0, e1, e2, e3],
+        pk: [p0, p1, p2, p3],
+        ph,
+        intact,
+    }
+}
+
 /// Everything one cell column c (between node columns c and c+1) gives its corners, 8 cell rows
 /// at a time, and its D_q where `dst` asks for them (the measurements: [`measure_column`]).
 #[allow(clippy::too_many_arguments)]
@@ -660,20 +714,13 @@ fn cell_block<M: Material, const FULL: bool>(
     let want_d = dst
         .as_ref()
         .is_some_and(|(_, (lo, hi))| r < *hi && r + LANES > *lo);
-    let ux = corner_loads(&f.ux, ny, c, r, n, 0.0);
-    let uy = corner_loads(&f.uy, ny, c, r, n, 0.0);
-    let ph = if calm {
-        [V::splat(1.0); 4]
-    } else {
-        corner_loads(&f.phi, ny, c, r, n, 1.0)
-    };
-    let hq = gradients(k, &ux, &uy);
-    // Spelled out: as a loop over q, LLVM vectorises across the four points with scatters.
-    let (e0, p0) = mat.energy_stress_lanes(hq[0]);
-    let (e1, p1) = mat.energy_stress_lanes(hq[1]);
-    let (e2, p2) = mat.energy_stress_lanes(hq[2]);
-    let (e3, p3) = mat.energy_stress_lanes(hq[3]);
-    let (e, pk) = ([e0, e1, e2, e3], [p0, p1, p2, p3]);
+    let Points {
+        hq,
+        e,
+        pk,
+        ph,
+        intact,
+    } = points(mat, k, f, ny, c, r, n, calm);
     let d = if phi_on && (!calm || want_d) {
         let v2 = if p.kinetic_term {
             corner_cols(v2l, v2r, r)
@@ -684,15 +731,6 @@ fn cell_block<M: Material, const FULL: bool>(
     } else {
         [V::ZERO; 4]
     };
-    // Intact cells (φ = 1 at all corners, in all lanes): g = 1, g′ = 0, g″ = −12, ∇φ = 0.
-    // The general path gives the same bits there; this one skips the work.
-    let intact = calm
-        || ph[0]
-            .min(ph[1])
-            .min(ph[2])
-            .min(ph[3])
-            .eq(V::splat(1.0))
-            .all();
     let (wg, gsum);
     let mut res = [V::ZERO; 4];
     let mut pos = [V::ZERO; 4];
@@ -834,26 +872,13 @@ fn measure_column<M: Material>(
         let n = (ncell - r).min(LANES);
         let valid = Mask::first(n);
         let calm = !p.freeze_phi && quiet.cell(c, r / LANES);
-        let ux = corner_loads(&f.ux, ny, c, r, n, 0.0);
-        let uy = corner_loads(&f.uy, ny, c, r, n, 0.0);
-        let ph = if calm {
-            [V::splat(1.0); 4]
-        } else {
-            corner_loads(&f.phi, ny, c, r, n, 1.0)
-        };
-        let hq = gradients(k, &ux, &uy);
-        let (e0, p0) = mat.energy_stress_lanes(hq[0]);
-        let (e1, p1) = mat.energy_stress_lanes(hq[1]);
-        let (e2, p2) = mat.energy_stress_lanes(hq[2]);
-        let (e3, p3) = mat.energy_stress_lanes(hq[3]);
-        let (e, pk) = ([e0, e1, e2, e3], [p0, p1, p2, p3]);
-        let intact = calm
-            || ph[0]
-                .min(ph[1])
-                .min(ph[2])
-                .min(ph[3])
-                .eq(V::splat(1.0))
-                .all();
+        let Points {
+            hq,
+            e,
+            pk,
+            ph,
+            intact,
+        } = points(mat, k, f, ny, c, r, n, calm);
         let (wg, phq);
         if intact {
             wg = [V::splat(w); 4];
