@@ -4,13 +4,13 @@
 //! extension. The font (DejaVu Sans, crates/cli/assets/, see [`crate::font`]) is compiled in, so no
 //! system fonts are needed.
 
-use crate::cmd_sweep::{campaign_name, store_error, DEFAULT_DB};
-use crate::BadInput;
+use crate::cmd_sweep::{campaign_name, read_rows, DEFAULT_DB};
+use crate::figure::{self, padded, DrawResult, Figure};
 use clap::Args;
-use pfrac_sweep::{PhaseDiagram, PointClass, Store};
+use pfrac_sweep::{PhaseDiagram, PointClass};
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Args)]
@@ -31,28 +31,16 @@ pub struct DiagramArgs {
 
 pub fn main(a: DiagramArgs) -> anyhow::Result<ExitCode> {
     let name = campaign_name(&a.campaign)?;
-    let ext = a
-        .out
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    if !matches!(ext.as_deref(), Some("svg") | Some("png")) {
-        return Err(BadInput(format!(
-            "--out {}: expected a .svg or .png file",
-            a.out.display()
-        ))
-        .into());
-    }
-    let rt = tokio::runtime::Runtime::new()?;
-    let rows = rt.block_on(async {
-        let store = Store::open_existing(&a.db).await.map_err(store_error)?;
-        store.campaign(&name).await.map_err(store_error)?;
-        let rows = store.rows(Some(&name)).await.map_err(store_error);
-        store.close().await;
-        rows
-    })?;
+    figure::check_out(&a.out)?;
+    let rows = read_rows(&a.db, Some(&name))?;
     let diagram = PhaseDiagram::from_rows(&name, &rows);
-    render(&diagram, &a.out, a.mark_changes)?;
+    figure::write(
+        &Diagram {
+            d: &diagram,
+            mark_changes: a.mark_changes,
+        },
+        &a.out,
+    )?;
     if a.mark_changes {
         for panel in &diagram.panels {
             for c in panel.class_changes() {
@@ -98,26 +86,23 @@ pub fn main(a: DiagramArgs) -> anyhow::Result<ExitCode> {
 /// Pixel size of one panel.
 const PANEL: (u32, u32) = (520, 480);
 
-/// Draws the diagram to `out` (.svg or .png).
-pub fn render(d: &PhaseDiagram, out: &Path, mark_changes: bool) -> anyhow::Result<()> {
-    crate::font::ensure_font();
-    let n = d.panels.len().max(1) as u32;
-    let width = PANEL.0 * n;
-    let size = (width, PANEL.1 + 32 + legend_height(&d.counts(), width));
-    let is_png = out
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-    if is_png {
-        let root = BitMapBackend::new(out, size).into_drawing_area();
-        draw(d, &root, mark_changes)?;
-        root.present()?;
-    } else {
-        let root = SVGBackend::new(out, size).into_drawing_area();
-        draw(d, &root, mark_changes)?;
-        root.present()?;
+/// The diagram and whether to ring the points whose class changed with the resolution.
+struct Diagram<'a> {
+    d: &'a PhaseDiagram,
+    mark_changes: bool,
+}
+
+impl Figure for Diagram<'_> {
+    fn size(&self) -> (u32, u32) {
+        let width = PANEL.0 * self.d.panels.len().max(1) as u32;
+        (width, PANEL.1 + 32 + legend_height(&self.d.counts(), width))
     }
-    Ok(())
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw(self.d, root, self.mark_changes)
+    }
 }
 
 const R: i32 = 6;
@@ -197,8 +182,6 @@ macro_rules! with_marker {
         }
     }};
 }
-
-type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
 /// Height of one row of the legend strip under the panels.
 const LEGEND_ROW: u32 = 28;
@@ -344,22 +327,4 @@ where
         ))?;
     }
     Ok(())
-}
-
-/// The data range with a margin; a single value gets `pad` on each side.
-fn padded(vals: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
-    let (lo, hi) = vals
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
-    if !lo.is_finite() {
-        return (0.0, 1.0);
-    }
-    let span = hi - lo;
-    if span <= 0.0 {
-        ((lo - pad).max(0.0), hi + pad)
-    } else {
-        ((lo - 0.08 * span).max(0.0), hi + 0.08 * span)
-    }
 }

@@ -1,11 +1,10 @@
 //! `pfrac query`: one row per job with its parameters and observables, as an aligned table, CSV or
 //! a JSON array of objects keyed by the scene keys and the `result.json` fields.
 
-use crate::cmd_sweep::{campaign_name, store_error, DEFAULT_DB};
+use crate::cmd_sweep::{campaign_name, read_rows, DEFAULT_DB};
 use crate::BadInput;
 use clap::{Args, ValueEnum};
 use pfrac_sweep::query::{self, Filter};
-use pfrac_sweep::Store;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -45,16 +44,7 @@ pub fn main(a: QueryArgs) -> anyhow::Result<ExitCode> {
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| BadInput(e.to_string()))?;
     let campaign = a.campaign.as_deref().map(campaign_name).transpose()?;
-    let rt = tokio::runtime::Runtime::new()?;
-    let rows = rt.block_on(async {
-        let store = Store::open_existing(&a.db).await.map_err(store_error)?;
-        if let Some(c) = &campaign {
-            store.campaign(c).await.map_err(store_error)?;
-        }
-        let rows = store.rows(campaign.as_deref()).await.map_err(store_error);
-        store.close().await;
-        rows
-    })?;
+    let rows = read_rows(&a.db, campaign.as_deref())?;
     let rows = query::apply(rows, &filters).map_err(|e| BadInput(e.to_string()))?;
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     match a.format {

@@ -51,7 +51,9 @@ use std::process::ExitCode;
 /// result.json: status, and the observables (null where they do not exist): outcome (arrested,
 /// straight, oscillatory, tip-split, inconclusive; null when the run diverged), split_kind,
 /// v_steady, v_onset, wavelength, amplitude, periods, ell_05, ell_03, gamma_measured, distance,
-/// onset_distance, outcome_reason, split, energy, and the [classify] thresholds used.
+/// onset_distance, outcome_reason, split, energy, and the [classify] thresholds used. For a
+/// tip-split run, v_steady, v_onset, wavelength, amplitude, periods and onset_distance are those of
+/// the crack before the split (distance is the whole run's).
 ///
 /// Pictures on request: --snapshots EVERY writes PNGs of g(φ)e/e_c, log₁₀ of it, φ and the r ≥ 0.5
 /// region every EVERY ξ/c_s and at the end into OUT/snapshots/, with trace.png (v(d), y_tip(x_tip));

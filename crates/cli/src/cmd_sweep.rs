@@ -337,6 +337,21 @@ impl Progress {
 }
 
 /// A campaign argument: a name, or a campaign file whose `name` is taken.
+/// The store's rows ([`Store::rows`]) of one campaign (which must be in it) or of all, for the
+/// commands that only read: `query`, `diagram`, `wavelength`.
+pub fn read_rows(db: &Path, campaign: Option<&str>) -> anyhow::Result<Vec<pfrac_sweep::QueryRow>> {
+    let rt = tokio::runtime::Runtime::new()?;
+    rt.block_on(async {
+        let store = Store::open_existing(db).await.map_err(store_error)?;
+        if let Some(c) = campaign {
+            store.campaign(c).await.map_err(store_error)?;
+        }
+        let rows = store.rows(campaign).await.map_err(store_error);
+        store.close().await;
+        rows
+    })
+}
+
 pub fn campaign_name(arg: &str) -> anyhow::Result<String> {
     let p = Path::new(arg);
     if arg.ends_with(".toml") || p.is_file() {

@@ -9,6 +9,9 @@ mod cmd_run;
 mod cmd_slurm;
 mod cmd_study;
 mod cmd_sweep;
+mod cmd_tips;
+mod cmd_wavelength;
+mod figure;
 mod font;
 mod snapshot;
 mod study_convergence;
@@ -44,6 +47,10 @@ enum Command {
     Query(cmd_query::QueryArgs),
     /// The stability phase diagram of a campaign (Fig. 4), as SVG or PNG.
     Diagram(cmd_diagram::DiagramArgs),
+    /// One stored job's tip series: its tip.csv, and the trace picture (v(d), y_tip(x_tip)).
+    Tips(cmd_tips::TipsArgs),
+    /// The wavelength curves of a campaign (Fig. 2): λ/ξ and ℓ/ξ against Γ0/μξ, λ against ℓ.
+    Wavelength(cmd_wavelength::WavelengthArgs),
     /// Run one task of a Slurm array from its manifest (what `sweep submit --slurm` submits).
     Worker(cmd_slurm::WorkerArgs),
 }
@@ -75,6 +82,8 @@ fn main() -> ExitCode {
         Command::Sweep(c) => cmd_sweep::main(c),
         Command::Query(a) => cmd_query::main(a),
         Command::Diagram(a) => cmd_diagram::main(a),
+        Command::Tips(a) => cmd_tips::main(a),
+        Command::Wavelength(a) => cmd_wavelength::main(a),
         Command::Worker(a) => cmd_slurm::worker(a),
     };
     match r {

@@ -6,7 +6,7 @@
 
 use crate::font::ensure_font;
 use pfrac_solver::ell::{cell_maps, CellMaps};
-use pfrac_solver::observe::{Observer, Schedule, View};
+use pfrac_solver::observe::{Observer, Schedule, TipSample, View};
 use pfrac_solver::RunResult;
 use plotters::element::BitMapElement;
 use plotters::prelude::*;
@@ -351,16 +351,15 @@ impl Observer for SnapshotObserver {
     }
     fn finish(&mut self, view: &View<'_>, _r: &mut RunResult) -> Result<(), String> {
         self.shoot(view, "final")?;
-        crate::snapshot::trace_plot(view, &self.dir.join("trace.png"))
+        crate::snapshot::trace_plot(view.tips, &self.dir.join("trace.png"))
     }
 }
 
 /// v(d)/c_s (Fig. 1c) and y_tip(x_tip) of a run, one PNG.
-pub fn trace_plot(view: &View<'_>, path: &Path) -> Result<(), String> {
+pub fn trace_plot(tips: &[TipSample], path: &Path) -> Result<(), String> {
     ensure_font();
-    let curve = pfrac_solver::analysis::velocity_curve(view.tips);
-    let path_xy: Vec<(f64, f64)> = view
-        .tips
+    let curve = pfrac_solver::analysis::velocity_curve(tips);
+    let path_xy: Vec<(f64, f64)> = tips
         .iter()
         .filter(|s| s.x_tip.is_finite())
         .map(|s| (s.x_tip, s.y_tip))

@@ -6,7 +6,9 @@
 //! 1. `tip-split` when the φ field, at some check during the run or at its end, held two separate
 //!    broken branches ahead of a split point, each longer than `min_branch_length`
 //!    ([`find_split`]); `symmetric` when the trace before the split was straight, `asymmetric` when
-//!    it oscillated.
+//!    it oscillated. The trace measurements of a split run (v_steady, λ, amplitude, periods,
+//!    onset) are those of the crack before the split: after it the tracked tip is on one branch,
+//!    whose turn would otherwise be read as a long "period".
 //! 2. `arrested` when the tip is gone (the seed healed) or the mean speed over the final window is
 //!    below `v_arrest` (a crack that stops, retracts, or never starts).
 //! 3. `inconclusive` when the final window saw less than `min_window_distance` of propagation
@@ -370,6 +372,17 @@ pub fn classify(
             SplitKind::Asymmetric
         } else {
             SplitKind::Symmetric
+        };
+        // Measure the crack that split, not the branch the tracker followed after it; a split so
+        // early that nothing came before it keeps the whole run's trace.
+        let trace = if pre.v_steady.is_some() {
+            TraceAnalysis {
+                distance: trace.distance,
+                tip_lost: trace.tip_lost,
+                ..pre
+            }
+        } else {
+            trace
         };
         return Classification {
             outcome: Outcome::TipSplit,
@@ -789,6 +802,51 @@ mod tests {
         let c = classify(&ClassifyConfig::default(), &tips, Some((250.0, s)));
         assert_eq!(c.outcome, Outcome::TipSplit);
         assert_eq!(c.split_kind, Some(SplitKind::Asymmetric), "{}", c.reason);
+    }
+
+    #[test]
+    fn a_split_run_reports_the_oscillation_before_the_split_not_the_branch() {
+        // λ = 25 ξ, A = 2 ξ up to the split at t = 250 (x = 245); after it the tracked tip runs
+        // off along a branch at 17° (what the W/Γ0 4.5 run at h = 0.125 did): the whole run's
+        // final window would see the branch's turn, not the oscillation.
+        let (grid, phi) = field(
+            &[
+                ((0.0, 0.0), (30.0, 0.0)),
+                ((30.0, 0.0), (45.0, 7.0)),
+                ((30.0, 0.0), (50.0, -2.0)),
+            ],
+            0.6,
+        );
+        let s = find_split(&grid, &phi, 0, 5.0).expect("a split");
+        let xs = 20.0 + 0.9 * 250.0;
+        let osc = |x: f64| 2.0 * (2.0 * PI * x / 25.0).sin();
+        let tips = trace(
+            330.0,
+            1.0,
+            |t| 20.0 + 0.9 * t,
+            |x| {
+                if x < xs {
+                    osc(x)
+                } else {
+                    osc(xs) - 0.3 * (x - xs)
+                }
+            },
+        );
+        let whole = analyze_trace(&tips, &ClassifyConfig::default());
+        assert!(
+            whole.wavelength.is_none_or(|l| (l - 25.0).abs() > 5.0),
+            "the test needs a branch that hides the oscillation: {whole:?}"
+        );
+        let c = classify(&ClassifyConfig::default(), &tips, Some((250.0, s)));
+        assert_eq!(c.outcome, Outcome::TipSplit);
+        assert_eq!(c.split_kind, Some(SplitKind::Asymmetric), "{}", c.reason);
+        let l = c.trace.wavelength.expect("a wavelength before the split");
+        assert!((l - 25.0).abs() < 1.5, "λ = {l}");
+        let a = c.trace.amplitude.unwrap();
+        assert!((a - 2.0).abs() < 0.3, "A = {a}");
+        assert!((c.trace.v_steady.unwrap() - 0.9).abs() < 1e-6);
+        // The distance is still the whole run's.
+        assert_eq!(c.trace.distance, whole.distance);
     }
 
     #[test]

@@ -33,6 +33,56 @@ pub fn tip_csv(tips: &[TipSample]) -> String {
     s
 }
 
+/// Reads a tip log back from its CSV text (the inverse of [`tip_csv`]). Columns are found by the
+/// header's names, so a log written before a column was added reads with that column at zero;
+/// `t`, `x_tip`, `y_tip` and `v` must be there.
+pub fn parse_tip_csv(text: &str) -> Result<Vec<TipSample>, String> {
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().ok_or("an empty tip log")?.split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name);
+    for need in ["t", "x_tip", "y_tip", "v"] {
+        col(need).ok_or(format!("the tip log has no `{need}` column"))?;
+    }
+    lines
+        .enumerate()
+        .map(|(n, l)| {
+            let f: Vec<&str> = l.split(',').collect();
+            let bad = |name: &str| format!("line {}: `{name}` is not a number", n + 2);
+            let real = |name: &str| -> Result<f64, String> {
+                col(name).map_or(Ok(0.0), |i| {
+                    f.get(i)
+                        .and_then(|s| s.parse().ok())
+                        .ok_or_else(|| bad(name))
+                })
+            };
+            let int = |name: &str| -> Result<u64, String> {
+                col(name).map_or(Ok(0), |i| {
+                    f.get(i)
+                        .and_then(|s| s.parse().ok())
+                        .ok_or_else(|| bad(name))
+                })
+            };
+            Ok(TipSample {
+                t: real("t")?,
+                x_tip: real("x_tip")?,
+                y_tip: real("y_tip")?,
+                v: real("v")?,
+                shift: int("shift")?,
+                elastic: real("elastic")?,
+                kinetic: real("kinetic")?,
+                surface: real("surface")?,
+                dissipated: real("dissipated")?,
+                drag: real("drag")?,
+                dropped: real("dropped")?,
+                injected: real("injected")?,
+                total: real("total")?,
+                min_j: real("min_j")?,
+                healed: int("healed")?,
+            })
+        })
+        .collect()
+}
+
 /// Writes the three files of a run; `result.json` last, so its presence means the run is complete.
 pub fn write_run_dir(
     dir: &Path,
@@ -88,5 +138,43 @@ impl crate::observe::Observer for TipStream {
         }
         self.written = view.tips.len();
         f.flush().map_err(|e| e.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tip_log_reads_back_as_written() {
+        let tips: Vec<TipSample> = (0..5)
+            .map(|k| TipSample {
+                t: 0.1 * k as f64 + 1e-13,
+                x_tip: if k == 4 {
+                    f64::NAN
+                } else {
+                    30.0 + 0.77 * k as f64
+                },
+                y_tip: -0.125 * k as f64,
+                v: 0.9,
+                shift: 3 * k,
+                total: 1.0 / 3.0,
+                min_j: 0.87,
+                healed: k,
+                ..Default::default()
+            })
+            .collect();
+        let back = parse_tip_csv(&tip_csv(&tips)).unwrap();
+        assert_eq!(back.len(), tips.len());
+        for (a, b) in tips.iter().zip(&back) {
+            assert_eq!(a.csv_row(), b.csv_row(), "bit for bit, NaN included");
+        }
+        // An older log without the last columns reads with them at zero; a bad number is named.
+        let old = "t,x_tip,y_tip,v\n1,2,3,0.5\n";
+        let o = parse_tip_csv(old).unwrap();
+        assert_eq!((o[0].x_tip, o[0].healed), (2.0, 0));
+        let e = parse_tip_csv("t,x_tip,y_tip,v\n1,x,3,0.5\n").unwrap_err();
+        assert!(e.contains("line 2") && e.contains("x_tip"), "{e}");
+        assert!(parse_tip_csv("t,y_tip,v\n").is_err());
     }
 }

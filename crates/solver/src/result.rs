@@ -39,7 +39,9 @@ pub struct Observables {
     pub outcome: Option<String>,
     /// symmetric or asymmetric, with tip-split only.
     pub split_kind: Option<String>,
-    /// Mean speed over the final window.
+    /// Mean speed over the final window. For a tip-split run this and the oscillation's
+    /// measurements below (v_onset, wavelength, amplitude, periods, onset_distance) are of the
+    /// crack before the split, over the final window of the trace up to it.
     pub v_steady: Option<f64>,
     /// Speed at the onset of oscillations, v_c.
     pub v_onset: Option<f64>,

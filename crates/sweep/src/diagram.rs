@@ -119,9 +119,6 @@ impl PhaseDiagram {
     /// From the store's rows ([`crate::store::Store::rows`]). Panels in the paper's order (SVK, then
     /// NH), then any other material by name.
     pub fn from_rows(campaign: &str, rows: &[QueryRow]) -> PhaseDiagram {
-        let get = |r: &QueryRow, k: &str| r.iter().find(|(c, _)| c == k).map(|(_, v)| v.clone());
-        let num = |r: &QueryRow, k: &str| get(r, k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
-        let text = |r: &QueryRow, k: &str| get(r, k).and_then(|v| v.as_str().map(String::from));
         let mut panels: Vec<Panel> = Vec::new();
         for r in rows {
             let material = text(r, "material").unwrap_or_default();
@@ -154,16 +151,7 @@ impl PhaseDiagram {
                 }),
             }
         }
-        let rank = |m: &str| match m {
-            "saint-venant-kirchhoff" => 0,
-            "neo-hookean" => 1,
-            _ => 2,
-        };
-        panels.sort_by(|a, b| {
-            rank(&a.material)
-                .cmp(&rank(&b.material))
-                .then_with(|| a.material.cmp(&b.material))
-        });
+        panels.sort_by(|a, b| material_order(&a.material, &b.material));
         PhaseDiagram {
             campaign: campaign.into(),
             panels,
@@ -258,6 +246,26 @@ impl Panel {
 /// The value of a JSON row cell, for callers that build rows by hand.
 pub fn cell<'a>(row: &'a QueryRow, key: &str) -> Option<&'a Value> {
     row.iter().find(|(k, _)| k == key).map(|(_, v)| v)
+}
+
+/// A numeric cell; NaN where it is missing or null.
+pub(crate) fn num(row: &QueryRow, key: &str) -> f64 {
+    cell(row, key).and_then(Value::as_f64).unwrap_or(f64::NAN)
+}
+
+/// A text cell; None where it is missing or null.
+pub(crate) fn text(row: &QueryRow, key: &str) -> Option<String> {
+    cell(row, key).and_then(Value::as_str).map(String::from)
+}
+
+/// The paper's order of materials in figures (SVK, then NH), then any other by name.
+pub(crate) fn material_order(a: &str, b: &str) -> std::cmp::Ordering {
+    let rank = |m: &str| match m {
+        "saint-venant-kirchhoff" => 0,
+        "neo-hookean" => 1,
+        _ => 2,
+    };
+    rank(a).cmp(&rank(b)).then_with(|| a.cmp(b))
 }
 
 #[cfg(test)]

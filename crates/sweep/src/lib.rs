@@ -1,7 +1,8 @@
 //! pfrac-sweep: campaigns. A campaign file ([`campaign`]) expands into jobs ([`job`]) whose
 //! identity is a content hash; the [`store`] (SQLite) keeps them, their results and tip series;
-//! the [`runner`] runs them concurrently and survives being killed; [`query`] and [`diagram`]
-//! read the results back; [`slurm`] runs them as Slurm job arrays. No clap, no plotting: those are the CLI's.
+//! the [`runner`] runs them concurrently and survives being killed; [`query`], [`diagram`] and
+//! [`wavelength`] read the results back (the table, Fig. 4, Fig. 2); [`slurm`] runs them as Slurm
+//! job arrays. No clap, no plotting: those are the CLI's.
 
 pub mod campaign;
 pub mod diagram;
@@ -10,9 +11,11 @@ pub mod query;
 pub mod runner;
 pub mod slurm;
 pub mod store;
+pub mod wavelength;
 
 pub use campaign::{Axis, Campaign, CampaignError};
 pub use diagram::{DiagramPoint, Panel, PhaseDiagram, PointClass, Resolution};
 pub use job::{expand, Expansion, Job, JobKey};
 pub use runner::{Event, Runner, RunnerConfig, Split, Summary};
 pub use store::{Counts, JobStatus, Owner, QueryRow, Registration, Store, StoreError};
+pub use wavelength::{LineFit, Series, WavePoint, WavelengthCurves, PAPER_ALPHA};

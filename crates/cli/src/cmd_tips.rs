@@ -1,0 +1,81 @@
+//! `pfrac tips`: one stored job's tip series, as the tip.csv of its run directory and/or as the
+//! trace picture of `pfrac run --snapshots` (v(d), and the crack path y_tip(x_tip)).
+
+use crate::cmd_sweep::{store_error, DEFAULT_DB};
+use crate::BadInput;
+use clap::Args;
+use pfrac_solver::output::parse_tip_csv;
+use pfrac_sweep::diagram::cell;
+use pfrac_sweep::Store;
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// A finished job's tip series from the store: t, x_tip, y_tip, v, shift and the energy budget at
+/// every logged step. With neither --csv nor --png the CSV goes to stdout.
+#[derive(Args)]
+pub struct TipsArgs {
+    /// The job: its key, or a prefix of it that only one job has (`pfrac query` shows 12 characters).
+    job: String,
+    #[arg(long, default_value = DEFAULT_DB)]
+    db: PathBuf,
+    /// Write the series to this file as CSV (`-`: stdout).
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Draw v(d)/c_s and y_tip(x_tip) into this PNG.
+    #[arg(long)]
+    png: Option<PathBuf>,
+}
+
+pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
+    let rt = tokio::runtime::Runtime::new()?;
+    let (key, csv) = rt.block_on(async {
+        let store = Store::open_existing(&a.db).await.map_err(store_error)?;
+        let r = async {
+            let rows = store.rows(None).await.map_err(store_error)?;
+            let keys: Vec<String> = rows
+                .iter()
+                .filter_map(|r| cell(r, "job").and_then(|v| v.as_str()).map(String::from))
+                .filter(|k| k.starts_with(&a.job))
+                .collect();
+            let key = match keys.as_slice() {
+                [k] => k.clone(),
+                [] => {
+                    return Err(BadInput(format!("no job {} in {}", a.job, a.db.display())).into())
+                }
+                _ => {
+                    return Err(BadInput(format!(
+                        "{} jobs start with {}: give more of the key",
+                        keys.len(),
+                        a.job
+                    ))
+                    .into())
+                }
+            };
+            let csv = store.tip_csv(&key).await.map_err(store_error)?;
+            anyhow::Ok((key, csv))
+        }
+        .await;
+        store.close().await;
+        r
+    })?;
+    let Some(csv) = csv else {
+        return Err(BadInput(format!("job {key} has no tip series (not finished?)")).into());
+    };
+    match &a.csv {
+        Some(p) if p.as_os_str() != "-" => std::fs::write(p, &csv)?,
+        Some(_) => std::io::stdout().lock().write_all(csv.as_bytes())?,
+        None if a.png.is_none() => std::io::stdout().lock().write_all(csv.as_bytes())?,
+        None => {}
+    }
+    if let Some(p) = &a.png {
+        let tips = parse_tip_csv(&csv).map_err(|e| anyhow::anyhow!("job {key}: {e}"))?;
+        crate::snapshot::trace_plot(&tips, p).map_err(|e| anyhow::anyhow!(e))?;
+        eprintln!(
+            "{}: the trace of job {key} ({} samples)",
+            p.display(),
+            tips.len()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

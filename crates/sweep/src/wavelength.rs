@@ -1,0 +1,226 @@
+//! The wavelength curves of a campaign as data (Fig. 2 of the paper): per material, the
+//! oscillating runs' λ/ξ and ℓ/ξ against Γ0/μξ, and the line λ/ξ = α + β Γ0/μξ fitted to them.
+//! Drawing them is the CLI's job.
+//!
+//! A run counts when it completed, has a wavelength, and is `oscillatory` or an `asymmetric`
+//! tip-split (whose wavelength is that of the oscillations before the split). Straight runs can
+//! carry a wavelength of swings below the amplitude threshold; they are left out.
+
+use crate::diagram::{material_order, num, text};
+use crate::store::QueryRow;
+
+/// The paper's intercept, λ → αξ as Γ0/μξ → 0: α = 13 ± 1 for NH and SVK (SPEC §8).
+pub const PAPER_ALPHA: (f64, f64) = (13.0, 1.0);
+
+/// One oscillating run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WavePoint {
+    pub job: String,
+    pub gamma0_over_mu_xi: f64,
+    pub w_over_gamma0: f64,
+    /// λ/ξ.
+    pub wavelength: f64,
+    /// ℓ/ξ at r ≥ 0.5 (null when its region was not local to the tip).
+    pub ell_05: Option<f64>,
+    /// Half peak-to-peak of y_tip, ξ.
+    pub amplitude: Option<f64>,
+    /// `oscillatory` or `tip-split`.
+    pub outcome: String,
+    pub h: f64,
+}
+
+/// The least-squares line λ/ξ = α + β Γ0/μξ through a material's points.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LineFit {
+    pub alpha: f64,
+    pub beta: f64,
+    /// Points it was fitted to (at least two distinct Γ0/μξ).
+    pub n: usize,
+}
+
+/// One material's points, in order of Γ0/μξ.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Series {
+    pub material: String,
+    pub points: Vec<WavePoint>,
+    /// None below two distinct values of Γ0/μξ.
+    pub fit: Option<LineFit>,
+}
+
+/// A campaign's wavelength curves, and how many of its jobs were not oscillating.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WavelengthCurves {
+    pub campaign: String,
+    pub series: Vec<Series>,
+    /// Jobs left out (not oscillating, no wavelength, or no result yet).
+    pub left_out: usize,
+}
+
+impl WavelengthCurves {
+    /// From the store's rows ([`crate::store::Store::rows`]), materials in the paper's order.
+    pub fn from_rows(campaign: &str, rows: &[QueryRow]) -> WavelengthCurves {
+        let mut series: Vec<Series> = Vec::new();
+        let mut left_out = 0;
+        for r in rows {
+            let outcome = text(r, "outcome");
+            let counts = text(r, "job_status").as_deref() == Some("completed")
+                && match outcome.as_deref() {
+                    Some("oscillatory") => true,
+                    Some("tip-split") => text(r, "split_kind").as_deref() == Some("asymmetric"),
+                    _ => false,
+                };
+            let wavelength = num(r, "wavelength");
+            if !counts || !wavelength.is_finite() {
+                left_out += 1;
+                continue;
+            }
+            let finite = |v: f64| v.is_finite().then_some(v);
+            let material = text(r, "material").unwrap_or_default();
+            let p = WavePoint {
+                job: text(r, "job").unwrap_or_default(),
+                gamma0_over_mu_xi: num(r, "gamma0_over_mu_xi"),
+                w_over_gamma0: num(r, "w_over_gamma0"),
+                wavelength,
+                ell_05: finite(num(r, "ell_05")),
+                amplitude: finite(num(r, "amplitude")),
+                outcome: outcome.unwrap_or_default(),
+                h: num(r, "h"),
+            };
+            match series.iter_mut().find(|s| s.material == material) {
+                Some(s) => s.points.push(p),
+                None => series.push(Series {
+                    material,
+                    points: vec![p],
+                    fit: None,
+                }),
+            }
+        }
+        for s in &mut series {
+            s.points
+                .sort_by(|a, b| a.gamma0_over_mu_xi.total_cmp(&b.gamma0_over_mu_xi));
+            s.fit = fit_line(&s.points);
+        }
+        series.sort_by(|a, b| material_order(&a.material, &b.material));
+        WavelengthCurves {
+            campaign: campaign.into(),
+            series,
+            left_out,
+        }
+    }
+}
+
+/// Least squares of λ against Γ0/μξ; None unless two distinct Γ0/μξ are present.
+fn fit_line(points: &[WavePoint]) -> Option<LineFit> {
+    if points.len() < 2 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mx = points.iter().map(|p| p.gamma0_over_mu_xi).sum::<f64>() / n;
+    let my = points.iter().map(|p| p.wavelength).sum::<f64>() / n;
+    let sxx: f64 = points
+        .iter()
+        .map(|p| (p.gamma0_over_mu_xi - mx).powi(2))
+        .sum();
+    let sxy: f64 = points
+        .iter()
+        .map(|p| (p.gamma0_over_mu_xi - mx) * (p.wavelength - my))
+        .sum();
+    if sxx <= 1e-12 {
+        return None;
+    }
+    let beta = sxy / sxx;
+    Some(LineFit {
+        alpha: my - beta * mx,
+        beta,
+        n: points.len(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::{json, Value};
+
+    fn row(material: &str, g: f64, outcome: &str, split: Option<&str>, lambda: Value) -> QueryRow {
+        vec![
+            ("job".into(), json!(format!("{material}-{g}-{outcome}"))),
+            ("material".into(), json!(material)),
+            ("job_status".into(), json!("completed")),
+            ("outcome".into(), json!(outcome)),
+            ("split_kind".into(), json!(split)),
+            ("gamma0_over_mu_xi".into(), json!(g)),
+            ("w_over_gamma0".into(), json!(4.0)),
+            ("wavelength".into(), lambda),
+            ("ell_05".into(), json!(g * 30.0)),
+            ("amplitude".into(), json!(1.0)),
+            ("h".into(), json!(0.125)),
+        ]
+    }
+
+    #[test]
+    fn oscillating_runs_only_and_the_line_through_them() {
+        // λ = 13 + 14 Γ0/μξ exactly at three points; a straight run with a λ, a symmetric split
+        // and an oscillatory run without λ are left out.
+        let rows = vec![
+            row(
+                "neo-hookean",
+                0.573,
+                "oscillatory",
+                None,
+                json!(13.0 + 14.0 * 0.573),
+            ),
+            row(
+                "neo-hookean",
+                0.143,
+                "oscillatory",
+                None,
+                json!(13.0 + 14.0 * 0.143),
+            ),
+            row(
+                "neo-hookean",
+                0.287,
+                "tip-split",
+                Some("asymmetric"),
+                json!(13.0 + 14.0 * 0.287),
+            ),
+            row("neo-hookean", 0.2, "straight", None, json!(40.0)),
+            row(
+                "neo-hookean",
+                0.3,
+                "tip-split",
+                Some("symmetric"),
+                json!(99.0),
+            ),
+            row("neo-hookean", 0.4, "oscillatory", None, Value::Null),
+            row(
+                "saint-venant-kirchhoff",
+                0.057,
+                "oscillatory",
+                None,
+                json!(15.0),
+            ),
+        ];
+        let c = WavelengthCurves::from_rows("c", &rows);
+        assert_eq!(c.left_out, 3);
+        assert_eq!(c.series[0].material, "saint-venant-kirchhoff");
+        assert_eq!(c.series[0].fit, None, "one point has no line");
+        let nh = &c.series[1];
+        let g: Vec<f64> = nh.points.iter().map(|p| p.gamma0_over_mu_xi).collect();
+        assert_eq!(g, vec![0.143, 0.287, 0.573]);
+        let f = nh.fit.expect("a line through three points");
+        assert_eq!(f.n, 3);
+        assert!((f.alpha - 13.0).abs() < 1e-9, "{f:?}");
+        assert!((f.beta - 14.0).abs() < 1e-9, "{f:?}");
+    }
+
+    #[test]
+    fn repeated_gamma0_has_no_slope() {
+        let rows = vec![
+            row("neo-hookean", 0.287, "oscillatory", None, json!(16.0)),
+            row("neo-hookean", 0.287, "oscillatory", None, json!(17.0)),
+        ];
+        let c = WavelengthCurves::from_rows("c", &rows);
+        assert_eq!(c.series[0].points.len(), 2);
+        assert_eq!(c.series[0].fit, None);
+    }
+}
