@@ -648,6 +648,82 @@ fn diagram_writes_valid_svg_and_png() {
     assert_eq!(out.status.code(), Some(2));
 }
 
+#[test]
+fn wavelength_and_tips_read_a_real_store() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = two_material_campaign(d);
+    let db = d.join("w.db");
+    let dbs = db.to_str().unwrap();
+    assert!(run(&["sweep", "run", c.to_str().unwrap(), "--db", dbs], d)
+        .status
+        .success());
+    // Frozen φ: nothing oscillates, so the figure is drawn with no points and says so.
+    let png = d.join("w.png");
+    let out = run(
+        &[
+            "wavelength",
+            "--db",
+            dbs,
+            "--campaign",
+            "dia",
+            "--out",
+            png.to_str().unwrap(),
+        ],
+        d,
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let err = text(&out.stderr);
+    assert!(err.contains("0 oscillating runs, 8 jobs left out"), "{err}");
+    let img = image::open(&png).unwrap().to_rgb8();
+    assert_eq!(img.width(), 3 * 460, "three panels");
+    let colours: std::collections::HashSet<[u8; 3]> = img.pixels().map(|p| p.0).collect();
+    assert!(
+        colours.len() > 20,
+        "no axes or text: {} colours",
+        colours.len()
+    );
+    // One job's tip series, by a prefix of its key: the CSV as stored, and its trace picture.
+    let rows: serde_json::Value = serde_json::from_str(&text(
+        &run(&["query", "--db", dbs, "--format", "json"], d).stdout,
+    ))
+    .unwrap();
+    let key = rows[0]["job"].as_str().unwrap().to_string();
+    let (csv, trace) = (d.join("t.csv"), d.join("t.png"));
+    let out = run(
+        &[
+            "tips",
+            &key[..10],
+            "--db",
+            dbs,
+            "--csv",
+            csv.to_str().unwrap(),
+            "--png",
+            trace.to_str().unwrap(),
+        ],
+        d,
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let body = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(
+        body.lines().next(),
+        Some(pfrac_solver::observe::TipSample::CSV_HEADER)
+    );
+    let tips = pfrac_solver::output::parse_tip_csv(&body).unwrap();
+    assert!(tips.len() > 2, "{} samples", tips.len());
+    assert_eq!(
+        pfrac_solver::output::tip_csv(&tips),
+        body,
+        "reads back bit for bit"
+    );
+    assert_eq!(image::open(&trace).unwrap().width(), 900);
+    // Without --csv or --png the CSV goes to stdout; an unknown or ambiguous key is bad input.
+    let out = run(&["tips", &key, "--db", dbs], d);
+    assert_eq!(text(&out.stdout), body);
+    assert_eq!(run(&["tips", "zz", "--db", dbs], d).status.code(), Some(2));
+    assert_eq!(run(&["tips", "", "--db", dbs], d).status.code(), Some(2));
+}
+
 /// The scale figures of the README: expanding, registering and resuming 10,000 jobs, and the
 /// store's cost per job (claim + finish). Timing, not a check: run it on purpose with
 /// `cargo test --release -- --ignored --nocapture campaign_of_10000_jobs`.
