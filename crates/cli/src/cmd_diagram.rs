@@ -4,25 +4,17 @@
 //! extension. The font (DejaVu Sans, crates/cli/assets/, see [`crate::font`]) is compiled in, so no
 //! system fonts are needed.
 
-use crate::cmd_sweep::{campaign_name, read_rows, DEFAULT_DB};
-use crate::figure::{self, padded, DrawResult, Figure};
+use crate::figure::{self, padded, CampaignFigure, DrawResult, Figure};
 use clap::Args;
 use pfrac_sweep::{PhaseDiagram, PointClass};
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Args)]
 pub struct DiagramArgs {
-    #[arg(long, default_value = DEFAULT_DB)]
-    db: PathBuf,
-    /// The campaign (a name or its file).
-    #[arg(long)]
-    campaign: String,
-    /// Output file: .svg or .png.
-    #[arg(long)]
-    out: PathBuf,
+    #[command(flatten)]
+    fig: CampaignFigure,
     /// Ring the points whose class differs between the resolutions (h, dt_factor, box) they were
     /// run at, and list them. Where a point ran at several resolutions the finest is drawn either way.
     #[arg(long)]
@@ -30,16 +22,14 @@ pub struct DiagramArgs {
 }
 
 pub fn main(a: DiagramArgs) -> anyhow::Result<ExitCode> {
-    let name = campaign_name(&a.campaign)?;
-    figure::check_out(&a.out)?;
-    let rows = read_rows(&a.db, Some(&name))?;
+    let (name, rows) = a.fig.rows()?;
     let diagram = PhaseDiagram::from_rows(&name, &rows);
     figure::write(
         &Diagram {
             d: &diagram,
             mark_changes: a.mark_changes,
         },
-        &a.out,
+        &a.fig.out,
     )?;
     if a.mark_changes {
         for panel in &diagram.panels {
@@ -75,7 +65,7 @@ pub fn main(a: DiagramArgs) -> anyhow::Result<ExitCode> {
         .collect();
     eprintln!(
         "{}: {} panels, {} points ({})",
-        a.out.display(),
+        a.fig.out.display(),
         diagram.panels.len(),
         rows.len(),
         counts.join(", ")

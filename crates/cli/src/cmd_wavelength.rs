@@ -3,14 +3,12 @@
 //! (b) ℓ/ξ against Γ0/μξ, (c) λ/ξ against ℓ/ξ. SVK circles, NH squares, TNH diamonds, as in the
 //! paper. Prints every point and each line's α and β.
 
-use crate::cmd_sweep::{campaign_name, read_rows, DEFAULT_DB};
-use crate::figure::{self, DrawResult, Figure};
+use crate::figure::{self, CampaignFigure, DrawResult, Figure};
 use clap::Args;
 use pfrac_sweep::{Series, WavelengthCurves, PAPER_ALPHA};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// The oscillating runs of a campaign (outcome oscillatory, or a tip-split after oscillations),
@@ -19,22 +17,14 @@ use std::process::ExitCode;
 /// counted. A campaign for it: sweeps/paper/fig2a-nh.toml.
 #[derive(Args)]
 pub struct WavelengthArgs {
-    #[arg(long, default_value = DEFAULT_DB)]
-    db: PathBuf,
-    /// The campaign (a name or its file).
-    #[arg(long)]
-    campaign: String,
-    /// Output file: .svg or .png.
-    #[arg(long)]
-    out: PathBuf,
+    #[command(flatten)]
+    fig: CampaignFigure,
 }
 
 pub fn main(a: WavelengthArgs) -> anyhow::Result<ExitCode> {
-    let name = campaign_name(&a.campaign)?;
-    figure::check_out(&a.out)?;
-    let rows = read_rows(&a.db, Some(&name))?;
+    let (name, rows) = a.fig.rows()?;
     let curves = WavelengthCurves::from_rows(&name, &rows);
-    figure::write(&Curves(&curves), &a.out)?;
+    figure::write(&Curves(&curves), &a.fig.out)?;
     let opt = |v: Option<f64>| v.map_or("null".into(), |v| format!("{v:.2}"));
     for s in &curves.series {
         for p in &s.points {
@@ -61,7 +51,7 @@ pub fn main(a: WavelengthArgs) -> anyhow::Result<ExitCode> {
     let n: usize = curves.series.iter().map(|s| s.points.len()).sum();
     eprintln!(
         "{}: {} oscillating runs, {} jobs left out (not oscillating, no λ, or not run)",
-        a.out.display(),
+        a.fig.out.display(),
         n,
         curves.left_out
     );

@@ -1,10 +1,36 @@
-//! What the store's figures (`diagram`, `wavelength`) share: the output file's format by its
-//! extension (.svg or .png), writing a figure to it with the embedded font, and axis ranges.
+//! What the store's figures (`diagram`, `wavelength`) share: their arguments, the output file's
+//! format by its extension (.svg or .png), writing a figure to it with the embedded font, and axis
+//! ranges.
 
+use crate::cmd_sweep::{campaign_name, read_rows, DEFAULT_DB};
 use crate::BadInput;
+use clap::Args;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// The arguments every figure of a stored campaign takes.
+#[derive(Args)]
+pub struct CampaignFigure {
+    #[arg(long, default_value = DEFAULT_DB)]
+    pub db: PathBuf,
+    /// The campaign (a name or its file).
+    #[arg(long)]
+    pub campaign: String,
+    /// Output file: .svg or .png.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+impl CampaignFigure {
+    /// The campaign's name and its rows, after checking the output file's extension.
+    pub fn rows(&self) -> anyhow::Result<(String, Vec<pfrac_sweep::QueryRow>)> {
+        let name = campaign_name(&self.campaign)?;
+        check_out(&self.out)?;
+        let rows = read_rows(&self.db, Some(&name))?;
+        Ok((name, rows))
+    }
+}
 
 pub type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
