@@ -5,7 +5,6 @@ use crate::cmd_sweep::{store_error, DEFAULT_DB};
 use crate::BadInput;
 use clap::Args;
 use pfrac_solver::output::parse_tip_csv;
-use pfrac_sweep::diagram::cell;
 use pfrac_sweep::Store;
 use std::io::Write;
 use std::path::PathBuf;
@@ -32,12 +31,7 @@ pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
     let (key, csv) = rt.block_on(async {
         let store = Store::open_existing(&a.db).await.map_err(store_error)?;
         let r = async {
-            let rows = store.rows(None).await.map_err(store_error)?;
-            let keys: Vec<String> = rows
-                .iter()
-                .filter_map(|r| cell(r, "job").and_then(|v| v.as_str()).map(String::from))
-                .filter(|k| k.starts_with(&a.job))
-                .collect();
+            let keys = store.job_keys_starting(&a.job).await.map_err(store_error)?;
             let key = match keys.as_slice() {
                 [k] => k.clone(),
                 [] => {

@@ -868,6 +868,18 @@ impl Store {
         Ok(out)
     }
 
+    /// The keys of the jobs (of any campaign) whose key starts with `prefix`, sorted.
+    pub async fn job_keys_starting(&self, prefix: &str) -> Result<Vec<String>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT DISTINCT key FROM jobs WHERE substr(key, 1, length(?1)) = ?1 ORDER BY key",
+        )
+        .bind(prefix)
+        .fetch_all(&self.pool)
+        .await
+        .map_err(self.db("jobs"))?;
+        Ok(rows.iter().map(|r| r.get(0)).collect())
+    }
+
     /// The tip log (tip.csv text) of a finished job.
     pub async fn tip_csv(&self, job_key: &str) -> Result<Option<String>, StoreError> {
         let r = sqlx::query(
