@@ -1,4 +1,5 @@
-//! `pfrac sweep run|resume|status` (`submit` and `collect` are in cmd_slurm): register a campaign file in the store, run its jobs with a
+//! `pfrac sweep run|resume|status` (`submit` and `collect` are in cmd_slurm, `reclassify` in
+//! cmd_reclassify): register a campaign file in the store, run its jobs with a
 //! progress bar (on a terminal) or one line per job (otherwise), stop cleanly on Ctrl-C or
 //! SIGTERM, and report counts.
 
@@ -40,6 +41,10 @@ pub enum SweepCmd {
     /// Ingest the result files of finished Slurm tasks into the store (idempotent) and put back
     /// the tasks that ended without one, for the next `submit`.
     Collect(crate::cmd_slurm::CollectArgs),
+    /// Classify the finished jobs again from their stored tip series and recorded splits (after a
+    /// classifier change, or with other --set classify.KEY thresholds) and write what changed; no
+    /// physics is rerun.
+    Reclassify(crate::cmd_reclassify::ReclassifyArgs),
 }
 
 #[derive(Args)]
@@ -81,6 +86,7 @@ pub fn main(cmd: SweepCmd) -> anyhow::Result<ExitCode> {
         SweepCmd::Status(a) => rt.block_on(status(a)),
         SweepCmd::Submit(a) => rt.block_on(crate::cmd_slurm::submit(a)),
         SweepCmd::Collect(a) => rt.block_on(crate::cmd_slurm::collect(a)),
+        SweepCmd::Reclassify(a) => rt.block_on(crate::cmd_reclassify::main(a)),
     }
 }
 

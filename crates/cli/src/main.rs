@@ -5,6 +5,7 @@ mod cmd_bench;
 mod cmd_diagram;
 mod cmd_material;
 mod cmd_query;
+mod cmd_reclassify;
 mod cmd_run;
 mod cmd_slurm;
 mod cmd_study;

@@ -550,30 +550,38 @@ impl Observer for ClassifyObserver {
         Ok(())
     }
     fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), String> {
-        let split = result.observables.split.map(|e| (e.t, e.at));
-        let c = classify(&self.cfg, view.tips, split);
-        let o = &mut result.observables;
-        o.v_steady = c.trace.v_steady;
-        o.v_onset = c.trace.v_onset;
-        o.wavelength = c.trace.wavelength;
-        o.amplitude = c.trace.amplitude;
-        o.periods = c.trace.periods;
-        o.distance = c.trace.distance;
-        o.onset_distance = c.trace.onset_distance;
-        o.classify = Some(self.cfg.clone());
-        match result.status {
-            Status::Completed => {
-                o.outcome = Some(c.outcome.as_str().to_string());
-                o.split_kind = c.split_kind.map(|k| k.as_str().to_string());
-                o.outcome_reason = Some(c.reason);
-            }
-            Status::Diverged | Status::Interrupted => {
-                o.outcome = None;
-                o.split_kind = None;
-                o.outcome_reason = Some(format!("no class: the run {}", result.status.as_str()));
-            }
-        }
+        classify_result(&self.cfg, view.tips, result);
         Ok(())
+    }
+}
+
+/// Writes the trace measurements and the class of `result` from its tip log and the split it
+/// records, with thresholds `cfg` (stored in the result too). What a run does at its end, and
+/// what `pfrac sweep reclassify` does again from a stored result and tip series: the split itself
+/// was found in the φ field during the run and is kept as recorded.
+pub fn classify_result(cfg: &ClassifyConfig, tips: &[TipSample], result: &mut RunResult) {
+    let split = result.observables.split.map(|e| (e.t, e.at));
+    let c = classify(cfg, tips, split);
+    let o = &mut result.observables;
+    o.v_steady = c.trace.v_steady;
+    o.v_onset = c.trace.v_onset;
+    o.wavelength = c.trace.wavelength;
+    o.amplitude = c.trace.amplitude;
+    o.periods = c.trace.periods;
+    o.distance = c.trace.distance;
+    o.onset_distance = c.trace.onset_distance;
+    o.classify = Some(cfg.clone());
+    match result.status {
+        Status::Completed => {
+            o.outcome = Some(c.outcome.as_str().to_string());
+            o.split_kind = c.split_kind.map(|k| k.as_str().to_string());
+            o.outcome_reason = Some(c.reason);
+        }
+        Status::Diverged | Status::Interrupted => {
+            o.outcome = None;
+            o.split_kind = None;
+            o.outcome_reason = Some(format!("no class: the run {}", result.status.as_str()));
+        }
     }
 }
 
@@ -782,8 +790,8 @@ mod tests {
         assert_eq!(c.split_kind, Some(SplitKind::Symmetric), "{}", c.reason);
     }
 
-    #[test]
-    fn split_after_oscillations_is_asymmetric() {
+    /// An asymmetric Y: the crack to x = 30, then branches to (45, 7) and (50, −2).
+    fn y_split() -> Split {
         let (grid, phi) = field(
             &[
                 ((0.0, 0.0), (30.0, 0.0)),
@@ -792,7 +800,12 @@ mod tests {
             ],
             0.6,
         );
-        let s = find_split(&grid, &phi, 0, 5.0).expect("a split");
+        find_split(&grid, &phi, 0, 5.0).expect("a split")
+    }
+
+    #[test]
+    fn split_after_oscillations_is_asymmetric() {
+        let s = y_split();
         let tips = trace(
             300.0,
             1.0,
@@ -809,15 +822,7 @@ mod tests {
         // λ = 25 ξ, A = 2 ξ up to the split at t = 250 (x = 245); after it the tracked tip runs
         // off along a branch at 17° (what the W/Γ0 4.5 run at h = 0.125 did): the whole run's
         // final window would see the branch's turn, not the oscillation.
-        let (grid, phi) = field(
-            &[
-                ((0.0, 0.0), (30.0, 0.0)),
-                ((30.0, 0.0), (45.0, 7.0)),
-                ((30.0, 0.0), (50.0, -2.0)),
-            ],
-            0.6,
-        );
-        let s = find_split(&grid, &phi, 0, 5.0).expect("a split");
+        let s = y_split();
         let xs = 20.0 + 0.9 * 250.0;
         let osc = |x: f64| 2.0 * (2.0 * PI * x / 25.0).sin();
         let tips = trace(

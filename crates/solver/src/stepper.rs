@@ -356,6 +356,21 @@ fn interp(k: &Consts, f: &[V; 4]) -> ([V; 4], [V; 2], [V; 2]) {
     (q, dx, dy)
 }
 
+/// φ at the four Gauss points clamped to [0, 1], g(φ) there, and ∂φ/∂x, ∂φ/∂y as [`interp`]
+/// gives them: what the force loop and the measuring loop both need of a cell that is not intact.
+#[inline(always)]
+fn phase_points(k: &Consts, ph: &[V; 4]) -> ([V; 4], [V; 4], [V; 2], [V; 2]) {
+    let (pv, dx, dy) = interp(k, ph);
+    let pc = [
+        pv[0].clamp01(),
+        pv[1].clamp01(),
+        pv[2].clamp01(),
+        pv[3].clamp01(),
+    ];
+    let gq = [g_l(pc[0]), g_l(pc[1]), g_l(pc[2]), g_l(pc[3])];
+    (pc, gq, dx, dy)
+}
+
 /// The values at the four Gauss points only.
 #[inline(always)]
 fn interp_values(k: &Consts, f: &[V; 4]) -> [V; 4] {
@@ -749,14 +764,7 @@ fn cell_block<M: Material, const FULL: bool>(
             pos = scatter(k, &gd);
         }
     } else {
-        let (pv, dx, dy) = interp(k, &ph);
-        let pc = [
-            pv[0].clamp01(),
-            pv[1].clamp01(),
-            pv[2].clamp01(),
-            pv[3].clamp01(),
-        ];
-        let gq = [g_l(pc[0]), g_l(pc[1]), g_l(pc[2]), g_l(pc[3])];
+        let (pc, gq, dx, dy) = phase_points(k, &ph);
         wg = [w * gq[0], w * gq[1], w * gq[2], w * gq[3]];
         gsum = gq[0] + gq[1] + gq[2] + gq[3];
         mass = scatter(k, &wg);
@@ -884,14 +892,7 @@ fn measure_column<M: Material>(
             wg = [V::splat(w); 4];
             phq = [V::splat(1.0); 4];
         } else {
-            let (pv, dx, dy) = interp(k, &ph);
-            let pc = [
-                pv[0].clamp01(),
-                pv[1].clamp01(),
-                pv[2].clamp01(),
-                pv[3].clamp01(),
-            ];
-            let gq = [g_l(pc[0]), g_l(pc[1]), g_l(pc[2]), g_l(pc[3])];
+            let (pc, gq, dx, dy) = phase_points(k, &ph);
             wg = [w * gq[0], w * gq[1], w * gq[2], w * gq[3]];
             // ½κ|∇φ|² + e_c(1 − g) at each point.
             let kap = p.kappa;

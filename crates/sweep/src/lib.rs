@@ -1,13 +1,15 @@
 //! pfrac-sweep: campaigns. A campaign file ([`campaign`]) expands into jobs ([`job`]) whose
 //! identity is a content hash; the [`store`] (SQLite) keeps them, their results and tip series;
 //! the [`runner`] runs them concurrently and survives being killed; [`query`], [`diagram`] and
-//! [`wavelength`] read the results back (the table, Fig. 4, Fig. 2); [`slurm`] runs them as Slurm
+//! [`wavelength`] read the results back (the table, Fig. 4, Fig. 2); [`reclassify`] classifies
+//! them again from the stored tip series; [`slurm`] runs them as Slurm
 //! job arrays. No clap, no plotting: those are the CLI's.
 
 pub mod campaign;
 pub mod diagram;
 pub mod job;
 pub mod query;
+pub mod reclassify;
 pub mod runner;
 pub mod slurm;
 pub mod store;

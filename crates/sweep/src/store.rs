@@ -893,14 +893,14 @@ impl Store {
     }
 }
 
-enum Col {
+pub(crate) enum Col {
     Text,
     Real,
     Int,
 }
 
 /// The result.json fields that `results` keeps as columns (besides `status` and `result_json`).
-const RESULT_COLUMNS: [(&str, Col); 22] = [
+pub(crate) const RESULT_COLUMNS: [(&str, Col); 22] = [
     ("outcome", Col::Text),
     ("split_kind", Col::Text),
     ("outcome_reason", Col::Text),
@@ -925,6 +925,22 @@ const RESULT_COLUMNS: [(&str, Col); 22] = [
     ("min_j", Col::Real),
 ];
 
+/// Binds the [`RESULT_COLUMNS`] of `v` (a serialised result.json) in order, null where absent.
+pub(crate) fn bind_result_columns<'q>(
+    mut q: sqlx::query::Query<'q, sqlx::Sqlite, sqlx::sqlite::SqliteArguments<'q>>,
+    v: &Value,
+) -> sqlx::query::Query<'q, sqlx::Sqlite, sqlx::sqlite::SqliteArguments<'q>> {
+    for (c, kind) in RESULT_COLUMNS {
+        let x = v.get(c);
+        q = match kind {
+            Col::Text => q.bind(x.and_then(Value::as_str).map(str::to_string)),
+            Col::Real => q.bind(x.and_then(Value::as_f64)),
+            Col::Int => q.bind(x.and_then(Value::as_i64)),
+        };
+    }
+    q
+}
+
 /// The result row and the tip series of a finished job (inside the caller's transaction). Used by
 /// the local runner ([`Store::finish`]) and by `collect` for Slurm tasks, so both store the same.
 pub(crate) async fn insert_result(
@@ -938,29 +954,19 @@ pub(crate) async fn insert_result(
     // Columns are read from result.json as serialised, not from the struct, so fields the solver
     // adds or retypes later cannot break the store: they are in result_json.
     let v = serde_json::to_value(result).expect("a result serialises");
-    let f = |k: &str| v.get(k).and_then(Value::as_f64);
-    let i = |k: &str| v.get(k).and_then(Value::as_i64);
-    let t = |k: &str| v.get(k).and_then(Value::as_str).map(str::to_string);
     let sql = format!(
         "INSERT INTO results (job_id, status, host, threads, result_json, {}, finished_at) \
          VALUES (?, ?, ?, ?, ?, {}, {NOW})",
         RESULT_COLUMNS.map(|(c, _)| c).join(", "),
         RESULT_COLUMNS.map(|_| "?").join(", "),
     );
-    let mut q = sqlx::query(&sql)
+    let q = sqlx::query(&sql)
         .bind(job_id)
         .bind(result.status.as_str())
         .bind(host)
         .bind(threads as i64)
         .bind(v.to_string());
-    for (c, kind) in RESULT_COLUMNS {
-        q = match kind {
-            Col::Text => q.bind(t(c)),
-            Col::Real => q.bind(f(c)),
-            Col::Int => q.bind(i(c)),
-        };
-    }
-    q.execute(&mut **tx).await?;
+    bind_result_columns(q, &v).execute(&mut **tx).await?;
     sqlx::query("INSERT INTO tip_series (job_id, csv) VALUES (?, ?)")
         .bind(job_id)
         .bind(tips_csv)

@@ -1,0 +1,194 @@
+//! The classifier run again over a campaign's stored results, from each finished job's tip series
+//! and the split its run recorded: what keeps a store in step with a changed classifier (or with
+//! other thresholds) without rerunning the physics.
+
+use crate::store::{bind_result_columns, Store, StoreError, RESULT_COLUMNS};
+use pfrac_solver::classify::{classify_result, ClassifyConfig};
+use pfrac_solver::output::parse_tip_csv;
+use pfrac_solver::scene::{parse_set_value, set_key};
+use pfrac_solver::RunResult;
+use serde_json::Value;
+use sqlx::Row;
+
+/// What one job's class and measurements were and are now.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Change {
+    pub job_key: String,
+    /// The job's axis values, as stored (`{"e_c":0.05}`).
+    pub params: Value,
+    pub before: Summary,
+    pub after: Summary,
+}
+
+/// The fields of a result that the classifier decides.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Summary {
+    pub outcome: Option<String>,
+    pub split_kind: Option<String>,
+    pub v_steady: Option<f64>,
+    pub v_onset: Option<f64>,
+    pub wavelength: Option<f64>,
+    pub amplitude: Option<f64>,
+    pub periods: Option<f64>,
+    pub onset_distance: Option<f64>,
+    pub reason: Option<String>,
+}
+
+impl Summary {
+    fn of(r: &RunResult) -> Summary {
+        let o = &r.observables;
+        Summary {
+            outcome: o.outcome.clone(),
+            split_kind: o.split_kind.clone(),
+            v_steady: o.v_steady,
+            v_onset: o.v_onset,
+            wavelength: o.wavelength,
+            amplitude: o.amplitude,
+            periods: o.periods,
+            onset_distance: o.onset_distance,
+            reason: o.outcome_reason.clone(),
+        }
+    }
+}
+
+/// What a reclassification did.
+#[derive(Clone, Debug, Default)]
+pub struct Report {
+    /// Finished jobs looked at.
+    pub examined: usize,
+    /// Those whose class or measurements changed (written unless a dry run).
+    pub changed: Vec<Change>,
+    /// Jobs left as they were because their stored result or tip series did not read back.
+    pub unreadable: Vec<(String, String)>,
+}
+
+/// Why a reclassification was refused before anything was read.
+#[derive(Debug, thiserror::Error)]
+pub enum ReclassifyError {
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("{0}")]
+    BadSet(String),
+}
+
+/// The thresholds `--set classify.KEY=VALUE` overrides, applied to `base`.
+/// `classify.min_branch_length` is refused: it decided which split the run recorded from its φ
+/// field, which the store does not keep.
+pub fn override_config(
+    base: &ClassifyConfig,
+    sets: &[String],
+) -> Result<ClassifyConfig, ReclassifyError> {
+    if sets.is_empty() {
+        return Ok(base.clone());
+    }
+    let bad = |m: String| ReclassifyError::BadSet(m);
+    let mut table = match toml::Value::try_from(base) {
+        Ok(toml::Value::Table(t)) => t,
+        _ => unreachable!("a classify config serialises to a table"),
+    };
+    for s in sets {
+        let (k, v) = s
+            .split_once('=')
+            .ok_or_else(|| bad(format!("--set {s}: expected classify.KEY=VALUE")))?;
+        let key = k.trim().strip_prefix("classify.").ok_or_else(|| {
+            bad(format!(
+                "--set {s}: only the classifier's thresholds (classify.KEY) can change without a rerun"
+            ))
+        })?;
+        if key == "min_branch_length" {
+            return Err(bad(format!(
+                "--set {s}: min_branch_length chose the split the run recorded from its φ field, \
+                 which the store does not keep; rerun the campaign to change it"
+            )));
+        }
+        set_key(&mut table, key, parse_set_value(v.trim())).map_err(|e| bad(e.to_string()))?;
+    }
+    let cfg: ClassifyConfig = toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| bad(format!("--set: {}", e.message())))?;
+    cfg.validate().map_err(|e| bad(e.to_string()))?;
+    Ok(cfg)
+}
+
+/// Classifies every finished job of `campaign` again, each with the thresholds stored in its
+/// result (the defaults where none are) overridden by `sets`, and writes the results whose
+/// class or measurements changed — their columns and result_json, in one transaction — unless
+/// `dry_run`. Jobs still running, pending or failed have no result and are not touched.
+pub async fn reclassify(
+    store: &Store,
+    campaign: &str,
+    sets: &[String],
+    dry_run: bool,
+) -> Result<Report, ReclassifyError> {
+    let c = store.campaign(campaign).await?;
+    override_config(&ClassifyConfig::default(), sets)?;
+    let mut tx = store
+        .pool
+        .begin_with("BEGIN IMMEDIATE")
+        .await
+        .map_err(store.db("reclassify"))?;
+    let rows = sqlx::query(
+        "SELECT j.id, j.key, j.params_json, r.result_json, t.csv FROM jobs j \
+         JOIN results r ON r.job_id = j.id LEFT JOIN tip_series t ON t.job_id = j.id \
+         WHERE j.campaign_id = ? ORDER BY j.ordinal",
+    )
+    .bind(c.id)
+    .fetch_all(&mut *tx)
+    .await
+    .map_err(store.db("reclassify"))?;
+    let mut report = Report::default();
+    for r in rows {
+        let (id, key): (i64, String) = (r.get(0), r.get(1));
+        report.examined += 1;
+        let mut result: RunResult = match serde_json::from_str(&r.get::<String, _>(3)) {
+            Ok(x) => x,
+            Err(e) => {
+                report.unreadable.push((key, format!("result.json: {e}")));
+                continue;
+            }
+        };
+        let tips = match r.get::<Option<String>, _>(4).map(|t| parse_tip_csv(&t)) {
+            Some(Ok(t)) => t,
+            Some(Err(e)) => {
+                report.unreadable.push((key, format!("tip series: {e}")));
+                continue;
+            }
+            None => {
+                report.unreadable.push((key, "no tip series".into()));
+                continue;
+            }
+        };
+        let base = result.observables.classify.clone().unwrap_or_default();
+        let cfg = override_config(&base, sets)?;
+        let before = Summary::of(&result);
+        let cfg_before = result.observables.classify.clone();
+        classify_result(&cfg, &tips, &mut result);
+        let after = Summary::of(&result);
+        if before == after && cfg_before.as_ref() == Some(&cfg) {
+            continue;
+        }
+        if !dry_run {
+            let v = serde_json::to_value(&result).expect("a result serialises");
+            let sql = format!(
+                "UPDATE results SET result_json = ?, {} WHERE job_id = ?",
+                RESULT_COLUMNS.map(|(c, _)| format!("{c} = ?")).join(", ")
+            );
+            let q = sqlx::query(&sql).bind(v.to_string());
+            bind_result_columns(q, &v)
+                .bind(id)
+                .execute(&mut *tx)
+                .await
+                .map_err(store.db("reclassify"))?;
+        }
+        if before != after {
+            report.changed.push(Change {
+                job_key: key,
+                params: serde_json::from_str(&r.get::<String, _>(2)).unwrap_or(Value::Null),
+                before,
+                after,
+            });
+        }
+    }
+    tx.commit().await.map_err(store.db("reclassify"))?;
+    Ok(report)
+}
