@@ -192,3 +192,21 @@ pub async fn reclassify(
     tx.commit().await.map_err(store.db("reclassify"))?;
     Ok(report)
 }
+
+#[cfg(test)]
+mod tests {
+    /// A stored result is compared with the one classified again, field by field, so result_json
+    /// must read back to the same bits. serde_json's default float parser can miss by one ulp
+    /// (a real store's v_steady 0.9320271695256331 read back as …332, and every job looked
+    /// changed); the workspace turns on its `float_roundtrip`.
+    #[test]
+    fn stored_floats_read_back_bit_for_bit() {
+        let mut x = 0.9320271695256331f64;
+        for _ in 0..20_000 {
+            let s = serde_json::to_string(&x).unwrap();
+            let back: f64 = serde_json::from_str(&s).unwrap();
+            assert_eq!(back.to_bits(), x.to_bits(), "{s}");
+            x = x * 1.000_123_7 + 1.3e-7;
+        }
+    }
+}
