@@ -70,6 +70,22 @@ pub fn sql<T: Send + 'static>(
     db: &Path,
     f: impl FnOnce(&mut sqlx::SqliteConnection) -> BoxFuture<'_, T> + Send + 'static,
 ) -> T {
+    connect_and_run(db, true, f)
+}
+
+/// Like [`sql`], writing: for a test that changes a store as another program could.
+pub fn sql_write<T: Send + 'static>(
+    db: &Path,
+    f: impl FnOnce(&mut sqlx::SqliteConnection) -> BoxFuture<'_, T> + Send + 'static,
+) -> T {
+    connect_and_run(db, false, f)
+}
+
+fn connect_and_run<T: Send + 'static>(
+    db: &Path,
+    read_only: bool,
+    f: impl FnOnce(&mut sqlx::SqliteConnection) -> BoxFuture<'_, T> + Send + 'static,
+) -> T {
     let db = db.to_path_buf();
     tokio::runtime::Builder::new_current_thread()
         .enable_all()
@@ -78,7 +94,7 @@ pub fn sql<T: Send + 'static>(
         .block_on(async move {
             let mut c = SqliteConnectOptions::new()
                 .filename(&db)
-                .read_only(true)
+                .read_only(read_only)
                 .busy_timeout(Duration::from_secs(30))
                 .connect()
                 .await

@@ -8,7 +8,7 @@
 //! boxes with φ frozen, so their run time is predictable whatever the solver's crack numerics do;
 //! statuses and counts are pinned, never the solver's numbers.
 
-use crate::common::{pfrac, sql, text};
+use crate::common::{pfrac, sql, sql_write, text};
 use pfrac_sweep::{expand, Campaign, JobKey};
 use sqlx::sqlite::SqliteConnectOptions;
 use sqlx::{ConnectOptions, Row};
@@ -918,28 +918,21 @@ fn run_help_lists_every_scene_key() {
 /// Writes `csv` as the stored tip series of job `key` (the test stands in for a run whose trace
 /// a changed classifier would read differently).
 fn plant_tip_series(db: &Path, key: &str, csv: &str) {
-    let (db, key, csv) = (db.to_path_buf(), key.to_string(), csv.to_string());
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap()
-        .block_on(async move {
-            let mut c = SqliteConnectOptions::new()
-                .filename(&db)
-                .connect()
-                .await
-                .unwrap();
-            let n = sqlx::query(
+    let (key, csv) = (key.to_string(), csv.to_string());
+    let n = sql_write(db, move |c| {
+        Box::pin(async move {
+            sqlx::query(
                 "UPDATE tip_series SET csv = ? WHERE job_id = (SELECT id FROM jobs WHERE key = ?)",
             )
             .bind(csv)
             .bind(key)
-            .execute(&mut c)
+            .execute(c)
             .await
             .unwrap()
-            .rows_affected();
-            assert_eq!(n, 1);
-        });
+            .rows_affected()
+        })
+    });
+    assert_eq!(n, 1);
 }
 
 #[test]

@@ -4,7 +4,8 @@
 use crate::cmd_sweep::{campaign_name, store_error, DEFAULT_DB};
 use crate::BadInput;
 use clap::Args;
-use pfrac_sweep::reclassify::{reclassify, ReclassifyError, Summary};
+use pfrac_solver::Observables;
+use pfrac_sweep::reclassify::{reclassify, ReclassifyError};
 use pfrac_sweep::Store;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -29,7 +30,7 @@ fn num(x: Option<f64>) -> String {
     x.map_or("null".into(), |v| format!("{v:.3}"))
 }
 
-fn outcome(s: &Summary) -> String {
+fn outcome(s: &Observables) -> String {
     match (&s.outcome, &s.split_kind) {
         (Some(o), Some(k)) => format!("{o} ({k})"),
         (Some(o), None) => o.clone(),

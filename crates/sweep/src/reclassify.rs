@@ -6,7 +6,7 @@ use crate::store::{bind_result_columns, Store, StoreError, RESULT_COLUMNS};
 use pfrac_solver::classify::{classify_result, ClassifyConfig};
 use pfrac_solver::output::parse_tip_csv;
 use pfrac_solver::scene::{parse_set_value, set_key};
-use pfrac_solver::RunResult;
+use pfrac_solver::{Observables, RunResult};
 use serde_json::Value;
 use sqlx::Row;
 
@@ -16,38 +16,15 @@ pub struct Change {
     pub job_key: String,
     /// The job's axis values, as stored (`{"e_c":0.05}`).
     pub params: Value,
-    pub before: Summary,
-    pub after: Summary,
+    pub before: Observables,
+    pub after: Observables,
 }
 
-/// The fields of a result that the classifier decides.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Summary {
-    pub outcome: Option<String>,
-    pub split_kind: Option<String>,
-    pub v_steady: Option<f64>,
-    pub v_onset: Option<f64>,
-    pub wavelength: Option<f64>,
-    pub amplitude: Option<f64>,
-    pub periods: Option<f64>,
-    pub onset_distance: Option<f64>,
-    pub reason: Option<String>,
-}
-
-impl Summary {
-    fn of(r: &RunResult) -> Summary {
-        let o = &r.observables;
-        Summary {
-            outcome: o.outcome.clone(),
-            split_kind: o.split_kind.clone(),
-            v_steady: o.v_steady,
-            v_onset: o.v_onset,
-            wavelength: o.wavelength,
-            amplitude: o.amplitude,
-            periods: o.periods,
-            onset_distance: o.onset_distance,
-            reason: o.outcome_reason.clone(),
-        }
+/// The observables but the thresholds: what a change of class or measurement is judged on.
+fn decided(o: &Observables) -> Observables {
+    Observables {
+        classify: None,
+        ..o.clone()
     }
 }
 
@@ -160,11 +137,10 @@ pub async fn reclassify(
         };
         let base = result.observables.classify.clone().unwrap_or_default();
         let cfg = override_config(&base, sets)?;
-        let before = Summary::of(&result);
-        let cfg_before = result.observables.classify.clone();
+        let before = result.observables.clone();
         classify_result(&cfg, &tips, &mut result);
-        let after = Summary::of(&result);
-        if before == after && cfg_before.as_ref() == Some(&cfg) {
+        let after = result.observables.clone();
+        if before == after {
             continue;
         }
         if !dry_run {
@@ -180,7 +156,7 @@ pub async fn reclassify(
                 .await
                 .map_err(store.db("reclassify"))?;
         }
-        if before != after {
+        if decided(&before) != decided(&after) {
             report.changed.push(Change {
                 job_key: key,
                 params: serde_json::from_str(&r.get::<String, _>(2)).unwrap_or(Value::Null),
