@@ -14,6 +14,7 @@ use std::process::ExitCode;
 pub struct ReclassifyArgs {
     /// A campaign name or campaign file.
     campaign: String,
+    /// The store (SQLite); it must exist.
     #[arg(long, default_value = DEFAULT_DB)]
     db: PathBuf,
     /// Another threshold for every job: --set classify.amp_threshold=0.3 (repeatable; the keys of
