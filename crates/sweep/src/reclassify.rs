@@ -113,6 +113,10 @@ pub async fn reclassify(
     .fetch_all(&mut *tx)
     .await
     .map_err(store.db("reclassify"))?;
+    let update = format!(
+        "UPDATE results SET result_json = ?, {} WHERE job_id = ?",
+        RESULT_COLUMNS.map(|(c, _)| format!("{c} = ?")).join(", ")
+    );
     let mut report = Report::default();
     for r in rows {
         let (id, key): (i64, String) = (r.get(0), r.get(1));
@@ -145,11 +149,7 @@ pub async fn reclassify(
         }
         if !dry_run {
             let v = serde_json::to_value(&result).expect("a result serialises");
-            let sql = format!(
-                "UPDATE results SET result_json = ?, {} WHERE job_id = ?",
-                RESULT_COLUMNS.map(|(c, _)| format!("{c} = ?")).join(", ")
-            );
-            let q = sqlx::query(&sql).bind(v.to_string());
+            let q = sqlx::query(&update).bind(v.to_string());
             bind_result_columns(q, &v)
                 .bind(id)
                 .execute(&mut *tx)
