@@ -30,6 +30,39 @@ fn fd_gradient(e: impl Fn(Mat2) -> f64, h: Mat2) -> Mat2 {
     Mat2::new(comp(0), comp(1), comp(2), comp(3))
 }
 
+/// The largest |eigenvalue| of the symmetrised tangent ∂P/∂H (central differences of P; power
+/// iteration on its square).
+fn largest_tangent_eigenvalue<M: Material>(m: &M, h: Mat2) -> f64 {
+    let comps = |x: Mat2| [x.xx, x.xy, x.yx, x.yy];
+    let mut c = [[0.0; 4]; 4];
+    let e = 1e-6;
+    for k in 0..4 {
+        let mut u = [0.0; 4];
+        u[k] = e;
+        let dh = Mat2::new(u[0], u[1], u[2], u[3]);
+        let (pa, pb) = (comps(m.stress(h + dh)), comps(m.stress(h - dh)));
+        for r in 0..4 {
+            c[r][k] = (pa[r] - pb[r]) / (2.0 * e);
+        }
+    }
+    let sym = |r: usize, k: usize| 0.5 * (c[r][k] + c[k][r]);
+    let mut x = [1.0, 0.31, -0.23, 0.67];
+    let mut lam2 = 0.0;
+    for _ in 0..400 {
+        let mut y = [0.0; 4];
+        for r in 0..4 {
+            for k in 0..4 {
+                for l in 0..4 {
+                    y[r] += sym(r, l) * sym(l, k) * x[k];
+                }
+            }
+        }
+        lam2 = y.iter().map(|z| z * z).sum::<f64>().sqrt();
+        x = y.map(|z| z / lam2);
+    }
+    lam2.sqrt()
+}
+
 fn assert_stress_is_gradient<M: Material>(m: M, h: Mat2) {
     let fd = fd_gradient(|x| m.energy(x), h);
     let p = m.stress(h);
@@ -54,6 +87,28 @@ proptest! {
             prop_assert_eq!(TruncatedNeoHookean.stress(h), TruncatedNeoHookean.stress_raw(h));
         } else {
             prop_assert_eq!(TruncatedNeoHookean.stress(h), linear_stress(h));
+        }
+    }
+
+    #[test]
+    fn neo_hookean_tangent_stays_bounded_however_far_a_cell_inverts(
+        (a, b, c, d) in (-40.0..40.0f64, -40.0..40.0f64, -40.0..40.0f64, -40.0..40.0f64)
+    ) {
+        // Broken cells of a wide-open crack reach J ≈ −2000 (docs/validation.md, the e_c 0.2
+        // blow-up). Below j_ext the J⁻² term is continued by its tangent line, so the tangent
+        // ∂P/∂F stays bounded by 1 + ½|f′(j_ext)| = 9 and the step's stiffening estimate
+        // (which sizes Δt and the mass scaling) bounds it everywhere; the stress is still the
+        // energy's gradient there.
+        let m = NeoHookean::default();
+        let h = Mat2::new(a, b, c, d);
+        let j = (h + Mat2::IDENTITY).det();
+        prop_assume!((j - m.j_ext).abs() > 1e-3);
+        let fd = fd_gradient(|x| m.energy(x), h);
+        prop_assert!((fd - m.stress(h)).norm() < 1e-5 * (1.0 + m.stress(h).norm()));
+        let lam = largest_tangent_eigenvalue(&m, h);
+        prop_assert!(lam <= 8.0 * m.stiffening(h) * (1.0 + 1e-6) + 1e-6, "|C| {lam} at J = {j}, estimate 8·{}", m.stiffening(h));
+        if j < m.j_ext {
+            prop_assert!(lam <= 9.0 + 1e-6, "|C| {lam} at J = {j}");
         }
     }
 

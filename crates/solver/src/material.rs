@@ -208,10 +208,14 @@ impl Material for Linear {
 
 /// `neo-hookean`: e = ½μ[tr(FᵀF) + J⁻² − 3], P = μ(F − J⁻² F⁻ᵀ) (paper, after Knowles).
 ///
-/// Below J = `j_ext` the J⁻² term is continued by its second-order Taylor polynomial, a C² safety net
-/// that keeps a collapsing broken cell finite instead of exploding (SPEC §9). In intact material J
-/// stays near 1 and the extension is never reached; the stepper reports J ≤ 0 as a failure where
-/// the material carries stiffness.
+/// Below J = `j_ext` the J⁻² term is continued by its tangent line, a C¹ safety net that keeps a
+/// collapsing broken cell finite instead of exploding (SPEC §9). The line keeps the law's tangent
+/// bounded however far a cell is inverted (|∂P/∂F| ≤ 1 + ½|f′(j_ext)| = 9): the quadratic (C²)
+/// continuation used before session 9 grew it as 48|F|², so the inverted broken cells of a wide
+/// crack (J ≈ −100 … −2000) were as stiff as intact ones at g ≈ 10⁻⁴ and flung their floor-mass
+/// nodes (the e_c 0.2 blow-up, docs/validation.md). In intact material J stays near 1 and the
+/// extension is never reached; the stepper reports J ≤ 0 as a failure where the material carries
+/// stiffness.
 #[derive(Clone, Copy, Debug)]
 pub struct NeoHookean {
     pub j_ext: f64,
@@ -224,7 +228,7 @@ impl Default for NeoHookean {
 }
 
 impl NeoHookean {
-    /// f(J) = J⁻² and f′(J), continued below `j_ext` by a quadratic.
+    /// f(J) = J⁻² and f′(J), continued below `j_ext` by its tangent line.
     #[inline]
     fn inv_j2(&self, j: f64) -> (f64, f64) {
         if j >= self.j_ext {
@@ -234,10 +238,8 @@ impl NeoHookean {
         } else {
             let j0 = self.j_ext;
             let r0 = 1.0 / (j0 * j0);
-            let d = j - j0;
             let f1 = -2.0 * r0 / j0;
-            let f2 = 6.0 * r0 / (j0 * j0);
-            (r0 + f1 * d + 0.5 * f2 * d * d, f1 + f2 * d)
+            (r0 + f1 * (j - j0), f1)
         }
     }
     /// [`NeoHookean::inv_j2`] on lanes: both branches, then a select.
@@ -248,10 +250,8 @@ impl NeoHookean {
         let above = (r, -2.0 * r * ij);
         let j0 = self.j_ext;
         let r0 = 1.0 / (j0 * j0);
-        let d = j - j0;
         let f1 = -2.0 * r0 / j0;
-        let f2 = 6.0 * r0 / (j0 * j0);
-        let below = (r0 + f1 * d + 0.5 * f2 * d * d, f1 + f2 * d);
+        let below = (r0 + f1 * (j - j0), V::splat(f1));
         let m = j.ge(V::splat(j0));
         (m.select(above.0, below.0), m.select(above.1, below.1))
     }
@@ -277,14 +277,16 @@ impl Material for NeoHookean {
         (e, f + f.cofactor() * (0.5 * dfj))
     }
     /// Hessian of ½|F|² + ½f(J) is bounded by 1 + ½f″(J)|F|² + ½|f′(J)| (∂²J/∂F² has
-    /// eigenvalues ±1); at F = I this is 8.
+    /// eigenvalues ±1); at F = I this is 8. On the tangent line below `j_ext`, f″ = 0 and
+    /// f′ = f′(j_ext).
     #[inline]
     fn stiffening(&self, h: Mat2) -> f64 {
         let f = h + Mat2::IDENTITY;
-        let j = f.det().max(self.j_ext);
-        let ij = 1.0 / j;
+        let j = f.det();
+        let ij = 1.0 / j.max(self.j_ext);
         let r = ij * ij;
-        (1.0 + 3.0 * r * r * f.ddot(f) + r * ij) / 8.0
+        let curv = if j >= self.j_ext { 3.0 * r * r } else { 0.0 };
+        (1.0 + curv * f.ddot(f) + r * ij) / 8.0
     }
     #[inline(always)]
     fn energy_stress_lanes(&self, h: M2) -> (V, M2) {
@@ -297,10 +299,11 @@ impl Material for NeoHookean {
     #[inline(always)]
     fn stiffening_lanes(&self, h: M2) -> V {
         let f = h.plus_identity();
-        let j = f.det().map(|x| x.max(self.j_ext));
-        let ij = 1.0 / j;
+        let j = f.det();
+        let ij = 1.0 / j.map(|x| x.max(self.j_ext));
         let r = ij * ij;
-        (1.0 + 3.0 * r * r * f.ddot(f) + r * ij) / 8.0
+        let curv = j.ge(V::splat(self.j_ext)).select(3.0 * r * r, V::ZERO);
+        (1.0 + curv * f.ddot(f) + r * ij) / 8.0
     }
 }
 
