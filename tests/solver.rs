@@ -505,34 +505,41 @@ fn crack_face_nodes_get_quadrature_lumped_mass_and_the_open_seed_is_stable() {
     assert!(out.result.min_j > 0.5);
 }
 
+/// The smallest det F over all cells, broken ones included, that the run's tip log saw.
+fn least_j_of_any_cell(out: &pfrac_solver::RunOutput) -> f64 {
+    out.tips.iter().map(|t| t.min_j).fold(f64::INFINITY, f64::min)
+}
+
 #[test]
-fn broken_band_needs_a_regularisation_and_stays_stable_with_either() {
-    // With a bare mass floor (1e-4) and no drag the broken band's centre nodes run away and a
-    // cell collapses within a few time units (SPEC §9, item 3). SPEC §9's drag (γ = 20) cures it,
-    // and so does the default: a 5% mass floor without drag.
-    let bare = run(
-        &small_scene(&["t_end=20", "g_floor=1e-4", "drag_gamma=0"]),
-        RunOptions::default(),
-        vec![],
-    )
-    .unwrap();
-    let drag = run(
-        &small_scene(&["t_end=20", "g_floor=1e-4", "drag_gamma=20"]),
-        RunOptions::default(),
-        vec![],
-    )
-    .unwrap();
-    let floor = run(&small_scene(&["t_end=20"]), RunOptions::default(), vec![]).unwrap();
-    assert_eq!(bare.result.status, Status::Diverged);
-    assert!(bare.result.reason.is_some());
-    for (name, o) in [("drag", &drag), ("5% mass floor", &floor)] {
+fn inverted_broken_cells_stay_stable_with_any_regularisation_of_the_band() {
+    // The broken band's cells invert (det F < 0) as the crack opens. Until session 9 NH's J⁻²
+    // was continued below j_ext by a quadratic, whose tangent grew as 48|F|²: a bare mass floor
+    // (1e-4, no drag) let a light node run away and crush a cell within a few time units here,
+    // which is why SPEC §9 added the drag and we the 5% floor. On the tangent line the law stays
+    // as stiff as intact material at most (material.rs), and every choice runs through.
+    let go = |extra: &[&str]| {
+        let mut sets = vec!["t_end=20"];
+        sets.extend_from_slice(extra);
+        run(&small_scene(&sets), RunOptions::default(), vec![]).unwrap()
+    };
+    let bare = go(&["g_floor=1e-4", "drag_gamma=0"]);
+    let drag = go(&["g_floor=1e-4", "drag_gamma=20"]);
+    let floor = go(&[]);
+    for (name, o) in [("bare floor", &bare), ("drag", &drag), ("5% mass floor", &floor)] {
         assert_eq!(
             o.result.status,
             Status::Completed,
             "{name}: {:?}",
             o.result.reason
         );
+        assert!(o.result.min_j > 0.5, "{name}: intact min J {}", o.result.min_j);
     }
+    // The bare floor is the case that diverged: its broken cells do invert (the drag keeps them
+    // from it), so the continuation is what is exercised.
+    assert!(
+        least_j_of_any_cell(&bare) < 0.0,
+        "no broken cell inverted under the bare floor: the extension was not exercised"
+    );
     assert_eq!(
         floor.result.observables.energy.as_ref().map(|e| e.drag),
         Some(0.0),
@@ -541,10 +548,10 @@ fn broken_band_needs_a_regularisation_and_stays_stable_with_either() {
 }
 
 #[test]
-fn fine_grid_broken_band_is_stable_with_the_mass_floor() {
-    // At h = 0.125 the drag cure of SPEC §9 fails: at t ≈ 34 a light node at the tip (m/A ≈ 0.03,
-    // above most of the drag's ramp) is flung at > 10 c_s and crushes a cell. The 5% mass floor
-    // runs through the same event.
+fn fine_grid_broken_band_is_stable_with_the_drag_and_the_mass_floor() {
+    // At h = 0.125, with the quadratic continuation of J⁻², SPEC §9's drag cure failed at t ≈ 34
+    // (a light tip node, m/A ≈ 0.03, flung at > 10 c_s crushed a cell) while the 5% mass floor
+    // ran through. With the tangent-line continuation both hold.
     let sets = ["h=0.125", "t_end=40"];
     let drag = run(
         &small_scene(&[sets[0], sets[1], "g_floor=1e-4", "drag_gamma=20"]),
@@ -553,19 +560,15 @@ fn fine_grid_broken_band_is_stable_with_the_mass_floor() {
     )
     .unwrap();
     let floor = run(&small_scene(&sets), RunOptions::default(), vec![]).unwrap();
-    assert_eq!(
-        drag.result.status,
-        Status::Diverged,
-        "the drag cure held at h = 0.125 (t = {})",
-        drag.result.t_final
-    );
-    assert_eq!(
-        floor.result.status,
-        Status::Completed,
-        "{:?}",
-        floor.result.reason
-    );
-    assert!(floor.result.min_j > 0.3, "min J = {}", floor.result.min_j);
+    for (name, o) in [("drag", &drag), ("5% mass floor", &floor)] {
+        assert_eq!(
+            o.result.status,
+            Status::Completed,
+            "{name}: {:?}",
+            o.result.reason
+        );
+        assert!(o.result.min_j > 0.3, "{name}: min J = {}", o.result.min_j);
+    }
 }
 
 #[test]

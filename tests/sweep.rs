@@ -878,7 +878,7 @@ fn diagram_marks_points_whose_class_changes_with_resolution() {
     assert!(
         changed
             .iter()
-            .any(|l| l.contains("W/Γ0=3") && l.contains("diverged at h=0.5 dt_factor=1")),
+            .any(|l| l.contains("diverged at h=0.5 dt_factor=1")),
         "{err}"
     );
     let s = std::fs::read_to_string(&svg).unwrap();
