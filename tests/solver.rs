@@ -507,7 +507,10 @@ fn crack_face_nodes_get_quadrature_lumped_mass_and_the_open_seed_is_stable() {
 
 /// The smallest det F over all cells, broken ones included, that the run's tip log saw.
 fn least_j_of_any_cell(out: &pfrac_solver::RunOutput) -> f64 {
-    out.tips.iter().map(|t| t.min_j).fold(f64::INFINITY, f64::min)
+    out.tips
+        .iter()
+        .map(|t| t.min_j)
+        .fold(f64::INFINITY, f64::min)
 }
 
 #[test]
@@ -525,14 +528,22 @@ fn inverted_broken_cells_stay_stable_with_any_regularisation_of_the_band() {
     let bare = go(&["g_floor=1e-4", "drag_gamma=0"]);
     let drag = go(&["g_floor=1e-4", "drag_gamma=20"]);
     let floor = go(&[]);
-    for (name, o) in [("bare floor", &bare), ("drag", &drag), ("5% mass floor", &floor)] {
+    for (name, o) in [
+        ("bare floor", &bare),
+        ("drag", &drag),
+        ("5% mass floor", &floor),
+    ] {
         assert_eq!(
             o.result.status,
             Status::Completed,
             "{name}: {:?}",
             o.result.reason
         );
-        assert!(o.result.min_j > 0.5, "{name}: intact min J {}", o.result.min_j);
+        assert!(
+            o.result.min_j > 0.5,
+            "{name}: intact min J {}",
+            o.result.min_j
+        );
     }
     // The bare floor is the case that diverged: its broken cells do invert (the drag keeps them
     // from it), so the continuation is what is exercised.
