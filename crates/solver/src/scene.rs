@@ -89,8 +89,9 @@ pub struct Scene {
     pub irreversible_below: f64,
     /// Floor of the lumped mass per area, m_a ≥ g_floor·A_a: the g → 0 regularisation. At the
     /// default 0.05 broken material keeps 5% of its inertia (and none of its stiffness), which
-    /// alone keeps the broken band stable down to h = 0.0875 (docs/convergence.md); the drag is
-    /// then off, since no node is lighter than drag_g_thr.
+    /// alone kept the broken band stable down to h = 0.0875 (docs/convergence.md); the drag is
+    /// then off, since no node is lighter than drag_g_thr. Since NH's J⁻² is continued by its
+    /// tangent line (session 9) a floor of 1e-4 without drag is stable too (docs/validation.md).
     pub g_floor: f64,
     /// Drag rate γ (c_s/ξ) on nearly massless nodes: force −γ r m v, r = max(0, 1 − (m/A)/g_thr)².
     /// Off by default (0); SPEC §9's cure was γ = 20 with g_floor = 1e-4.
