@@ -94,8 +94,8 @@ proptest! {
     fn neo_hookean_tangent_stays_bounded_however_far_a_cell_inverts(
         (a, b, c, d) in (-40.0..40.0f64, -40.0..40.0f64, -40.0..40.0f64, -40.0..40.0f64)
     ) {
-        // Broken cells of a wide-open crack reach J ≈ −2000 (docs/validation.md, the e_c 0.2
-        // blow-up). Below j_ext the J⁻² term is continued by its tangent line, so the tangent
+        // Broken cells of a wide-open crack invert far (the e_c 0.2 run's tip log: det F down
+        // to −16000; docs/validation.md). Below j_ext the J⁻² term is continued by its tangent line, so the tangent
         // ∂P/∂F stays bounded by 1 + ½|f′(j_ext)| = 9 and the step's stiffening estimate
         // (which sizes Δt and the mass scaling) bounds it everywhere; the stress is still the
         // energy's gradient there.

@@ -211,9 +211,9 @@ impl Material for Linear {
 /// Below J = `j_ext` the J⁻² term is continued by its tangent line, a C¹ safety net that keeps a
 /// collapsing broken cell finite instead of exploding (SPEC §9). The line keeps the law's tangent
 /// bounded however far a cell is inverted (|∂P/∂F| ≤ 1 + ½|f′(j_ext)| = 9): the quadratic (C²)
-/// continuation used before session 9 grew it as 48|F|², so the inverted broken cells of a wide
-/// crack (J ≈ −100 … −2000) were as stiff as intact ones at g ≈ 10⁻⁴ and flung their floor-mass
-/// nodes (the e_c 0.2 blow-up, docs/validation.md). In intact material J stays near 1 and the
+/// continuation used before session 9 grew it as 48|F|² + 48|J|, so inverted broken cells
+/// (J ≈ −2 … −15, tangents 150–450× intact) were as stiff as intact ones at g ≈ 0.001–0.01 and
+/// flung their floor-mass nodes (the e_c 0.2 blow-up, docs/validation.md). In intact material J stays near 1 and the
 /// extension is never reached; the stepper reports J ≤ 0 as a failure where the material carries
 /// stiffness.
 #[derive(Clone, Copy, Debug)]
