@@ -95,10 +95,10 @@ proptest! {
         (a, b, c, d) in (-40.0..40.0f64, -40.0..40.0f64, -40.0..40.0f64, -40.0..40.0f64)
     ) {
         // Broken cells of a wide-open crack invert far (the e_c 0.2 run's tip log: det F down
-        // to −16000; docs/validation.md). Below j_ext the J⁻² term is continued by its tangent line, so the tangent
-        // ∂P/∂F stays bounded by 1 + ½|f′(j_ext)| = 9 and the step's stiffening estimate
-        // (which sizes Δt and the mass scaling) bounds it everywhere; the stress is still the
-        // energy's gradient there.
+        // to −16000; docs/validation.md). Below j_ext the J⁻² term is continued by its tangent
+        // line, so the tangent ∂P/∂F stays bounded by 1 + ½|f′(j_ext)| = 9 and the step's
+        // stiffening estimate (which sizes Δt and the mass scaling) bounds it everywhere; the
+        // stress is still the energy's gradient there.
         let m = NeoHookean::default();
         let h = Mat2::new(a, b, c, d);
         let j = (h + Mat2::IDENTITY).det();
@@ -475,6 +475,21 @@ fn crack_does_not_advance_below_threshold_and_runs_above() {
 
 // ---- The failure modes of SPEC §9, each with the mechanism that handles it. ----
 
+/// Asserts that the run `name` completed with intact material's least det F above `min_j`.
+fn assert_ran_through(name: &str, o: &pfrac_solver::RunOutput, min_j: f64) {
+    assert_eq!(
+        o.result.status,
+        Status::Completed,
+        "{name}: {:?}",
+        o.result.reason
+    );
+    assert!(
+        o.result.min_j > min_j,
+        "{name}: intact min J {}",
+        o.result.min_j
+    );
+}
+
 #[test]
 fn crack_face_nodes_get_quadrature_lumped_mass_and_the_open_seed_is_stable() {
     // The seed's centre nodes have φ = 0, so a nodal lumping g(φ_a)A_a gives them no mass at all;
@@ -488,12 +503,7 @@ fn crack_face_nodes_get_quadrature_lumped_mass_and_the_open_seed_is_stable() {
         "drag_gamma=20",
     ]);
     let out = run(&scene, RunOptions::default(), vec![]).unwrap();
-    assert_eq!(
-        out.result.status,
-        Status::Completed,
-        "{:?}",
-        out.result.reason
-    );
+    assert_ran_through("open seed", &out, 0.5);
     let g = out.state.grid;
     let centre = g.idx(10, (g.ny - 1) / 2);
     assert_eq!(out.state.f.phi[centre], 0.0);
@@ -502,7 +512,6 @@ fn crack_face_nodes_get_quadrature_lumped_mass_and_the_open_seed_is_stable() {
         "{}",
         out.state.f.mass[centre]
     );
-    assert!(out.result.min_j > 0.5);
 }
 
 /// The smallest det F over all cells, broken ones included, that the run's tip log saw.
@@ -533,17 +542,7 @@ fn inverted_broken_cells_stay_stable_with_any_regularisation_of_the_band() {
         ("drag", &drag),
         ("5% mass floor", &floor),
     ] {
-        assert_eq!(
-            o.result.status,
-            Status::Completed,
-            "{name}: {:?}",
-            o.result.reason
-        );
-        assert!(
-            o.result.min_j > 0.5,
-            "{name}: intact min J {}",
-            o.result.min_j
-        );
+        assert_ran_through(name, o, 0.5);
     }
     // The bare floor is the case that diverged: its broken cells do invert (the drag keeps them
     // from it), so the continuation is what is exercised.
@@ -572,13 +571,7 @@ fn fine_grid_broken_band_is_stable_with_the_drag_and_the_mass_floor() {
     .unwrap();
     let floor = run(&small_scene(&sets), RunOptions::default(), vec![]).unwrap();
     for (name, o) in [("drag", &drag), ("5% mass floor", &floor)] {
-        assert_eq!(
-            o.result.status,
-            Status::Completed,
-            "{name}: {:?}",
-            o.result.reason
-        );
-        assert!(o.result.min_j > 0.3, "{name}: min J = {}", o.result.min_j);
+        assert_ran_through(name, o, 0.3);
     }
 }
 

@@ -213,9 +213,9 @@ impl Material for Linear {
 /// bounded however far a cell is inverted (|∂P/∂F| ≤ 1 + ½|f′(j_ext)| = 9): the quadratic (C²)
 /// continuation used before session 9 grew it as 48|F|² + 48|J|, so inverted broken cells
 /// (J ≈ −2 … −15, tangents 150–450× intact) were as stiff as intact ones at g ≈ 0.001–0.01 and
-/// flung their floor-mass nodes (the e_c 0.2 blow-up, docs/validation.md). In intact material J stays near 1 and the
-/// extension is never reached; the stepper reports J ≤ 0 as a failure where the material carries
-/// stiffness.
+/// flung their floor-mass nodes (the e_c 0.2 blow-up, docs/validation.md). In intact material J
+/// stays near 1 and the extension is never reached; the stepper reports J ≤ 0 as a failure where
+/// the material carries stiffness.
 #[derive(Clone, Copy, Debug)]
 pub struct NeoHookean {
     pub j_ext: f64,

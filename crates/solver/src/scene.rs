@@ -91,7 +91,8 @@ pub struct Scene {
     /// default 0.05 broken material keeps 5% of its inertia (and none of its stiffness), which
     /// alone kept the broken band stable down to h = 0.0875 (docs/convergence.md); the drag is
     /// then off, since no node is lighter than drag_g_thr. Since NH's J⁻² is continued by its
-    /// tangent line (session 9) a floor of 1e-4 without drag was stable too in every case tried (docs/validation.md).
+    /// tangent line (session 9) a floor of 1e-4 without drag was stable too in every case tried
+    /// (docs/validation.md).
     pub g_floor: f64,
     /// Drag rate γ (c_s/ξ) on nearly massless nodes: force −γ r m v, r = max(0, 1 − (m/A)/g_thr)².
     /// Off by default (0); SPEC §9's cure was γ = 20 with g_floor = 1e-4.
