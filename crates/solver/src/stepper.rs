@@ -357,9 +357,12 @@ fn interp(k: &Consts, f: &[V; 4]) -> ([V; 4], [V; 2], [V; 2]) {
 }
 
 /// φ at the four Gauss points clamped to [0, 1], g(φ) there, and ∂φ/∂x, ∂φ/∂y as [`interp`]
-/// gives them: what the force loop and the measuring loop both need of a cell that is not intact.
+/// gives them: what the forces and the measurements both need of a cell that is not intact.
+type PhasePoints = ([V; 4], [V; 4], [V; 2], [V; 2]);
+
+/// [`PhasePoints`] from the corner values of φ.
 #[inline(always)]
-fn phase_points(k: &Consts, ph: &[V; 4]) -> ([V; 4], [V; 4], [V; 2], [V; 2]) {
+fn phase_points(k: &Consts, ph: &[V; 4]) -> PhasePoints {
     let (pv, dx, dy) = interp(k, ph);
     let pc = [
         pv[0].clamp01(),
@@ -648,7 +651,8 @@ fn points<M: Material>(
 }
 
 /// Everything one cell column c (between node columns c and c+1) gives its corners, 8 cell rows
-/// at a time, and its D_q where `dst` asks for them (the measurements: [`measure_column`]).
+/// at a time, and its D_q where `dst` asks for them. With `meas` (the measuring steps), the
+/// column's measurements go into it as well ([`measure_block`]).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn cell_column<M: Material>(
@@ -663,6 +667,7 @@ fn cell_column<M: Material>(
     quiet: &Quiet,
     mut dst: Option<(&mut [f64], (usize, usize))>,
     stiffest: &mut V,
+    mut meas: Option<(&mut CellAcc, &mut StepStats)>,
 ) {
     let cols = CellCol {
         mat,
@@ -678,11 +683,58 @@ fn cell_column<M: Material>(
     let ncell = ny - 1;
     let mut r = 0;
     while r + LANES <= ncell {
-        cell_block::<M, true>(&cols, r, out, &mut dst, stiffest);
+        cell_block::<M, true>(&cols, r, out, &mut dst, stiffest, &mut meas);
         r += LANES;
     }
     if r < ncell {
-        cell_block::<M, false>(&cols, r, out, &mut dst, stiffest);
+        cell_block::<M, false>(&cols, r, out, &mut dst, stiffest, &mut meas);
+    }
+}
+
+/// [`cell_column`] compiled for one instruction set and kept out of line: the main pass calls it
+/// once per column of ny − 1 cells instead of carrying its own copies of the kernel (with them
+/// inlined, LLVM's time on the crate grew faster than the code). Each ISA's module implements
+/// it under its `target_feature` list ([`isa_module`]); [`Plain`] is the baseline's.
+trait Columns {
+    /// # Safety
+    /// The CPU has the implementation's instruction set.
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn cell_column<M: Material>(
+        mat: &M,
+        k: &Consts,
+        f: &Fields,
+        ny: usize,
+        c: usize,
+        v2l: &[f64],
+        v2r: &[f64],
+        out: &mut Corners,
+        quiet: &Quiet,
+        dst: Option<(&mut [f64], (usize, usize))>,
+        stiffest: &mut V,
+        meas: Option<(&mut CellAcc, &mut StepStats)>,
+    );
+}
+
+/// The baseline's [`Columns`].
+struct Plain;
+
+impl Columns for Plain {
+    #[inline(never)]
+    unsafe fn cell_column<M: Material>(
+        mat: &M,
+        k: &Consts,
+        f: &Fields,
+        ny: usize,
+        c: usize,
+        v2l: &[f64],
+        v2r: &[f64],
+        out: &mut Corners,
+        quiet: &Quiet,
+        dst: Option<(&mut [f64], (usize, usize))>,
+        stiffest: &mut V,
+        meas: Option<(&mut CellAcc, &mut StepStats)>,
+    ) {
+        cell_column(mat, k, f, ny, c, v2l, v2r, out, quiet, dst, stiffest, meas)
     }
 }
 
@@ -698,7 +750,8 @@ struct CellCol<'a, M> {
     quiet: &'a Quiet,
 }
 
-/// Cell rows r..r+8 of a cell column; `FULL`: all eight cells exist.
+/// Cell rows r..r+8 of a cell column; `FULL`: all eight cells exist; `meas` as in
+/// [`cell_column`].
 #[inline(always)]
 fn cell_block<M: Material, const FULL: bool>(
     cols: &CellCol<'_, M>,
@@ -706,6 +759,7 @@ fn cell_block<M: Material, const FULL: bool>(
     out: &mut Corners,
     dst: &mut Option<(&mut [f64], (usize, usize))>,
     stiffest: &mut V,
+    meas: &mut Option<(&mut CellAcc, &mut StepStats)>,
 ) {
     let CellCol {
         mat,
@@ -729,13 +783,14 @@ fn cell_block<M: Material, const FULL: bool>(
     let want_d = dst
         .as_ref()
         .is_some_and(|(_, (lo, hi))| r < *hi && r + LANES > *lo);
+    let pts = points(mat, k, f, ny, c, r, n, calm);
     let Points {
         hq,
         e,
         pk,
         ph,
         intact,
-    } = points(mat, k, f, ny, c, r, n, calm);
+    } = pts;
     let d = if phi_on && (!calm || want_d) {
         let v2 = if p.kinetic_term {
             corner_cols(v2l, v2r, r)
@@ -754,6 +809,9 @@ fn cell_block<M: Material, const FULL: bool>(
         wg = [V::splat(w); 4];
         gsum = V::splat(4.0);
         mass = k.m_intact;
+        if let Some((ca, st)) = meas {
+            measure_block(k, c, r, n, &pts, &wg, None, ca, st);
+        }
         if phi_on && !calm {
             let gd = [
                 w * (-12.0 * d[0]).pos_part(),
@@ -764,10 +822,14 @@ fn cell_block<M: Material, const FULL: bool>(
             pos = scatter(k, &gd);
         }
     } else {
-        let (pc, gq, dx, dy) = phase_points(k, &ph);
+        let phase = phase_points(k, &ph);
+        let (pc, gq, dx, dy) = phase;
         wg = [w * gq[0], w * gq[1], w * gq[2], w * gq[3]];
         gsum = gq[0] + gq[1] + gq[2] + gq[3];
         mass = scatter(k, &wg);
+        if let Some((ca, st)) = meas {
+            measure_block(k, c, r, n, &pts, &wg, Some(&phase), ca, st);
+        }
         let kap = p.kappa;
         if phi_on {
             let g1 = [dg_l(pc[0]), dg_l(pc[1]), dg_l(pc[2]), dg_l(pc[3])];
@@ -857,43 +919,30 @@ fn cell_block<M: Material, const FULL: bool>(
     }
 }
 
-/// The measurements of cell column c (elastic and surface energy, min J, the blow-up checks)
-/// into `ca` and `st`: the same expressions as [`cell_block`], in a loop of their own that runs
-/// on the measuring steps only, so that the force loop keeps nothing alive for them.
+/// The measurements of one block of cells (elastic and surface energy, min J, the blow-up
+/// checks) into `ca` and `st`, from the values [`cell_block`] has already computed there: `phase`
+/// is (φ, g, ∂ₓφ, ∂ᵧφ) at the Gauss points, `None` for an intact block (φ = g = 1, ∇φ = 0).
+/// [`cell_block`] calls it on the measuring steps only.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn measure_column<M: Material>(
-    mat: &M,
+fn measure_block(
     k: &Consts,
-    f: &Fields,
-    ny: usize,
     c: usize,
-    quiet: &Quiet,
+    r: usize,
+    n: usize,
+    pts: &Points,
+    wg: &[V; 4],
+    phase: Option<&PhasePoints>,
     ca: &mut CellAcc,
     st: &mut StepStats,
 ) {
     let p = &k.p;
-    let ncell = ny - 1;
     let w = k.w;
-    let mut r = 0;
-    while r < ncell {
-        let n = (ncell - r).min(LANES);
-        let valid = Mask::first(n);
-        let calm = !p.freeze_phi && quiet.cell(c, r / LANES);
-        let Points {
-            hq,
-            e,
-            pk,
-            ph,
-            intact,
-        } = points(mat, k, f, ny, c, r, n, calm);
-        let (wg, phq);
-        if intact {
-            wg = [V::splat(w); 4];
-            phq = [V::splat(1.0); 4];
-        } else {
-            let (pc, gq, dx, dy) = phase_points(k, &ph);
-            wg = [w * gq[0], w * gq[1], w * gq[2], w * gq[3]];
+    let valid = Mask::first(n);
+    let Points { hq, e, pk, .. } = pts;
+    let phq = match phase {
+        None => [V::splat(1.0); 4],
+        Some((pc, gq, dx, dy)) => {
             // ½κ|∇φ|² + e_c(1 − g) at each point.
             let kap = p.kappa;
             let mut surf = V::ZERO;
@@ -905,55 +954,52 @@ fn measure_column<M: Material>(
                 }
             }
             ca.surface = ca.surface + valid.select(surf, V::ZERO);
-            phq = pc;
+            *pc
         }
-        {
-            let mut el = V::ZERO;
-            let mut cellmin = V::splat(f64::INFINITY);
-            let mut bad = Mask::splat(false);
-            let mut jq = [V::ZERO; 4];
-            let mut nf = [Mask::splat(false); 4];
+    };
+    let mut el = V::ZERO;
+    let mut cellmin = V::splat(f64::INFINITY);
+    let mut bad = Mask::splat(false);
+    let mut jq = [V::ZERO; 4];
+    let mut nf = [Mask::splat(false); 4];
+    for q in 0..4 {
+        el = el + wg[q] * e[q];
+        let h = hq[q];
+        let j = 1.0 + h.xx + h.yy + h.det();
+        jq[q] = j;
+        cellmin = j.min(cellmin);
+        let intact_q = phq[q].ge(V::splat(0.5)).and(valid);
+        ca.min_j_intact = intact_q
+            .select(j, V::splat(f64::INFINITY))
+            .min(ca.min_j_intact);
+        nf[q] = e[q]
+            .is_finite()
+            .and(pk[q].xx.is_finite())
+            .and(pk[q].yy.is_finite())
+            .not();
+        bad = bad.or(nf[q].or(intact_q.and(j.le(V::ZERO))));
+    }
+    ca.elastic = ca.elastic + valid.select(el, V::ZERO);
+    let cellmin = valid.select(cellmin, V::splat(f64::INFINITY));
+    let better = cellmin.lt(ca.min_j);
+    ca.min_j = better.select(cellmin, ca.min_j);
+    ca.min_j_row = better.select(V::splat(r as f64) + V::iota(), ca.min_j_row);
+    if bad.and(valid).any() && st.failure.is_none() {
+        'lanes: for l in 0..n {
             for q in 0..4 {
-                el = el + wg[q] * e[q];
-                let h = hq[q];
-                let j = 1.0 + h.xx + h.yy + h.det();
-                jq[q] = j;
-                cellmin = j.min(cellmin);
-                let intact_q = phq[q].ge(V::splat(0.5)).and(valid);
-                ca.min_j_intact = intact_q
-                    .select(j, V::splat(f64::INFINITY))
-                    .min(ca.min_j_intact);
-                nf[q] = e[q]
-                    .is_finite()
-                    .and(pk[q].xx.is_finite())
-                    .and(pk[q].yy.is_finite())
-                    .not();
-                bad = bad.or(nf[q].or(intact_q.and(j.le(V::ZERO))));
-            }
-            ca.elastic = ca.elastic + valid.select(el, V::ZERO);
-            let cellmin = valid.select(cellmin, V::splat(f64::INFINITY));
-            let better = cellmin.lt(ca.min_j);
-            ca.min_j = better.select(cellmin, ca.min_j);
-            ca.min_j_row = better.select(V::splat(r as f64) + V::iota(), ca.min_j_row);
-            if bad.and(valid).any() && st.failure.is_none() {
-                'lanes: for l in 0..n {
-                    for q in 0..4 {
-                        if nf[q].lane(l) {
-                            st.failure = Some(Failure::NonFinite { cell: (c, r + l) });
-                            break 'lanes;
-                        }
-                        if phq[q].0[l] >= 0.5 && jq[q].0[l] <= 0.0 {
-                            st.failure = Some(Failure::NonPositiveJacobian {
-                                cell: (c, r + l),
-                                j: jq[q].0[l],
-                            });
-                            break 'lanes;
-                        }
-                    }
+                if nf[q].lane(l) {
+                    st.failure = Some(Failure::NonFinite { cell: (c, r + l) });
+                    break 'lanes;
+                }
+                if phq[q].0[l] >= 0.5 && jq[q].0[l] <= 0.0 {
+                    st.failure = Some(Failure::NonPositiveJacobian {
+                        cell: (c, r + l),
+                        j: jq[q].0[l],
+                    });
+                    break 'lanes;
                 }
             }
         }
-        r += LANES;
     }
 }
 
@@ -1457,7 +1503,7 @@ struct Scratch {
 /// The main pass over chunk k: cells, gathers, node updates.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn main_chunk<M: Material>(
+fn main_chunk_with<M: Material, C: Columns>(
     mat: &M,
     k: &Consts,
     cur: &Fields,
@@ -1508,29 +1554,25 @@ fn main_chunk<M: Material>(
         }
         // The chunk to the left owns this column's measurements.
         let mut halo_stiffening = V::ZERO;
-        cell_column(
-            mat,
-            k,
-            cur,
-            ny,
-            i0 - 1,
-            &sc.v2l,
-            &sc.v2r,
-            &mut sc.left,
-            &sc.quiet,
-            None,
-            &mut halo_stiffening,
-        );
+        // SAFETY: `C` is the instruction set this pass was dispatched for.
+        unsafe {
+            C::cell_column(
+                mat,
+                k,
+                cur,
+                ny,
+                i0 - 1,
+                &sc.v2l,
+                &sc.v2r,
+                &mut sc.left,
+                &sc.quiet,
+                None,
+                &mut halo_stiffening,
+                None,
+            )
+        };
     } else {
         sc.left.clear();
-    }
-    if measure {
-        for i in i0..i1.min(grid.nx - 1) {
-            let (mut acc, mut e) = (CellAcc::new(), [0.0; 2]);
-            measure_column(mat, k, cur, ny, i, &sc.quiet, &mut acc, &mut st);
-            acc.finish(i, &mut st, &mut e);
-            sc.col_energy[i - i0] = [e[0], e[1], 0.0];
-        }
     }
     // The chunk's largest |v|² and the first column that has it.
     let mut fastest = (0.0, i0);
@@ -1550,19 +1592,29 @@ fn main_chunk<M: Material>(
                 None
             };
             let mut stiffest = V::ZERO;
-            cell_column(
-                mat,
-                k,
-                cur,
-                ny,
-                i,
-                &sc.v2l,
-                &sc.v2r,
-                &mut sc.right,
-                &sc.quiet,
-                d,
-                &mut stiffest,
-            );
+            let mut acc = CellAcc::new();
+            // SAFETY: as for the halo column.
+            unsafe {
+                C::cell_column(
+                    mat,
+                    k,
+                    cur,
+                    ny,
+                    i,
+                    &sc.v2l,
+                    &sc.v2r,
+                    &mut sc.right,
+                    &sc.quiet,
+                    d,
+                    &mut stiffest,
+                    measure.then_some((&mut acc, &mut st)),
+                )
+            };
+            if measure {
+                let mut e = [0.0; 2];
+                acc.finish(i, &mut st, &mut e);
+                sc.col_energy[i - i0] = [e[0], e[1], 0.0];
+            }
             st.stiffening = st.stiffening.max(stiffest.hmax());
         } else {
             sc.right.clear();
@@ -1605,6 +1657,26 @@ fn main_chunk<M: Material>(
         fastest_node(cur, ny, i, (i - i0) * ny, &ch.out, area, best, &mut st);
     }
     sc.stats = st;
+}
+
+/// [`main_chunk_with`] on the baseline instruction set.
+#[allow(clippy::too_many_arguments)]
+fn main_chunk<M: Material>(
+    mat: &M,
+    k: &Consts,
+    cur: &Fields,
+    grid: Grid,
+    kc: usize,
+    ch: &mut MainChunk<'_>,
+    dband: &[(usize, usize)],
+    areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
+    sponge: &[f64],
+    measure: bool,
+    skip_quiet: bool,
+) {
+    main_chunk_with::<M, Plain>(
+        mat, k, cur, grid, kc, ch, dband, areas, sponge, measure, skip_quiet,
+    )
 }
 
 /// One φ sub-step over chunk kc: reads φ from `phi`, writes the active rows of `ophi` (the
@@ -1734,8 +1806,9 @@ fn fill_chunk<M: Material>(
     }
 }
 
-/// The same three entry points compiled for one instruction set: `$features` is the
-/// `target_feature` list, so each ISA gets its own machine code of the one generic body.
+/// The same three entry points, and the [`Columns`] they call, compiled for one instruction set:
+/// `$features` is the `target_feature` list, so each ISA gets its own machine code of the one
+/// generic body.
 macro_rules! isa_module {
     ($name:ident, $features:literal) => {
         #[cfg(target_arch = "x86_64")]
@@ -1756,9 +1829,31 @@ macro_rules! isa_module {
                 measure: bool,
                 skip_quiet: bool,
             ) {
-                super::main_chunk::<M>(
+                super::main_chunk_with::<M, Cols>(
                     mat, k, cur, grid, kc, ch, dband, areas, sponge, measure, skip_quiet,
                 )
+            }
+            /// This instruction set's [`Columns`].
+            pub struct Cols;
+            impl Columns for Cols {
+                #[target_feature(enable = $features)]
+                #[inline(never)]
+                unsafe fn cell_column<M: Material>(
+                    mat: &M,
+                    k: &Consts,
+                    f: &Fields,
+                    ny: usize,
+                    c: usize,
+                    v2l: &[f64],
+                    v2r: &[f64],
+                    out: &mut Corners,
+                    quiet: &Quiet,
+                    dst: Option<(&mut [f64], (usize, usize))>,
+                    stiffest: &mut V,
+                    meas: Option<(&mut CellAcc, &mut StepStats)>,
+                ) {
+                    super::cell_column(mat, k, f, ny, c, v2l, v2r, out, quiet, dst, stiffest, meas)
+                }
             }
             #[target_feature(enable = $features)]
             #[allow(clippy::too_many_arguments)]
