@@ -651,11 +651,13 @@ fn points<M: Material>(
 }
 
 /// Everything one cell column c (between node columns c and c+1) gives its corners, 8 cell rows
-/// at a time, and its D_q where `dst` asks for them. With `meas` (the measuring steps), the
-/// column's measurements go into it as well ([`measure_block`]).
+/// at a time, and its D_q where `dst` asks for them. `MEASURE` (the measuring steps' instance,
+/// `meas` given): the column's measurements go into `meas` as well ([`measure_block`]), from
+/// the values the forces use. A second instance, not a runtime branch in one: behind a branch,
+/// LLVM kept the measurements' inputs alive on every step and the force loop ran 17% slower.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn cell_column<M: Material>(
+fn cell_column<M: Material, const MEASURE: bool>(
     mat: &M,
     k: &Consts,
     f: &Fields,
@@ -669,6 +671,7 @@ fn cell_column<M: Material>(
     stiffest: &mut V,
     mut meas: Option<(&mut CellAcc, &mut StepStats)>,
 ) {
+    debug_assert_eq!(MEASURE, meas.is_some());
     let cols = CellCol {
         mat,
         k,
@@ -683,11 +686,11 @@ fn cell_column<M: Material>(
     let ncell = ny - 1;
     let mut r = 0;
     while r + LANES <= ncell {
-        cell_block::<M, true>(&cols, r, out, &mut dst, stiffest, &mut meas);
+        cell_block::<M, true, MEASURE>(&cols, r, out, &mut dst, stiffest, &mut meas);
         r += LANES;
     }
     if r < ncell {
-        cell_block::<M, false>(&cols, r, out, &mut dst, stiffest, &mut meas);
+        cell_block::<M, false, MEASURE>(&cols, r, out, &mut dst, stiffest, &mut meas);
     }
 }
 
@@ -699,7 +702,7 @@ trait Columns {
     /// # Safety
     /// The CPU has the implementation's instruction set.
     #[allow(clippy::too_many_arguments)]
-    unsafe fn cell_column<M: Material>(
+    unsafe fn cell_column<M: Material, const MEASURE: bool>(
         mat: &M,
         k: &Consts,
         f: &Fields,
@@ -720,7 +723,7 @@ struct Plain;
 
 impl Columns for Plain {
     #[inline(never)]
-    unsafe fn cell_column<M: Material>(
+    unsafe fn cell_column<M: Material, const MEASURE: bool>(
         mat: &M,
         k: &Consts,
         f: &Fields,
@@ -734,7 +737,7 @@ impl Columns for Plain {
         stiffest: &mut V,
         meas: Option<(&mut CellAcc, &mut StepStats)>,
     ) {
-        cell_column(mat, k, f, ny, c, v2l, v2r, out, quiet, dst, stiffest, meas)
+        cell_column::<M, MEASURE>(mat, k, f, ny, c, v2l, v2r, out, quiet, dst, stiffest, meas)
     }
 }
 
@@ -750,10 +753,10 @@ struct CellCol<'a, M> {
     quiet: &'a Quiet,
 }
 
-/// Cell rows r..r+8 of a cell column; `FULL`: all eight cells exist; `meas` as in
-/// [`cell_column`].
+/// Cell rows r..r+8 of a cell column; `FULL`: all eight cells exist; `MEASURE` and `meas` as
+/// in [`cell_column`].
 #[inline(always)]
-fn cell_block<M: Material, const FULL: bool>(
+fn cell_block<M: Material, const FULL: bool, const MEASURE: bool>(
     cols: &CellCol<'_, M>,
     r: usize,
     out: &mut Corners,
@@ -809,7 +812,7 @@ fn cell_block<M: Material, const FULL: bool>(
         wg = [V::splat(w); 4];
         gsum = V::splat(4.0);
         mass = k.m_intact;
-        if let Some((ca, st)) = meas {
+        if let (true, Some((ca, st))) = (MEASURE, meas.as_mut()) {
             measure_block(k, c, r, n, &pts, &wg, None, ca, st);
         }
         if phi_on && !calm {
@@ -827,7 +830,7 @@ fn cell_block<M: Material, const FULL: bool>(
         wg = [w * gq[0], w * gq[1], w * gq[2], w * gq[3]];
         gsum = gq[0] + gq[1] + gq[2] + gq[3];
         mass = scatter(k, &wg);
-        if let Some((ca, st)) = meas {
+        if let (true, Some((ca, st))) = (MEASURE, meas.as_mut()) {
             measure_block(k, c, r, n, &pts, &wg, Some(&phase), ca, st);
         }
         let kap = p.kappa;
@@ -1556,7 +1559,7 @@ fn main_chunk_with<M: Material, C: Columns>(
         let mut halo_stiffening = V::ZERO;
         // SAFETY: `C` is the instruction set this pass was dispatched for.
         unsafe {
-            C::cell_column(
+            C::cell_column::<M, false>(
                 mat,
                 k,
                 cur,
@@ -1593,22 +1596,41 @@ fn main_chunk_with<M: Material, C: Columns>(
             };
             let mut stiffest = V::ZERO;
             let mut acc = CellAcc::new();
+            let (v2l, v2r, out, quiet) = (&sc.v2l, &sc.v2r, &mut sc.right, &sc.quiet);
             // SAFETY: as for the halo column.
             unsafe {
-                C::cell_column(
-                    mat,
-                    k,
-                    cur,
-                    ny,
-                    i,
-                    &sc.v2l,
-                    &sc.v2r,
-                    &mut sc.right,
-                    &sc.quiet,
-                    d,
-                    &mut stiffest,
-                    measure.then_some((&mut acc, &mut st)),
-                )
+                if measure {
+                    let meas = Some((&mut acc, &mut st));
+                    C::cell_column::<M, true>(
+                        mat,
+                        k,
+                        cur,
+                        ny,
+                        i,
+                        v2l,
+                        v2r,
+                        out,
+                        quiet,
+                        d,
+                        &mut stiffest,
+                        meas,
+                    )
+                } else {
+                    C::cell_column::<M, false>(
+                        mat,
+                        k,
+                        cur,
+                        ny,
+                        i,
+                        v2l,
+                        v2r,
+                        out,
+                        quiet,
+                        d,
+                        &mut stiffest,
+                        None,
+                    )
+                }
             };
             if measure {
                 let mut e = [0.0; 2];
@@ -1838,7 +1860,7 @@ macro_rules! isa_module {
             impl Columns for Cols {
                 #[target_feature(enable = $features)]
                 #[inline(never)]
-                unsafe fn cell_column<M: Material>(
+                unsafe fn cell_column<M: Material, const MEASURE: bool>(
                     mat: &M,
                     k: &Consts,
                     f: &Fields,
@@ -1852,7 +1874,9 @@ macro_rules! isa_module {
                     stiffest: &mut V,
                     meas: Option<(&mut CellAcc, &mut StepStats)>,
                 ) {
-                    super::cell_column(mat, k, f, ny, c, v2l, v2r, out, quiet, dst, stiffest, meas)
+                    super::cell_column::<M, MEASURE>(
+                        mat, k, f, ny, c, v2l, v2r, out, quiet, dst, stiffest, meas,
+                    )
                 }
             }
             #[target_feature(enable = $features)]
