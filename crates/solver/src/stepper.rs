@@ -655,33 +655,17 @@ fn points<M: Material>(
 /// `meas` given): the column's measurements go into `meas` as well ([`measure_block`]), from
 /// the values the forces use. A second instance, not a runtime branch in one: behind a branch,
 /// LLVM kept the measurements' inputs alive on every step and the force loop ran 17% slower.
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn cell_column<M: Material, const MEASURE: bool>(
-    mat: &M,
-    k: &Consts,
-    f: &Fields,
-    ny: usize,
-    c: usize,
-    v2l: &[f64],
-    v2r: &[f64],
-    out: &mut Corners,
-    quiet: &Quiet,
-    mut dst: Option<(&mut [f64], (usize, usize))>,
-    stiffest: &mut V,
-    mut meas: Option<(&mut CellAcc, &mut StepStats)>,
-) {
+fn cell_column<M: Material, const MEASURE: bool>(job: ColumnJob<'_, M>) {
+    let ColumnJob {
+        cols,
+        out,
+        mut dst,
+        stiffest,
+        mut meas,
+    } = job;
     debug_assert_eq!(MEASURE, meas.is_some());
-    let cols = CellCol {
-        mat,
-        k,
-        f,
-        ny,
-        c,
-        v2l,
-        v2r,
-        quiet,
-    };
+    let ny = cols.ny;
     // Full blocks without masks; the last, partial one with them.
     let ncell = ny - 1;
     let mut r = 0;
@@ -701,21 +685,7 @@ fn cell_column<M: Material, const MEASURE: bool>(
 trait Columns {
     /// # Safety
     /// The CPU has the implementation's instruction set.
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn cell_column<M: Material, const MEASURE: bool>(
-        mat: &M,
-        k: &Consts,
-        f: &Fields,
-        ny: usize,
-        c: usize,
-        v2l: &[f64],
-        v2r: &[f64],
-        out: &mut Corners,
-        quiet: &Quiet,
-        dst: Option<(&mut [f64], (usize, usize))>,
-        stiffest: &mut V,
-        meas: Option<(&mut CellAcc, &mut StepStats)>,
-    );
+    unsafe fn cell_column<M: Material, const MEASURE: bool>(job: ColumnJob<'_, M>);
 }
 
 /// The baseline's [`Columns`].
@@ -723,22 +693,19 @@ struct Plain;
 
 impl Columns for Plain {
     #[inline(never)]
-    unsafe fn cell_column<M: Material, const MEASURE: bool>(
-        mat: &M,
-        k: &Consts,
-        f: &Fields,
-        ny: usize,
-        c: usize,
-        v2l: &[f64],
-        v2r: &[f64],
-        out: &mut Corners,
-        quiet: &Quiet,
-        dst: Option<(&mut [f64], (usize, usize))>,
-        stiffest: &mut V,
-        meas: Option<(&mut CellAcc, &mut StepStats)>,
-    ) {
-        cell_column::<M, MEASURE>(mat, k, f, ny, c, v2l, v2r, out, quiet, dst, stiffest, meas)
+    unsafe fn cell_column<M: Material, const MEASURE: bool>(job: ColumnJob<'_, M>) {
+        cell_column::<M, MEASURE>(job)
     }
+}
+
+/// One call of [`cell_column`]: what it reads, and where its corners, D_q, stiffening and
+/// measurements go.
+struct ColumnJob<'a, M> {
+    cols: CellCol<'a, M>,
+    out: &'a mut Corners,
+    dst: Option<(&'a mut [f64], (usize, usize))>,
+    stiffest: &'a mut V,
+    meas: Option<(&'a mut CellAcc, &'a mut StepStats)>,
 }
 
 /// What [`cell_block`] reads for one cell column.
@@ -1557,23 +1524,24 @@ fn main_chunk_with<M: Material, C: Columns>(
         }
         // The chunk to the left owns this column's measurements.
         let mut halo_stiffening = V::ZERO;
-        // SAFETY: `C` is the instruction set this pass was dispatched for.
-        unsafe {
-            C::cell_column::<M, false>(
+        let job = ColumnJob {
+            cols: CellCol {
                 mat,
                 k,
-                cur,
+                f: cur,
                 ny,
-                i0 - 1,
-                &sc.v2l,
-                &sc.v2r,
-                &mut sc.left,
-                &sc.quiet,
-                None,
-                &mut halo_stiffening,
-                None,
-            )
+                c: i0 - 1,
+                v2l: &sc.v2l,
+                v2r: &sc.v2r,
+                quiet: &sc.quiet,
+            },
+            out: &mut sc.left,
+            dst: None,
+            stiffest: &mut halo_stiffening,
+            meas: None,
         };
+        // SAFETY: `C` is the instruction set this pass was dispatched for.
+        unsafe { C::cell_column::<M, false>(job) };
     } else {
         sc.left.clear();
     }
@@ -1596,40 +1564,28 @@ fn main_chunk_with<M: Material, C: Columns>(
             };
             let mut stiffest = V::ZERO;
             let mut acc = CellAcc::new();
-            let (v2l, v2r, out, quiet) = (&sc.v2l, &sc.v2r, &mut sc.right, &sc.quiet);
+            let job = ColumnJob {
+                cols: CellCol {
+                    mat,
+                    k,
+                    f: cur,
+                    ny,
+                    c: i,
+                    v2l: &sc.v2l,
+                    v2r: &sc.v2r,
+                    quiet: &sc.quiet,
+                },
+                out: &mut sc.right,
+                dst: d,
+                stiffest: &mut stiffest,
+                meas: measure.then_some((&mut acc, &mut st)),
+            };
             // SAFETY: as for the halo column.
             unsafe {
                 if measure {
-                    let meas = Some((&mut acc, &mut st));
-                    C::cell_column::<M, true>(
-                        mat,
-                        k,
-                        cur,
-                        ny,
-                        i,
-                        v2l,
-                        v2r,
-                        out,
-                        quiet,
-                        d,
-                        &mut stiffest,
-                        meas,
-                    )
+                    C::cell_column::<M, true>(job)
                 } else {
-                    C::cell_column::<M, false>(
-                        mat,
-                        k,
-                        cur,
-                        ny,
-                        i,
-                        v2l,
-                        v2r,
-                        out,
-                        quiet,
-                        d,
-                        &mut stiffest,
-                        None,
-                    )
+                    C::cell_column::<M, false>(job)
                 }
             };
             if measure {
@@ -1860,23 +1816,8 @@ macro_rules! isa_module {
             impl Columns for Cols {
                 #[target_feature(enable = $features)]
                 #[inline(never)]
-                unsafe fn cell_column<M: Material, const MEASURE: bool>(
-                    mat: &M,
-                    k: &Consts,
-                    f: &Fields,
-                    ny: usize,
-                    c: usize,
-                    v2l: &[f64],
-                    v2r: &[f64],
-                    out: &mut Corners,
-                    quiet: &Quiet,
-                    dst: Option<(&mut [f64], (usize, usize))>,
-                    stiffest: &mut V,
-                    meas: Option<(&mut CellAcc, &mut StepStats)>,
-                ) {
-                    super::cell_column::<M, MEASURE>(
-                        mat, k, f, ny, c, v2l, v2r, out, quiet, dst, stiffest, meas,
-                    )
+                unsafe fn cell_column<M: Material, const MEASURE: bool>(job: ColumnJob<'_, M>) {
+                    super::cell_column::<M, MEASURE>(job)
                 }
             }
             #[target_feature(enable = $features)]
