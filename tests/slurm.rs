@@ -252,7 +252,21 @@ fn slurm_campaign_round_trip_equals_local_run() {
         pf(&conf, &["sweep", "status", &cs, "--db", "slurm.db"], d),
         "status",
     );
-    assert!(st.contains("slurm:   3 jobs submitted"), "{st}");
+    // A short job can finish between the submit and this status (seen once on an idle machine:
+    // "completed 1" and "2 jobs submitted"): every job is either still with Slurm or done.
+    let count = |pat: &str, end: &[&str]| -> usize {
+        st.split(pat)
+            .nth(1)
+            .and_then(|r| end.iter().fold(Some(r), |r, e| r?.split(e).next()))
+            .and_then(|n| n.trim().parse().ok())
+            .unwrap_or(0)
+    };
+    let (with_slurm, done) = (
+        count("slurm:", &["jobs submitted"]),
+        count("completed", &[",", "\n"]),
+    );
+    assert_eq!(with_slurm + done, 3, "{st}");
+    assert!(with_slurm >= 1, "{st}");
     collect_until_done(
         &conf,
         &camp,
