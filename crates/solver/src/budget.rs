@@ -76,13 +76,33 @@ pub fn surface_parts(
 
 /// Elastic energy Σ w g(φ) e(H) over the Gauss points with φ < ½, plus the kinetic energy of
 /// the nodes with φ < ½, in cell columns c0..c1 (exclusive): the energy held by broken material.
+///
+/// Only the rows between a column's first and last broken node are visited (the cells and nodes
+/// outside add nothing), so the cost is about one read of φ per node outside the broken band.
 pub fn broken_energy<M: Material>(mat: &M, state: &State, c0: usize, c1: usize) -> f64 {
     let grid = state.grid;
     let f = &state.f;
     let q = Quadrature::new(grid.h);
+    let ny = grid.ny;
+    let broken_rows = |i: usize| {
+        let col = &f.phi[i * ny..(i + 1) * ny];
+        let lo = col.iter().position(|&v| v < 0.5)?;
+        let hi = col.iter().rposition(|&v| v < 0.5)?;
+        Some((lo, hi))
+    };
     let mut e = 0.0;
-    for c in c0..c1.min(grid.nx - 1) {
-        for r in 0..grid.ny - 1 {
+    let c1 = c1.min(grid.nx - 1);
+    let mut right = if c0 < c1 { broken_rows(c0) } else { None };
+    for c in c0..c1 {
+        let left = right;
+        right = broken_rows(c + 1);
+        // Cells with a broken corner: rows lo − 1 ..= hi of the two node columns' broken rows.
+        let cells = match (left, right) {
+            (None, None) => continue,
+            (Some(a), None) | (None, Some(a)) => a,
+            (Some(a), Some(b)) => (a.0.min(b.0), a.1.max(b.1)),
+        };
+        for r in cells.0.saturating_sub(1)..=cells.1.min(ny - 2) {
             let a0 = grid.idx(c, r);
             let ids = [a0, a0 + grid.ny, a0 + 1, a0 + grid.ny + 1];
             if ids.iter().all(|&a| f.phi[a] >= 0.5) {
@@ -102,7 +122,7 @@ pub fn broken_energy<M: Material>(mat: &M, state: &State, c0: usize, c1: usize) 
                 }
             }
         }
-        for r in 0..grid.ny {
+        for r in left.map_or(0..0, |(lo, hi)| lo..hi + 1) {
             let a = grid.idx(c, r);
             if f.phi[a] < 0.5 && f.mass[a] > 0.0 {
                 // Nodes shared with the next column count once: only the left node column.

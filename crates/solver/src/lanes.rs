@@ -1,21 +1,25 @@
-//! Lanes: eight f64 values processed together, for the stepping loop that runs along a column of
-//! cells (y is contiguous). Plain arrays with `#[inline(always)]` element-wise operations: LLVM
-//! turns them into vector instructions (zmm under AVX-512, two ymm under AVX2, four xmm on the
+//! Lanes: [`LANES`] f64 values processed together, for the stepping loop that runs along a column
+//! of cells (y is contiguous). Plain arrays with `#[inline(always)]` element-wise operations: LLVM
+//! turns them into vector instructions (one ymm under AVX2 and AVX-512VL, two xmm on the
 //! baseline), and since no operation is fused or reassociated, every lane gives exactly the bits
 //! the scalar code of the same expression gives, whatever the instruction set.
 
 use crate::material::Mat2;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-/// Lanes per vector.
-pub const LANES: usize = 8;
+/// Lanes per vector: four, one ymm register. With eight (a zmm, or two ymm), the cell kernel on
+/// this project's AVX2 host (16 ymm registers) spilled so much that a measuring step cost 1.70
+/// plain ones against 1.18 with four, at the same plain-step speed (docs/performance.md,
+/// "Session 12"). The width changes no field: every lane is computed alone, and only the lane
+/// sums of the energies are grouped differently (≤ 6·10⁻¹⁶ relative).
+pub const LANES: usize = 4;
 
-/// Eight f64 lanes.
+/// [`LANES`] f64 lanes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(64))]
 pub struct V(pub [f64; LANES]);
 
-/// Eight lane conditions, as all-ones or all-zeros bit patterns (what vector compares give, so
+/// [`LANES`] lane conditions, as all-ones or all-zeros bit patterns (what vector compares give, so
 /// selects are bit operations and never go through bytes).
 #[derive(Clone, Copy, Debug)]
 pub struct Mask(pub [u64; LANES]);
@@ -427,8 +431,8 @@ mod tests {
             *h = Mat2::new(0.3 * t.sin(), -0.2 * t, 0.25 * t.cos(), 0.4 * t - 0.3);
         }
         // A collapsing cell (J < j_ext) in one lane, an inverted one in another.
-        hs[3] = Mat2::new(-0.7, 0.0, 0.0, -0.2);
-        hs[5] = Mat2::new(-1.3, 0.1, 0.0, 0.1);
+        hs[1] = Mat2::new(-0.7, 0.0, 0.0, -0.2);
+        hs[LANES - 1] = Mat2::new(-1.3, 0.1, 0.0, 0.1);
         let h = M2::from_lanes(|l| hs[l]);
         let (e, p) = m.energy_stress_lanes(h);
         let s = m.stiffening_lanes(h);

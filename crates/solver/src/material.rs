@@ -141,7 +141,7 @@ pub trait Material: Copy + Send + Sync + 'static {
     fn stiffening(&self, _h: Mat2) -> f64 {
         1.0
     }
-    /// [`Material::energy_stress`] on eight lanes at once, for the stepping loop. Laws override it
+    /// [`Material::energy_stress`] on [`lanes::LANES`] lanes at once, for the stepping loop. Laws override it
     /// with the same expressions on lanes (bit-identical to the scalar ones); the default calls the
     /// scalar law lane by lane.
     #[inline(always)]
@@ -154,7 +154,7 @@ pub trait Material: Copy + Send + Sync + 'static {
         });
         (e, p)
     }
-    /// [`Material::stiffening`] on eight lanes.
+    /// [`Material::stiffening`] on [`lanes::LANES`] lanes.
     #[inline(always)]
     fn stiffening_lanes(&self, h: M2) -> V {
         let mut s = V::ZERO;

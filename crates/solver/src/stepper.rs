@@ -310,7 +310,7 @@ impl Corners {
         let o = (q * 4 + corner) * self.stride + r + 1;
         v.store(&mut self.data, o);
     }
-    /// Quantity q at the four corners of cell rows r..r+8.
+    /// Quantity q at the four corners of cell rows r..r+LANES.
     #[inline(always)]
     fn put4(&mut self, q: usize, r: usize, v: [V; 4]) {
         self.put(q, 0, r, v[0]);
@@ -430,7 +430,7 @@ fn grad_parts(k: &Consts, f: &[V; 4]) -> ([V; 2], [V; 2]) {
     )
 }
 
-/// The sum at node row j..j+8 of a node column over its four cells, in a fixed order: the cell
+/// The sum at node row j..j+LANES of a node column over its four cells, in a fixed order: the cell
 /// column to its left (corners 1 and 3), then the one to its right (corners 0 and 2).
 #[inline(always)]
 fn gather(left: &Corners, right: &Corners, q: usize, j: usize) -> V {
@@ -472,7 +472,7 @@ fn drive(k: &Consts, e: &[V; 4], v2: &[V; 4]) -> [V; 4] {
     }
 }
 
-/// Loads a node field at the corners of cell rows r..r+8 of cell column c; `n` cells are real.
+/// Loads a node field at the corners of cell rows r..r+LANES of cell column c; `n` cells are real.
 #[inline(always)]
 fn corner_loads(f: &[f64], ny: usize, c: usize, r: usize, n: usize, pad: f64) -> [V; 4] {
     let a = c * ny + r;
@@ -608,7 +608,7 @@ struct Points {
     intact: bool,
 }
 
-/// [`Points`] of cell rows r..r+8 of cell column c (`n` real); `calm`: the block is quiet.
+/// [`Points`] of cell rows r..r+LANES of cell column c (`n` real); `calm`: the block is quiet.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn points<M: Material>(
@@ -650,7 +650,7 @@ fn points<M: Material>(
     }
 }
 
-/// Everything one cell column c (between node columns c and c+1) gives its corners, 8 cell rows
+/// Everything one cell column c (between node columns c and c+1) gives its corners, LANES cell rows
 /// at a time, and its D_q where `dst` asks for them. `MEASURE` (the measuring steps' instance,
 /// `meas` given): the column's measurements go into `meas` as well ([`measure_block`]), from
 /// the values the forces use. A second instance, not a runtime branch in one: behind a branch,
@@ -720,7 +720,7 @@ struct CellCol<'a, M> {
     quiet: &'a Quiet,
 }
 
-/// Cell rows r..r+8 of a cell column; `FULL`: all eight cells exist; `MEASURE` and `meas` as
+/// Cell rows r..r+LANES of a cell column; `FULL`: all LANES cells exist; `MEASURE` and `meas` as
 /// in [`cell_column`].
 #[inline(always)]
 fn cell_block<M: Material, const FULL: bool, const MEASURE: bool>(
@@ -1164,7 +1164,7 @@ struct NodeAcc {
     band: (usize, usize),
 }
 
-/// The node updates of rows j..j+8 of a node column; `FULL`: all eight rows exist.
+/// The node updates of rows j..j+LANES of a node column; `FULL`: all LANES rows exist.
 #[inline(always)]
 fn node_block<const FULL: bool>(
     c: &NodeCol<'_>,
@@ -1471,21 +1471,23 @@ struct Scratch {
 }
 
 /// The main pass over chunk k: cells, gathers, node updates.
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn main_chunk_with<M: Material, C: Columns>(
-    mat: &M,
-    k: &Consts,
-    cur: &Fields,
-    grid: Grid,
+    pass: &MainPass<'_, M>,
     kc: usize,
     ch: &mut MainChunk<'_>,
-    dband: &[(usize, usize)],
-    areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
-    sponge: &[f64],
-    measure: bool,
-    skip_quiet: bool,
 ) {
+    let MainPass {
+        mat,
+        k,
+        cur,
+        grid,
+        dband,
+        areas,
+        sponge,
+        measure,
+        skip_quiet,
+    } = *pass;
     let p = &k.p;
     let ny = grid.ny;
     let i0 = kc * CHUNK;
@@ -1637,24 +1639,24 @@ fn main_chunk_with<M: Material, C: Columns>(
     sc.stats = st;
 }
 
-/// [`main_chunk_with`] on the baseline instruction set.
-#[allow(clippy::too_many_arguments)]
-fn main_chunk<M: Material>(
-    mat: &M,
-    k: &Consts,
-    cur: &Fields,
+/// What every chunk of the main pass reads: the law, the constants, the fields the step starts
+/// from, the stored-D_q band, the node areas, the sponge and the step's switches.
+#[derive(Clone, Copy)]
+struct MainPass<'a, M> {
+    mat: &'a M,
+    k: &'a Consts,
+    cur: &'a Fields,
     grid: Grid,
-    kc: usize,
-    ch: &mut MainChunk<'_>,
-    dband: &[(usize, usize)],
-    areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
-    sponge: &[f64],
+    dband: &'a [(usize, usize)],
+    areas: &'a (Vec<f64>, Vec<f64>, Vec<f64>),
+    sponge: &'a [f64],
     measure: bool,
     skip_quiet: bool,
-) {
-    main_chunk_with::<M, Plain>(
-        mat, k, cur, grid, kc, ch, dband, areas, sponge, measure, skip_quiet,
-    )
+}
+
+/// [`main_chunk_with`] on the baseline instruction set.
+fn main_chunk<M: Material>(pass: &MainPass<'_, M>, kc: usize, ch: &mut MainChunk<'_>) {
+    main_chunk_with::<M, Plain>(pass, kc, ch)
 }
 
 /// One φ sub-step over chunk kc: reads φ from `phi`, writes the active rows of `ophi` (the
@@ -1793,23 +1795,12 @@ macro_rules! isa_module {
         mod $name {
             use super::*;
             #[target_feature(enable = $features)]
-            #[allow(clippy::too_many_arguments)]
             pub unsafe fn main_chunk<M: Material>(
-                mat: &M,
-                k: &Consts,
-                cur: &Fields,
-                grid: Grid,
+                pass: &MainPass<'_, M>,
                 kc: usize,
                 ch: &mut MainChunk<'_>,
-                dband: &[(usize, usize)],
-                areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
-                sponge: &[f64],
-                measure: bool,
-                skip_quiet: bool,
             ) {
-                super::main_chunk_with::<M, Cols>(
-                    mat, k, cur, grid, kc, ch, dband, areas, sponge, measure, skip_quiet,
-                )
+                super::main_chunk_with::<M, Cols>(pass, kc, ch)
             }
             /// This instruction set's [`Columns`].
             pub struct Cols;
@@ -2048,18 +2039,21 @@ impl<M: Material> Stepper<M> {
                     dst,
                 })
                 .collect();
-            let areas = &self.areas;
-            let sponge = &self.sponge;
-            let (measure, skip_quiet) = (self.measure, self.skip_quiet);
-            let dband = &dband;
-            chunks.par_iter_mut().enumerate().for_each(|(kc, ch)| {
-                dispatch!(
-                    isa,
-                    main_chunk::<M>(
-                        &mat, &k, cur, grid, kc, ch, dband, areas, sponge, measure, skip_quiet
-                    )
-                )
-            });
+            let pass = MainPass {
+                mat: &mat,
+                k: &k,
+                cur,
+                grid,
+                dband: &dband,
+                areas: &self.areas,
+                sponge: &self.sponge,
+                measure: self.measure,
+                skip_quiet: self.skip_quiet,
+            };
+            chunks
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(kc, ch)| dispatch!(isa, main_chunk::<M>(&pass, kc, ch)));
         }
         std::mem::swap(&mut s.f, &mut self.next);
         if p.mass_mix > 0.0 {

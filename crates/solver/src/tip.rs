@@ -13,58 +13,45 @@ pub struct Tip {
     pub y: f64,
 }
 
-/// The x of the rightmost φ = ½ crossing of every row (`None` where a row has no broken node):
-/// the rightmost node with φ < ½, interpolated towards its right neighbour. The grid is scanned
-/// column by column from the right (y is contiguous), stopping once every row has been found, so
-/// the cost is one pass over φ at most, with no strided access.
-fn row_crossings(grid: &Grid, phi: &[f64]) -> Vec<Option<f64>> {
-    let ny = grid.ny;
-    let mut found: Vec<Option<usize>> = vec![None; ny];
-    let mut missing = ny;
-    for i in (0..grid.nx).rev() {
-        let col = &phi[i * ny..(i + 1) * ny];
-        for (&v, f) in col.iter().zip(found.iter_mut()) {
-            if v < 0.5 && f.is_none() {
-                *f = Some(i);
-                missing -= 1;
-            }
-        }
-        if missing == 0 {
-            break;
-        }
+/// The x of row j's rightmost φ = ½ crossing, searching leftwards from node column `from`
+/// (`None` where the row has no broken node there): the rightmost node with φ < ½, interpolated
+/// towards its right neighbour (which is intact, so 0 < t ≤ 1).
+fn row_crossing(grid: &Grid, phi: &[f64], j: usize, from: usize) -> Option<f64> {
+    let i = (0..=from).rev().find(|&i| phi[grid.idx(i, j)] < 0.5)?;
+    let a = phi[grid.idx(i, j)];
+    if i + 1 >= grid.nx {
+        return Some(grid.x(i));
     }
-    found
-        .iter()
-        .enumerate()
-        .map(|(j, f)| {
-            f.map(|i| {
-                let a = phi[grid.idx(i, j)];
-                if i + 1 >= grid.nx {
-                    return grid.x(i);
-                }
-                let b = phi[grid.idx(i + 1, j)];
-                let t = (0.5 - a) / (b - a);
-                grid.x(i) + t.clamp(0.0, 1.0) * grid.h
-            })
-        })
-        .collect()
+    let b = phi[grid.idx(i + 1, j)];
+    let t = (0.5 - a) / (b - a);
+    Some(grid.x(i) + t.clamp(0.0, 1.0) * grid.h)
 }
 
 /// Finds the tip, or `None` when no node is broken.
+///
+/// The front-most crossing is in the rightmost node column with a broken node: a row whose last
+/// broken node is further left crosses at most at that column's x, and every row broken in it
+/// crosses beyond. So the scan stops at that column (columns are contiguous), and only the
+/// front row's two neighbours are followed further left.
 pub fn find_tip(grid: &Grid, phi: &[f64]) -> Option<Tip> {
-    let xs = row_crossings(grid, phi);
-    let (jm, xm) = xs
-        .iter()
-        .enumerate()
-        .filter_map(|(j, x)| x.map(|x| (j, x)))
+    let ny = grid.ny;
+    let front = (0..grid.nx)
+        .rev()
+        .find(|&i| phi[i * ny..(i + 1) * ny].iter().any(|&v| v < 0.5))?;
+    // The first row with the largest crossing in the front column.
+    let (jm, xm) = (0..ny)
+        .filter(|&j| phi[grid.idx(front, j)] < 0.5)
+        .filter_map(|j| row_crossing(grid, phi, j, front).map(|x| (j, x)))
         .fold(None, |best: Option<(usize, f64)>, (j, x)| match best {
             Some((_, bx)) if bx >= x => best,
             _ => Some((j, x)),
         })?;
     let y0 = grid.y(jm);
-    let (Some(Some(xl)), Some(Some(xu))) =
-        (jm.checked_sub(1).map(|k| xs[k]), xs.get(jm + 1).copied())
-    else {
+    let neighbour = |j: Option<usize>| {
+        j.filter(|&j| j < ny)
+            .and_then(|j| row_crossing(grid, phi, j, front))
+    };
+    let (Some(xl), Some(xu)) = (neighbour(jm.checked_sub(1)), neighbour(Some(jm + 1))) else {
         return Some(Tip { x: xm, y: y0 });
     };
     // Parabola through (−h, xl), (0, xm), (h, xu): x = xm + b s + c s².
@@ -85,6 +72,66 @@ pub fn find_tip(grid: &Grid, phi: &[f64]) -> Option<Tip> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// The definition, row by row over the whole grid: what [`find_tip`]'s early stop must equal.
+    fn tip_by_every_row(grid: &Grid, phi: &[f64]) -> Option<Tip> {
+        let xs: Vec<Option<f64>> = (0..grid.ny)
+            .map(|j| row_crossing(grid, phi, j, grid.nx - 1))
+            .collect();
+        let (jm, xm) = xs
+            .iter()
+            .enumerate()
+            .filter_map(|(j, x)| x.map(|x| (j, x)))
+            .fold(None, |best: Option<(usize, f64)>, (j, x)| match best {
+                Some((_, bx)) if bx >= x => best,
+                _ => Some((j, x)),
+            })?;
+        let (xl, xu) = (
+            jm.checked_sub(1).and_then(|k| xs[k]),
+            xs.get(jm + 1).copied().flatten(),
+        );
+        let (Some(xl), Some(xu)) = (xl, xu) else {
+            return Some(Tip {
+                x: xm,
+                y: grid.y(jm),
+            });
+        };
+        let h = grid.h;
+        let (b, c) = ((xu - xl) / (2.0 * h), (xu + xl - 2.0 * xm) / (2.0 * h * h));
+        if c < 0.0 {
+            let s = (-b / (2.0 * c)).clamp(-0.5 * h, 0.5 * h);
+            Some(Tip {
+                x: xm + b * s + c * s * s,
+                y: grid.y(jm) + s,
+            })
+        } else {
+            Some(Tip {
+                x: xm,
+                y: grid.y(jm),
+            })
+        }
+    }
+
+    proptest! {
+        /// Ragged fronts (each row broken up to its own column, with random φ values and
+        /// unbroken rows), so neighbours of the front row often end further left.
+        #[test]
+        fn the_early_stop_finds_the_tip_the_full_scan_finds(
+            ends in proptest::collection::vec(proptest::option::of(0usize..30), 12),
+            vals in proptest::collection::vec(0.0f64..1.0, 30 * 12),
+        ) {
+            let grid = Grid::new(30, 12, 0.25);
+            let mut phi = vec![1.0; grid.nodes()];
+            for (j, end) in ends.iter().enumerate() {
+                for i in 0..=end.unwrap_or(0) {
+                    let v = vals[grid.idx(i, j)];
+                    phi[grid.idx(i, j)] = if end.is_some() && i == end.unwrap() { 0.49 * v } else { v };
+                }
+            }
+            prop_assert_eq!(find_tip(&grid, &phi), tip_by_every_row(&grid, &phi));
+        }
+    }
 
     #[test]
     fn tip_of_a_parabolic_front_is_found_between_rows() {
