@@ -39,20 +39,34 @@ pub fn find_tip(grid: &Grid, phi: &[f64]) -> Option<Tip> {
         .rev()
         .find(|&i| phi[i * ny..(i + 1) * ny].iter().any(|&v| v < 0.5))?;
     // The first row with the largest crossing in the front column.
-    let (jm, xm) = (0..ny)
-        .filter(|&j| phi[grid.idx(front, j)] < 0.5)
-        .filter_map(|j| row_crossing(grid, phi, j, front).map(|x| (j, x)))
-        .fold(None, |best: Option<(usize, f64)>, (j, x)| match best {
-            Some((_, bx)) if bx >= x => best,
-            _ => Some((j, x)),
-        })?;
-    let y0 = grid.y(jm);
+    let (jm, xm) = first_largest(
+        (0..ny)
+            .filter(|&j| phi[grid.idx(front, j)] < 0.5)
+            .filter_map(|j| row_crossing(grid, phi, j, front).map(|x| (j, x))),
+    )?;
     let neighbour = |j: Option<usize>| {
         j.filter(|&j| j < ny)
             .and_then(|j| row_crossing(grid, phi, j, front))
     };
-    let (Some(xl), Some(xu)) = (neighbour(jm.checked_sub(1)), neighbour(Some(jm + 1))) else {
-        return Some(Tip { x: xm, y: y0 });
+    let (xl, xu) = (neighbour(jm.checked_sub(1)), neighbour(Some(jm + 1)));
+    Some(vertex(grid, jm, xm, xl, xu))
+}
+
+/// The first (row, crossing) with the largest crossing.
+fn first_largest(rows: impl Iterator<Item = (usize, f64)>) -> Option<(usize, f64)> {
+    rows.fold(None, |best, (j, x)| match best {
+        Some((_, bx)) if bx >= x => best,
+        _ => Some((j, x)),
+    })
+}
+
+/// The tip from the front row jm's crossing xm and its neighbours' (`None` where a neighbour
+/// has none): the vertex of the parabola x(y) through the three, within half a row of jm, or
+/// the front row's crossing where the three do not bend backwards.
+fn vertex(grid: &Grid, jm: usize, xm: f64, xl: Option<f64>, xu: Option<f64>) -> Tip {
+    let y0 = grid.y(jm);
+    let (Some(xl), Some(xu)) = (xl, xu) else {
+        return Tip { x: xm, y: y0 };
     };
     // Parabola through (−h, xl), (0, xm), (h, xu): x = xm + b s + c s².
     let h = grid.h;
@@ -60,12 +74,12 @@ pub fn find_tip(grid: &Grid, phi: &[f64]) -> Option<Tip> {
     let c = (xu + xl - 2.0 * xm) / (2.0 * h * h);
     if c < 0.0 {
         let s = (-b / (2.0 * c)).clamp(-0.5 * h, 0.5 * h);
-        Some(Tip {
+        Tip {
             x: xm + b * s + c * s * s,
             y: y0 + s,
-        })
+        }
     } else {
-        Some(Tip { x: xm, y: y0 })
+        Tip { x: xm, y: y0 }
     }
 }
 
@@ -79,38 +93,9 @@ mod tests {
         let xs: Vec<Option<f64>> = (0..grid.ny)
             .map(|j| row_crossing(grid, phi, j, grid.nx - 1))
             .collect();
-        let (jm, xm) = xs
-            .iter()
-            .enumerate()
-            .filter_map(|(j, x)| x.map(|x| (j, x)))
-            .fold(None, |best: Option<(usize, f64)>, (j, x)| match best {
-                Some((_, bx)) if bx >= x => best,
-                _ => Some((j, x)),
-            })?;
-        let (xl, xu) = (
-            jm.checked_sub(1).and_then(|k| xs[k]),
-            xs.get(jm + 1).copied().flatten(),
-        );
-        let (Some(xl), Some(xu)) = (xl, xu) else {
-            return Some(Tip {
-                x: xm,
-                y: grid.y(jm),
-            });
-        };
-        let h = grid.h;
-        let (b, c) = ((xu - xl) / (2.0 * h), (xu + xl - 2.0 * xm) / (2.0 * h * h));
-        if c < 0.0 {
-            let s = (-b / (2.0 * c)).clamp(-0.5 * h, 0.5 * h);
-            Some(Tip {
-                x: xm + b * s + c * s * s,
-                y: grid.y(jm) + s,
-            })
-        } else {
-            Some(Tip {
-                x: xm,
-                y: grid.y(jm),
-            })
-        }
+        let (jm, xm) = first_largest(xs.iter().enumerate().filter_map(|(j, x)| x.map(|x| (j, x))))?;
+        let xl = jm.checked_sub(1).and_then(|k| xs[k]);
+        Some(vertex(grid, jm, xm, xl, xs.get(jm + 1).copied().flatten()))
     }
 
     proptest! {
