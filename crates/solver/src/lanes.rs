@@ -11,7 +11,7 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 /// this project's AVX2 host (16 ymm registers) spilled so much that a measuring step cost 1.70
 /// plain ones against 1.18 with four, at the same plain-step speed (docs/performance.md,
 /// "Session 12"). The width changes no field: every lane is computed alone, and only the lane
-/// sums of the energies are grouped differently (≤ 6·10⁻¹⁶ relative).
+/// sums of the energies are grouped differently (≤ 1.3·10⁻¹⁵ relative in the runs compared).
 pub const LANES: usize = 4;
 
 /// [`LANES`] f64 lanes.
