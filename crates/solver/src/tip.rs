@@ -111,7 +111,7 @@ mod tests {
             for (j, end) in ends.iter().enumerate() {
                 for i in 0..=end.unwrap_or(0) {
                     let v = vals[grid.idx(i, j)];
-                    phi[grid.idx(i, j)] = if end.is_some() && i == end.unwrap() { 0.49 * v } else { v };
+                    phi[grid.idx(i, j)] = if *end == Some(i) { 0.49 * v } else { v };
                 }
             }
             prop_assert_eq!(find_tip(&grid, &phi), tip_by_every_row(&grid, &phi));
