@@ -45,11 +45,11 @@ fn subcritical_seed_is_classified_arrested() {
     assert_eq!(r.observables.gamma_measured, None);
 }
 
-/// Γ(v) = W on a straight crack. Measured with the scheme of 2026-12: Γ/W ≈ 0.75–0.77 in this
-/// box (and 0.70–0.73 in 80 × 40 ξ²): about a quarter of W leaves through the treadmill's left
-/// edge as the elastic and kinetic energy of the ringing wake, which a crack that moves stop-start
-/// between node rows keeps exciting. The tolerance is set to what the scheme gives, 35%; tighten
-/// it when the wake losses are cured.
+/// Γ(v) = W on a straight crack. With the clamped grips (the default since session 18) Γ/W = 0.709
+/// here at t = 100, rising towards 0.87 by t = 200 (docs/validation.md, session 17); with SPEC
+/// §4's sliding grips it was 0.63, the strip holding only ≈ 0.77 W. The bounds sit just outside
+/// what the scheme gives (the run is deterministic): a broken budget fails them, and so does a
+/// return to the sliding strip's share.
 #[test]
 fn straight_crack_is_straight_and_its_gamma_is_w() {
     let scene = small(2.0, 100.0);
@@ -64,17 +64,15 @@ fn straight_crack_is_straight_and_its_gamma_is_w() {
         o.outcome_reason
     );
     let v = o.v_steady.unwrap();
-    assert!(v > 0.4 && v < 0.95, "v_steady = {v}");
+    assert!(v > 0.4 && v < 0.99, "v_steady = {v}");
     assert!(o.amplitude.unwrap() < 0.25, "{:?}", o.amplitude);
     assert_eq!(o.wavelength, None);
     assert!(o.distance.unwrap() > 40.0);
     let w = scene.w_over_gamma0 * r.gamma0;
     let gamma = o.gamma_measured.unwrap();
-    // Γ/W = 0.63 here (0.71 with SPEC §9's drag, which counts as consumed at the tip): the rest
-    // of W leaves through the treadmill's left edge as the ringing of the wake, an open
-    // discrepancy measured in docs/validation.md. The tolerance catches a broken budget, not that.
+    // Γ/W = 0.709 here: at t = 100 the 40 ξ strip is still filling the wake behind the tip.
     assert!(
-        (gamma / w - 1.0).abs() < 0.4,
+        gamma / w > 0.65 && gamma / w < 1.1,
         "Γ = {gamma:.4}, W = {w:.4}, Γ/W = {:.3}",
         gamma / w
     );

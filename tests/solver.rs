@@ -736,7 +736,9 @@ fn kinetic_left_of(o: &pfrac_solver::RunOutput, x1: f64) -> f64 {
 
 #[test]
 fn sponge_absorbs_the_wake_and_books_it_as_leaving_the_box() {
-    let base = ["w_over_gamma0=2.0", "t_end=60"];
+    // Sliding grips: their strip sheds P waves at every appended column (docs/validation.md,
+    // session 17), a loud wake for the layer to absorb; clamped grips leave a quieter one.
+    let base = ["w_over_gamma0=2.0", "t_end=60", "grips=\"sliding\""];
     let go = |extra: &[&str]| {
         let sets: Vec<&str> = base.iter().chain(extra).copied().collect();
         run(&small_scene(&sets), RunOptions::default(), vec![]).unwrap()

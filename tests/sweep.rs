@@ -504,6 +504,94 @@ fn edited_campaign_is_refused_but_an_extended_axis_adds_points() {
     );
 }
 
+#[test]
+fn a_store_from_before_grips_were_explicit_reads_sliding_and_resumes_with_the_key_given() {
+    // Before session 18 the canonical scene left `grips` out at its then default, sliding; the
+    // default is clamped now. Make such a store: run a sliding campaign, then strip the key from
+    // its stored scenes and give the jobs the keys the old build hashed.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "old", 2, 10.0);
+    let cs = c.to_str().unwrap();
+    let plain = std::fs::read_to_string(&c).unwrap();
+    let sliding = plain.replace("[scene]\n", "[scene]\ngrips = \"sliding\"\n");
+    std::fs::write(&c, &sliding).unwrap();
+    let db = d.join("old.db");
+    let dbs = db.to_str().unwrap();
+    assert!(run(&["sweep", "run", cs, "--db", dbs], d).status.success());
+    let keys_now: Vec<String> = expand(&Campaign::from_file(&c).unwrap())
+        .unwrap()
+        .jobs
+        .iter()
+        .map(|j| j.key.0.clone())
+        .collect();
+    sql_write(&db, |c| {
+        Box::pin(async move {
+            let rows = sqlx::query("SELECT id, scene_json, solver_version FROM jobs")
+                .fetch_all(&mut *c)
+                .await
+                .unwrap();
+            for r in rows {
+                let (id, json, version): (i64, String, String) = (r.get(0), r.get(1), r.get(2));
+                let old = json.replace("\"grips\":\"sliding\",", "");
+                assert!(!old.contains("grips"), "{old}");
+                sqlx::query("UPDATE jobs SET scene_json = ?, key = ? WHERE id = ?")
+                    .bind(&old)
+                    .bind(JobKey::of_canonical(&old, &version).0)
+                    .bind(id)
+                    .execute(&mut *c)
+                    .await
+                    .unwrap();
+            }
+        })
+    });
+    assert_eq!(
+        one(
+            &db,
+            "SELECT COUNT(*) FROM jobs WHERE scene_json LIKE '%grips%'"
+        ),
+        0
+    );
+
+    // The file as it was written then (no `grips`) now means clamped grips: refused, with the cure.
+    std::fs::write(&c, &plain).unwrap();
+    let out = run(&["sweep", "resume", cs, "--db", dbs], d);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("add grips = \"sliding\""), "{err}");
+    // Opening the store upgraded its scenes and keys to what the explicit key expands to.
+    assert_eq!(
+        one(
+            &db,
+            "SELECT COUNT(*) FROM jobs WHERE scene_json LIKE '%\"grips\":\"sliding\"%'"
+        ),
+        2
+    );
+    let mut stored: Vec<String> = sql(&db, |c| {
+        Box::pin(async move {
+            sqlx::query("SELECT key FROM jobs")
+                .fetch_all(&mut *c)
+                .await
+                .unwrap()
+                .iter()
+                .map(|r| r.get::<String, _>(0))
+                .collect()
+        })
+    });
+    let mut want = keys_now.clone();
+    stored.sort();
+    want.sort();
+    assert_eq!(stored, want);
+
+    // With the key given, the campaign resumes: nothing added, nothing run again.
+    std::fs::write(&c, &sliding).unwrap();
+    let out = run(&["sweep", "resume", cs, "--db", dbs], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM jobs"), 2);
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 2);
+    assert_eq!(one(&db, "SELECT MAX(attempts) FROM jobs"), 1);
+}
+
 fn two_material_campaign(d: &Path) -> PathBuf {
     let p = d.join("dia.toml");
     std::fs::write(

@@ -37,9 +37,9 @@ use std::process::ExitCode;
 ///   mass_mix        α: a step from the lumped towards the consistent mass (an experiment)      [0]
 ///   element         "q1" or "p1-alternating" (triangles, diagonals alternating by row:
 ///                   the grid-orientation check of docs/validation.md)                       ["q1"]
-///   grips           "sliding" (zero shear traction on the top and bottom edges, SPEC §4) or
-///                   "clamped" (u_x = 0 there too: the strip then holds all of W,
-///                   docs/validation.md, session 17)                                   ["sliding"]
+///   grips           "clamped" (u_x = 0 on the top and bottom edges too: the strip holds all
+///                   of W) or "sliding" (zero shear traction there, SPEC §4 as written: the
+///                   strip holds ≈ 0.77 W, docs/validation.md, session 17)              ["clamped"]
 ///   relax_time      damped relaxation with φ frozen before t = 0, ξ/c_s                     [0]
 ///   energy_growth_tol   total-energy growth within 50 ξ/c_s, relative to the initial total,
 ///                       that counts as a blow-up                                            [0.2]

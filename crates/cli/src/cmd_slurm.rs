@@ -314,7 +314,7 @@ pub fn worker(a: WorkerArgs) -> anyhow::Result<ExitCode> {
         })
         .unwrap_or(1)
         .max(1);
-    let scene: Scene = serde_json::from_str(&task.scene_json).context("the manifest's scene")?;
+    let scene = Scene::from_canonical_json(&task.scene_json).context("the manifest's scene")?;
     let cancel = Arc::new(AtomicBool::new(false));
     // SIGTERM (scancel, the time limit) stops the run at the next step; the solver then writes
     // its checkpoint, and the resubmitted task continues from it.

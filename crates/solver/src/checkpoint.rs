@@ -21,8 +21,9 @@ pub enum CheckpointError {
     Version(u32),
     #[error("checkpoint is truncated or corrupt (checksum mismatch)")]
     Corrupt,
-    #[error("checkpoint is of another scene")]
-    OtherScene,
+    /// The keys whose values differ, `key: checkpoint → this run`.
+    #[error("checkpoint is of another scene ({0})")]
+    OtherScene(String),
     #[error("checkpoint was written by solver {0}, this is {1}")]
     OtherSolver(String, String),
     #[error("checkpoint does not fit this scene: {0}")]

@@ -130,14 +130,14 @@ pub struct Scene {
     /// of the canonical form at its default, so stores made before the key existed still resume.
     #[serde(skip_serializing_if = "Element::is_q1")]
     pub element: Element,
-    /// The top and bottom edges: "sliding" (zero shear traction, SPEC §4, the default) or
-    /// "clamped" (u_x = 0 there too, fixed grips). With sliding grips and a traction-free left edge
-    /// no cross-section can carry a net force along x, so the pre-strained state u = (0, ε₀y),
-    /// whose σ_xx ≠ 0, is not in equilibrium: the intact strip contracts along x and holds only
-    /// ≈ 3/4 of W (linear law, λ = 2μ), and the rest leaves each appended column as P waves.
-    /// Clamped grips carry that force and keep W the energy per unit advance (docs/validation.md,
-    /// session 17). Left out of the canonical form at its default, as `element` is.
-    #[serde(skip_serializing_if = "Grips::is_sliding")]
+    /// The top and bottom edges: "clamped" (u_x = 0 there as well as u_y = ±ε₀L_y/2, fixed
+    /// grips; the default) or "sliding" (zero shear traction, as SPEC §4 is written). With sliding
+    /// grips and a traction-free left edge no cross-section can carry a net force along x, so the
+    /// pre-strained state u = (0, ε₀y), whose σ_xx ≠ 0, is not in equilibrium: the intact strip
+    /// contracts along x and holds only ≈ 3/4 of W (linear law, λ = 2μ), and the rest leaves each
+    /// appended column as P waves. Clamped grips carry that force and keep W the energy per unit
+    /// advance (docs/validation.md, session 17). Always written into the canonical form: scenes
+    /// stored before session 18 left it out and meant "sliding" ([`Scene::upgrade_canonical`]).
     pub grips: Grips,
     /// Time (ξ/c_s) of damped relaxation with φ frozen before the clock starts; 0 to skip.
     pub relax_time: f64,
@@ -190,7 +190,7 @@ impl Default for Scene {
             mass_mix: 0.0,
             mass_scaling: true,
             element: Element::Q1,
-            grips: Grips::Sliding,
+            grips: Grips::Clamped,
             relax_time: 0.0,
             treadmill: true,
             freeze_phi: false,
@@ -311,6 +311,24 @@ impl Scene {
     pub fn canonical_json(&self) -> String {
         let v = serde_json::to_value(self).expect("a scene always serialises");
         serde_json::to_string(&v).expect("json")
+    }
+
+    /// A canonical form written by an earlier pfrac, brought to this one's: before session 18
+    /// `grips` was left out at its then default, "sliding". Forms that already hold every key
+    /// come back unchanged; text that is not a JSON object comes back as it is.
+    pub fn upgrade_canonical(json: &str) -> String {
+        match serde_json::from_str::<serde_json::Value>(json) {
+            Ok(serde_json::Value::Object(mut m)) if !m.contains_key("grips") => {
+                m.insert("grips".into(), serde_json::Value::String("sliding".into()));
+                serde_json::to_string(&m).expect("json")
+            }
+            _ => json.to_string(),
+        }
+    }
+
+    /// A scene from a stored canonical form (a store's job, a Slurm manifest), upgraded first.
+    pub fn from_canonical_json(json: &str) -> Result<Scene, serde_json::Error> {
+        serde_json::from_str(&Self::upgrade_canonical(json))
     }
 
     /// Γ0/μξ = 2.86630 e_c.
@@ -564,6 +582,30 @@ mod tests {
         let mixed =
             Scene::from_toml_with_sets("element = \"p1-alternating\"\nmass_mix = 0.5\n", &[]);
         assert!(mixed.unwrap_err().to_string().contains("mass_mix"));
+    }
+
+    #[test]
+    fn grips_are_always_in_the_canonical_form_and_old_forms_mean_sliding() {
+        // Before session 18 `grips` was left out at its then default, sliding; the default is
+        // clamped now, so a form without the key must read as sliding, never as the new default.
+        let clamped = Scene::default();
+        assert_eq!(clamped.grips, Grips::Clamped);
+        assert!(clamped.canonical_json().contains("\"grips\":\"clamped\""));
+        let sliding = Scene::from_toml_with_sets("grips = \"sliding\"\n", &[]).unwrap();
+        let mut old: serde_json::Value = serde_json::from_str(&sliding.canonical_json()).unwrap();
+        old.as_object_mut().unwrap().remove("grips");
+        let old = serde_json::to_string(&old).unwrap();
+        assert!(!old.contains("grips"));
+        assert_eq!(Scene::upgrade_canonical(&old), sliding.canonical_json());
+        assert_eq!(Scene::from_canonical_json(&old).unwrap(), sliding);
+        // Current forms pass through unchanged.
+        for s in [&clamped, &sliding] {
+            assert_eq!(
+                Scene::upgrade_canonical(&s.canonical_json()),
+                s.canonical_json()
+            );
+            assert_eq!(&Scene::from_canonical_json(&s.canonical_json()).unwrap(), s);
+        }
     }
 
     #[test]

@@ -409,8 +409,14 @@ impl<M: Material> Simulation<M> {
                 SOLVER_VERSION.into(),
             ));
         }
-        if their_scene != scene.canonical_json() {
-            return Err(CheckpointError::OtherScene);
+        let (theirs, ours) = (
+            Scene::upgrade_canonical(their_scene),
+            scene.canonical_json(),
+        );
+        if theirs != ours {
+            return Err(CheckpointError::OtherScene(scene_differences(
+                &theirs, &ours,
+            )));
         }
         let mut sim = Self::build(mat, scene, setup, Vec::new(), false);
         let (nx, ny) = (r.u64()? as usize, r.u64()? as usize);
@@ -691,6 +697,34 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_checkpoint_of_other_grips_is_refused_by_name() {
+        use crate::material::NeoHookean;
+        let scene = |grips: &str| {
+            let sets =
+                ["lx=16.0", "ly=8.0", "h=0.5", &format!("grips=\"{grips}\"")].map(String::from);
+            Scene::from_toml_with_sets("", &sets).unwrap()
+        };
+        let (sliding, clamped) = (scene("sliding"), scene("clamped"));
+        let setup = Setup::new(&sliding).unwrap();
+        let mut sim = Simulation::new(
+            NeoHookean::default(),
+            sliding.clone(),
+            setup.clone(),
+            Vec::new(),
+        );
+        sim.step();
+        let bytes = sim.checkpoint();
+        assert!(Simulation::restore(NeoHookean::default(), sliding, setup.clone(), &bytes).is_ok());
+        let e = Simulation::restore(NeoHookean::default(), clamped, setup, &bytes)
+            .err()
+            .expect("another scene is refused");
+        assert_eq!(
+            e,
+            CheckpointError::OtherScene("grips: \"sliding\" → \"clamped\"".into())
+        );
+    }
+
+    #[test]
     fn slow_drift_is_not_a_blow_up_but_fast_growth_is() {
         // A total that drifts up by 0.5% of its start per 10 time units, sampled every time unit.
         let tips: Vec<TipSample> = (0..1500)
@@ -711,4 +745,28 @@ mod tests {
         assert!(!energy_blew_up(&tips[..10], 10.0, 119.0, 100.0, 0.2));
         assert!(energy_blew_up(&tips, 1500.0, f64::NAN, 100.0, 0.2));
     }
+}
+
+/// The top-level keys in which two canonical scenes differ, as `key: a → b`, for the message that
+/// refuses a checkpoint of another scene (a table such as `observe` is named, not expanded).
+fn scene_differences(a: &str, b: &str) -> String {
+    use serde_json::Value;
+    let (Ok(Value::Object(a)), Ok(Value::Object(b))) = (
+        serde_json::from_str::<Value>(a),
+        serde_json::from_str::<Value>(b),
+    ) else {
+        return "unreadable scene".into();
+    };
+    let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+    let show = |v: Option<&Value>| match v {
+        None => "(absent)".to_string(),
+        Some(Value::Object(_)) => "{…}".to_string(),
+        Some(v) => v.to_string(),
+    };
+    let diffs: Vec<String> = keys
+        .into_iter()
+        .filter(|k| a.get(*k) != b.get(*k))
+        .map(|k| format!("{k}: {} → {}", show(a.get(k)), show(b.get(k))))
+        .collect();
+    diffs.join(", ")
 }

@@ -85,19 +85,15 @@ impl Element {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Grips {
-    /// Zero shear traction (SPEC §4): u_x is free on the grips.
-    #[default]
+    /// Zero shear traction (SPEC §4 as written): u_x is free on the grips, and the strip holds
+    /// only ≈ 3/4 of W (docs/validation.md, session 17).
     Sliding,
     /// u_x = 0 on the grips too: fixed grips, under which the pre-strained state
     /// u = (0, ε₀y) is in equilibrium with the traction-free left edge, so that W = L_y·e(H₀) is
-    /// the energy a crack finds per unit advance (docs/validation.md, session 17).
+    /// the energy a crack finds per unit advance (docs/validation.md, session 17). The default
+    /// since session 18.
+    #[default]
     Clamped,
-}
-
-impl Grips {
-    pub fn is_sliding(&self) -> bool {
-        *self == Grips::Sliding
-    }
 }
 
 /// The per-run constants of a step.

@@ -259,7 +259,7 @@ fn run_job(
     checkpoint: Option<CheckpointPolicy>,
 ) -> Ran {
     // The stored canonical JSON is the scene exactly as hashed; parse it back the same way.
-    let scene: Scene = match serde_json::from_str(&job.scene_json) {
+    let scene = match Scene::from_canonical_json(&job.scene_json) {
         Ok(s) => s,
         Err(e) => return Ran::Failed(format!("stored scene does not parse: {e}")),
     };

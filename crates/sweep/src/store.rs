@@ -1,15 +1,16 @@
 //! The store: one SQLite file (WAL, busy timeout) holding campaigns, jobs, results and tip series,
 //! shared safely by any number of `pfrac sweep` processes. The schema is `migrations/` at the top
 //! of the repository, applied on open. A file that is not a pfrac store is refused before anything
-//! is written to it.
+//! is written to it. Scenes stored by an earlier pfrac are brought to the current canonical form
+//! on open ([`Store::upgrade_scenes`]).
 //!
 //! Invariants: a job is claimed by one atomic `UPDATE … RETURNING`; its result and its final status
 //! are written in one transaction (so a SIGKILL leaves either both or neither); `results.job_id` is
 //! the primary key, so a job can never hold two results.
 
 use crate::campaign::Campaign;
-use crate::job::{toml_to_json, Job};
-use pfrac_solver::{RunResult, SOLVER_VERSION};
+use crate::job::{toml_to_json, Job, JobKey};
+use pfrac_solver::{RunResult, Scene, SOLVER_VERSION};
 use serde_json::{json, Value};
 use sqlx::sqlite::{
     SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous,
@@ -354,7 +355,56 @@ impl Store {
                 why: format!("applying the schema: {other}"),
             },
         })?;
+        store.upgrade_scenes().await?;
         Ok(store)
+    }
+
+    /// Brings every stored scene to this build's canonical form and re-keys its job: scenes stored
+    /// before session 18 left `grips` out and meant "sliding", the default then (the default is
+    /// "clamped" now, and the key is always written). Their keys become blake3 of the job's own
+    /// solver version and the upgraded form, the key a campaign file with `grips = "sliding"`
+    /// expands to, so such a campaign resumes; the same file without the key now means clamped
+    /// grips and is refused as changed ([`StoreError::CampaignChanged`] says why). One
+    /// transaction; a store with nothing to upgrade is only read. Returns the jobs re-keyed.
+    pub async fn upgrade_scenes(&self) -> Result<usize, StoreError> {
+        const OLD: &str = "SELECT id, scene_json, solver_version FROM jobs WHERE scene_json NOT LIKE '%\"grips\":%'";
+        let any = sqlx::query(&format!("{OLD} LIMIT 1"))
+            .fetch_optional(&self.pool)
+            .await
+            .map_err(self.db("upgrade scenes"))?;
+        if any.is_none() {
+            return Ok(0);
+        }
+        let mut tx = self
+            .pool
+            .begin_with("BEGIN IMMEDIATE")
+            .await
+            .map_err(self.db("upgrade scenes"))?;
+        let rows = sqlx::query(OLD)
+            .fetch_all(&mut *tx)
+            .await
+            .map_err(self.db("upgrade scenes"))?;
+        for r in &rows {
+            let (id, old, version): (i64, String, String) = (r.get(0), r.get(1), r.get(2));
+            let new = Scene::upgrade_canonical(&old);
+            let key = JobKey::of_canonical(&new, &version);
+            sqlx::query("UPDATE jobs SET scene_json = ?, key = ? WHERE id = ?")
+                .bind(&new)
+                .bind(&key.0)
+                .bind(id)
+                .execute(&mut *tx)
+                .await
+                .map_err(self.db("upgrade scenes"))?;
+        }
+        tx.commit().await.map_err(self.db("upgrade scenes"))?;
+        if !rows.is_empty() {
+            tracing::info!(
+                "{}: {} stored scenes written before `grips` was explicit now say grips = \"sliding\" (their default then)",
+                self.path.display(),
+                rows.len()
+            );
+        }
+        Ok(rows.len())
     }
 
     pub fn path(&self) -> &Path {
@@ -466,6 +516,13 @@ impl Store {
                             "{lost} of its {} stored jobs are not in the file any more",
                             old_keys.len()
                         ));
+                        if grips_default_changed(&mut tx, id, jobs).await {
+                            changes.push(
+                                "its stored jobs ran with sliding grips, the default before session 18, and the file now \
+                                 means clamped ones: add grips = \"sliding\" to the file's scene to resume them"
+                                    .into(),
+                            );
+                        }
                         return Err(StoreError::CampaignChanged {
                             path: self.path.clone(),
                             name: campaign.name.clone(),
@@ -1174,6 +1231,28 @@ async fn check_existing(path: &Path) -> Result<(), StoreError> {
         },
         Ok(None) | Err(_) => Err(foreign("pfrac's application_id but no meta table".into())),
     }
+}
+
+/// Whether a campaign's stored jobs ran sliding grips while every job of the file is clamped: the
+/// mark of a campaign file written before the default changed (session 18).
+async fn grips_default_changed(
+    tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
+    campaign_id: i64,
+    jobs: &[Job],
+) -> bool {
+    let stored_sliding: Option<i64> = sqlx::query(
+        "SELECT 1 FROM jobs WHERE campaign_id = ? AND scene_json LIKE '%\"grips\":\"sliding\"%' LIMIT 1",
+    )
+    .bind(campaign_id)
+    .fetch_optional(&mut **tx)
+    .await
+    .ok()
+    .flatten()
+    .map(|r| r.get(0));
+    stored_sliding.is_some()
+        && jobs
+            .iter()
+            .all(|j| j.scene.grips == pfrac_solver::stepper::Grips::Clamped)
 }
 
 /// Creates a store at a temporary name beside `path`, then links it into place only if nothing
