@@ -455,7 +455,10 @@ impl Scene {
                 "|seed_kink_angle| ≤ 60 (degrees)",
             ));
         }
-        if !(self.seed_kink_length > 0.0 && self.seed_kink_length <= self.seed_length * self.lx) {
+        // The kink's length matters only when there is a kink.
+        if self.seed_kink_angle != 0.0
+            && !(self.seed_kink_length > 0.0 && self.seed_kink_length <= self.seed_length * self.lx)
+        {
             return Err(out_of_range(
                 "seed_kink_length",
                 self.seed_kink_length,
@@ -606,6 +609,20 @@ mod tests {
             );
             assert_eq!(&Scene::from_canonical_json(&s.canonical_json()).unwrap(), s);
         }
+    }
+
+    #[test]
+    fn the_kink_length_is_checked_only_when_there_is_a_kink() {
+        // A 1 ξ seed cannot hold the default 5 ξ kink; without a kink that is no error.
+        let short = ["lx=30".to_string(), "seed_length=0.0333".to_string()];
+        assert!(Scene::from_toml_with_sets("", &short).is_ok());
+        let kinked: Vec<String> = short
+            .iter()
+            .cloned()
+            .chain(["seed_kink_angle=20".into()])
+            .collect();
+        let e = Scene::from_toml_with_sets("", &kinked).unwrap_err();
+        assert!(e.to_string().contains("seed_kink_length"), "{e}");
     }
 
     #[test]
