@@ -46,7 +46,7 @@ fn subcritical_seed_is_classified_arrested() {
 }
 
 /// Γ(v) = W on a straight crack. With the clamped grips (the default since session 18) Γ/W = 0.709
-/// here at t = 100, rising towards 0.87 by t = 200 (docs/validation.md, session 17); with SPEC
+/// here at t = 100 (session 17's 40 × 20 run, unrelaxed, reached 0.872 by t = 200); with SPEC
 /// §4's sliding grips it was 0.63, the strip holding only ≈ 0.77 W. The bounds sit just outside
 /// what the scheme gives (the run is deterministic): a broken budget fails them, and so does a
 /// return to the sliding strip's share.
