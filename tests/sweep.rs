@@ -462,6 +462,49 @@ fn campaign_file_errors_are_named_and_create_nothing() {
 }
 
 #[test]
+fn a_store_from_a_newer_pfrac_is_refused_and_left_alone() {
+    // A later build adds a migration; this one must not write to what it cannot read the rules
+    // of. The same refusal keeps a pfrac from before migration 0004 (scenes without `grips`)
+    // away from an upgraded store.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "n", 1, 10.0);
+    let cs = c.to_str().unwrap();
+    let db = d.join("n.db");
+    let dbs = db.to_str().unwrap();
+    assert!(run(&["sweep", "run", cs, "--db", dbs], d).status.success());
+    sql_write(&db, |c| {
+        Box::pin(async move {
+            sqlx::query(
+                "INSERT INTO _sqlx_migrations (version, description, success, checksum, execution_time) \
+                 VALUES (99, 'from a later pfrac', 1, x'00', 0)",
+            )
+            .execute(&mut *c)
+            .await
+            .unwrap();
+        })
+    });
+    let before = std::fs::read(&db).unwrap();
+    for args in [
+        vec!["sweep", "resume", cs, "--db", dbs],
+        vec!["sweep", "status", "--db", dbs],
+    ] {
+        let out = run(&args, d);
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("newer pfrac") && err.contains("migration 99"),
+            "{args:?}: {err}"
+        );
+    }
+    assert_eq!(
+        std::fs::read(&db).unwrap(),
+        before,
+        "the store was modified"
+    );
+}
+
+#[test]
 fn edited_campaign_is_refused_but_an_extended_axis_adds_points() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
@@ -531,6 +574,11 @@ fn a_store_from_before_grips_were_explicit_reads_sliding_and_resumes_with_the_ke
                 .fetch_all(&mut *c)
                 .await
                 .unwrap();
+            // A store of then had migrations 1–3 only, and so no request to upgrade.
+            sqlx::query("DELETE FROM _sqlx_migrations WHERE version >= 4")
+                .execute(&mut *c)
+                .await
+                .unwrap();
             for r in rows {
                 let (id, json, version): (i64, String, String) = (r.get(0), r.get(1), r.get(2));
                 let old = json.replace("\"grips\":\"sliding\",", "");
@@ -559,7 +607,14 @@ fn a_store_from_before_grips_were_explicit_reads_sliding_and_resumes_with_the_ke
     let err = text(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("add grips = \"sliding\""), "{err}");
-    // Opening the store upgraded its scenes and keys to what the explicit key expands to.
+    // Opening the store upgraded its scenes and keys to what the explicit key expands to, once.
+    assert_eq!(
+        one(
+            &db,
+            "SELECT COUNT(*) FROM meta WHERE key = 'upgrade_scenes'"
+        ),
+        0
+    );
     assert_eq!(
         one(
             &db,

@@ -364,15 +364,17 @@ impl Store {
     /// "clamped" now, and the key is always written). Their keys become blake3 of the job's own
     /// solver version and the upgraded form, the key a campaign file with `grips = "sliding"`
     /// expands to, so such a campaign resumes; the same file without the key now means clamped
-    /// grips and is refused as changed ([`StoreError::CampaignChanged`] says why). One
-    /// transaction; a store with nothing to upgrade is only read. Returns the jobs re-keyed.
+    /// grips and is refused as changed ([`StoreError::CampaignChanged`] says why). It runs once:
+    /// migration 0004 leaves `meta.upgrade_scenes`, deleted in the same transaction, so a store
+    /// without that row is only read one row of. Returns the jobs re-keyed.
     pub async fn upgrade_scenes(&self) -> Result<usize, StoreError> {
+        const PENDING: &str = "SELECT 1 FROM meta WHERE key = 'upgrade_scenes'";
         const OLD: &str = "SELECT id, scene_json, solver_version FROM jobs WHERE scene_json NOT LIKE '%\"grips\":%'";
-        let any = sqlx::query(&format!("{OLD} LIMIT 1"))
+        let pending = sqlx::query(PENDING)
             .fetch_optional(&self.pool)
             .await
             .map_err(self.db("upgrade scenes"))?;
-        if any.is_none() {
+        if pending.is_none() {
             return Ok(0);
         }
         let mut tx = self
@@ -396,6 +398,10 @@ impl Store {
                 .await
                 .map_err(self.db("upgrade scenes"))?;
         }
+        sqlx::query("DELETE FROM meta WHERE key = 'upgrade_scenes'")
+            .execute(&mut *tx)
+            .await
+            .map_err(self.db("upgrade scenes"))?;
         tx.commit().await.map_err(self.db("upgrade scenes"))?;
         if !rows.is_empty() {
             tracing::info!(
