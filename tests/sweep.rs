@@ -482,6 +482,11 @@ fn a_store_from_a_newer_pfrac_is_refused_and_left_alone() {
             .execute(&mut *c)
             .await
             .unwrap();
+            // Into the main file now, so that what follows can be compared byte for byte.
+            sqlx::query("PRAGMA wal_checkpoint(TRUNCATE)")
+                .execute(&mut *c)
+                .await
+                .unwrap();
         })
     });
     let before = std::fs::read(&db).unwrap();
@@ -497,9 +502,8 @@ fn a_store_from_a_newer_pfrac_is_refused_and_left_alone() {
             "{args:?}: {err}"
         );
     }
-    assert_eq!(
-        std::fs::read(&db).unwrap(),
-        before,
+    assert!(
+        std::fs::read(&db).unwrap() == before,
         "the store was modified"
     );
 }
