@@ -33,6 +33,17 @@ fn run_to_end_with(scene: &Path, out: &Path, extra: &[&str]) -> std::process::Ou
         .expect("pfrac runs")
 }
 
+/// The t of the "t = T/T_END: stepping" line a run writes at its first tip sample when stderr is
+/// not a terminal.
+fn first_progress_t(stderr: &[u8]) -> f64 {
+    let err = String::from_utf8_lossy(stderr);
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("t = ") && l.ends_with(": stepping"))
+        .unwrap_or_else(|| panic!("no first progress line in: {err}"));
+    line["t = ".len()..line.find('/').unwrap()].parse().unwrap()
+}
+
 /// result.json without its wall time.
 fn result_without_wall(dir: &Path) -> serde_json::Value {
     let mut v: serde_json::Value =
@@ -47,7 +58,9 @@ fn a_run_killed_twice_resumes_bit_for_bit() {
     let scene = tmp.path().join("s.toml");
     std::fs::write(&scene, SCENE).unwrap();
     let clean = tmp.path().join("clean");
-    assert!(run_to_end_with(&scene, &clean, &PICTURES).status.success());
+    let out = run_to_end_with(&scene, &clean, &PICTURES);
+    assert!(out.status.success());
+    let clean_start = first_progress_t(&out.stderr);
 
     let killed = tmp.path().join("killed");
     let ck = killed.join("checkpoint.pfck");
@@ -97,6 +110,12 @@ fn a_run_killed_twice_resumes_bit_for_bit() {
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
+    );
+    // Its log's first line says where it took up (stderr is not a terminal here).
+    let resumed_start = first_progress_t(&out.stderr);
+    assert!(
+        resumed_start > clean_start,
+        "resumed at t = {resumed_start}, a fresh run's first line is at t = {clean_start}"
     );
     assert!(!ck.exists(), "a finished run removes its checkpoint");
     assert_eq!(result_without_wall(&clean), result_without_wall(&killed));

@@ -93,6 +93,11 @@ pub struct RunArgs {
     /// The field of the movie: e, log-e, phi or r.
     #[arg(long, default_value = "e")]
     movie_field: String,
+    /// When stderr is not a terminal (nohup, a batch job's log), a line with t, the share done
+    /// and the ETA at the start and every this many minutes of wall time; 0 turns it off. On a
+    /// terminal a progress bar shows the same.
+    #[arg(long, default_value_t = 5.0)]
+    progress_minutes: f64,
 }
 
 pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
@@ -102,6 +107,13 @@ pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
         .map_err(|e| BadInput(format!("{}: {e}", a.scene.display())))?;
     pfrac_solver::Setup::new(&scene)
         .map_err(|e| BadInput(format!("{}: {e}", a.scene.display())))?;
+    if !(a.progress_minutes >= 0.0 && a.progress_minutes.is_finite()) {
+        return Err(BadInput(format!(
+            "--progress-minutes {}: allowed ≥ 0",
+            a.progress_minutes
+        ))
+        .into());
+    }
     if !(a.checkpoint_minutes >= 0.0 && a.checkpoint_minutes.is_finite()) {
         return Err(BadInput(format!(
             "--checkpoint-minutes {}: allowed ≥ 0",
@@ -135,6 +147,8 @@ pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
             b.set_position((1000.0 * t / t_end) as u64);
             b.set_message(format!("{t:.1}/{t_end}"));
         }));
+    } else if a.progress_minutes > 0.0 {
+        opts.progress = Some(progress_lines(a.progress_minutes));
     }
     let mut extra: Vec<Box<dyn pfrac_solver::observe::Observer>> = Vec::new();
     for (flag, every) in [("--snapshots", a.snapshots), ("--movie", a.movie)] {
@@ -193,6 +207,44 @@ pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
     Ok(match r.status {
         Status::Completed => ExitCode::SUCCESS,
         Status::Diverged | Status::Interrupted => ExitCode::from(1),
+    })
+}
+
+/// Progress for a log file: a line at the first tip sample (its t says whether the run resumed)
+/// and then every `minutes` of wall time, the ETA from this process's own rate.
+fn progress_lines(minutes: f64) -> Box<dyn Fn(f64, f64) + Send + Sync> {
+    let every = std::time::Duration::from_secs_f64(60.0 * minutes);
+    let start = std::time::Instant::now();
+    // (t at the first sample, when the next line is due)
+    let due: std::sync::Mutex<Option<(f64, std::time::Instant)>> = std::sync::Mutex::new(None);
+    let hms = |s: f64| {
+        let s = s.round() as u64;
+        format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
+    };
+    Box::new(move |t, t_end| {
+        let now = std::time::Instant::now();
+        let mut due = due.lock().unwrap_or_else(|e| e.into_inner());
+        let t0 = match *due {
+            None => {
+                eprintln!("t = {t:.1}/{t_end}: stepping");
+                *due = Some((t, now + every));
+                return;
+            }
+            Some((_, next)) if now < next => return,
+            Some((t0, _)) => t0,
+        };
+        *due = Some((t0, now + every));
+        let el = (now - start).as_secs_f64();
+        let eta = if t > t0 {
+            hms(el * (t_end - t) / (t - t0))
+        } else {
+            "unknown".into()
+        };
+        eprintln!(
+            "t = {t:.1}/{t_end} ({:.0}%), {} in this process, ETA {eta}",
+            100.0 * t / t_end,
+            hms(el)
+        );
     })
 }
 
