@@ -871,6 +871,30 @@ fn wavelength_and_tips_read_a_real_store() {
     assert_eq!(run(&["tips", "", "--db", dbs], d).status.code(), Some(2));
 }
 
+#[test]
+fn tips_reads_a_run_directory_even_halfway_through_a_line() {
+    // `pfrac tips DIR` is how one looks at a `pfrac run` still going: its tip.csv as far as it
+    // has been written, whose last line may be half-written.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("s.toml"), "lx = 20\nly = 10\nt_end = 5\n").unwrap();
+    let out = run(&["run", "s.toml", "--out", "r", "--threads", "1"], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let whole = std::fs::read_to_string(d.join("r/tip.csv")).unwrap();
+    assert!(whole.lines().count() > 3, "{whole}");
+    let mut live = whole.clone();
+    live.push_str("5.01,20.3,0.0");
+    std::fs::write(d.join("r/tip.csv"), &live).unwrap();
+    let out = run(&["tips", "r", "--png", "t.png", "--csv", "-"], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(text(&out.stdout), whole, "the whole lines, and only those");
+    assert_eq!(image::open(d.join("t.png")).unwrap().width(), 900);
+    // A file is read as a tip.csv too; a path that is neither file nor directory is a job key.
+    let out = run(&["tips", "r/tip.csv"], d);
+    assert_eq!(text(&out.stdout), whole);
+    assert_eq!(run(&["tips", "r/none.csv"], d).status.code(), Some(2));
+}
+
 /// The scale figures of the README: expanding, registering and resuming 10,000 jobs, and the
 /// store's cost per job (claim + finish). Timing, not a check: run it on purpose with
 /// `cargo test --release -- --ignored --nocapture campaign_of_10000_jobs`.

@@ -1,5 +1,6 @@
-//! `pfrac tips`: one stored job's tip series, as the tip.csv of its run directory and/or as the
-//! trace picture of `pfrac run --snapshots` (v(d), and the crack path y_tip(x_tip)).
+//! `pfrac tips`: one stored job's tip series, or a run directory's tip.csv (of a run still going
+//! too), as CSV and/or as the trace picture of `pfrac run --snapshots` (v(d), and the crack path
+//! y_tip(x_tip)).
 
 use crate::cmd_sweep::{store_error, DEFAULT_DB};
 use crate::BadInput;
@@ -11,10 +12,13 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// A finished job's tip series from the store: t, x_tip, y_tip, v, shift and the energy budget at
-/// every logged step. With neither --csv nor --png the CSV goes to stdout.
+/// every logged step. With neither --csv nor --png the CSV goes to stdout. Given a `pfrac run`
+/// directory (or a tip.csv) instead of a key, its series as far as it has been written: the trace
+/// of a run still going (`pfrac tips runs/a --png trace.png`).
 #[derive(Args)]
 pub struct TipsArgs {
-    /// The job: its key, or a prefix of it that only one job has (`pfrac query` shows 12 characters).
+    /// The job: its key, or a prefix of it that only one job has (`pfrac query` shows 12
+    /// characters); or a run directory, or a tip.csv file.
     job: String,
     #[arg(long, default_value = DEFAULT_DB)]
     db: PathBuf,
@@ -27,8 +31,52 @@ pub struct TipsArgs {
 }
 
 pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
+    let given = PathBuf::from(&a.job);
+    let file = if given.is_dir() {
+        Some(given.join("tip.csv"))
+    } else if given.is_file() {
+        Some(given)
+    } else if a.job.contains(std::path::MAIN_SEPARATOR) || a.job.ends_with(".csv") {
+        // Keys are hex: this was meant as a path.
+        return Err(BadInput(format!("{}: no such run directory or file", a.job)).into());
+    } else {
+        None
+    };
+    let (key, csv) = match file {
+        Some(f) => {
+            let mut csv = std::fs::read_to_string(&f)
+                .map_err(|e| BadInput(format!("{}: {e}", f.display())))?;
+            // A running run may be halfway through a line: keep the whole ones.
+            csv.truncate(csv.rfind('\n').map_or(0, |i| i + 1));
+            (f.display().to_string(), Some(csv))
+        }
+        None => from_store(&a)?,
+    };
+    let Some(csv) = csv else {
+        return Err(BadInput(format!("job {key} has no tip series (not finished?)")).into());
+    };
+    match &a.csv {
+        Some(p) if p.as_os_str() != "-" => std::fs::write(p, &csv)?,
+        Some(_) => std::io::stdout().lock().write_all(csv.as_bytes())?,
+        None if a.png.is_none() => std::io::stdout().lock().write_all(csv.as_bytes())?,
+        None => {}
+    }
+    if let Some(p) = &a.png {
+        let tips = parse_tip_csv(&csv).map_err(|e| anyhow::anyhow!("job {key}: {e}"))?;
+        crate::snapshot::trace_plot(&tips, p).map_err(|e| anyhow::anyhow!(e))?;
+        eprintln!(
+            "{}: the trace of job {key} ({} samples)",
+            p.display(),
+            tips.len()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The tip series of job `a.job` in the store `a.db`: (its key, the CSV if it has finished).
+fn from_store(a: &TipsArgs) -> anyhow::Result<(String, Option<String>)> {
     let rt = tokio::runtime::Runtime::new()?;
-    let (key, csv) = rt.block_on(async {
+    let got = rt.block_on(async {
         let store = Store::open_existing(&a.db).await.map_err(store_error)?;
         let r = async {
             let keys = store.job_keys_starting(&a.job).await.map_err(store_error)?;
@@ -53,23 +101,5 @@ pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
         store.close().await;
         r
     })?;
-    let Some(csv) = csv else {
-        return Err(BadInput(format!("job {key} has no tip series (not finished?)")).into());
-    };
-    match &a.csv {
-        Some(p) if p.as_os_str() != "-" => std::fs::write(p, &csv)?,
-        Some(_) => std::io::stdout().lock().write_all(csv.as_bytes())?,
-        None if a.png.is_none() => std::io::stdout().lock().write_all(csv.as_bytes())?,
-        None => {}
-    }
-    if let Some(p) = &a.png {
-        let tips = parse_tip_csv(&csv).map_err(|e| anyhow::anyhow!("job {key}: {e}"))?;
-        crate::snapshot::trace_plot(&tips, p).map_err(|e| anyhow::anyhow!(e))?;
-        eprintln!(
-            "{}: the trace of job {key} ({} samples)",
-            p.display(),
-            tips.len()
-        );
-    }
-    Ok(ExitCode::SUCCESS)
+    Ok(got)
 }

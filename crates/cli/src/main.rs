@@ -51,7 +51,7 @@ enum Command {
     Diagram(cmd_diagram::DiagramArgs),
     /// Assemble a movie's frames (`run --movie`) into its GIF.
     Movie(cmd_movie::MovieArgs),
-    /// One stored job's tip series: its tip.csv, and the trace picture (v(d), y_tip(x_tip)).
+    /// A stored job's tip series, or a run directory's (one still going too): CSV and the trace picture.
     Tips(cmd_tips::TipsArgs),
     /// The wavelength curves of a campaign (Fig. 2): λ/ξ and ℓ/ξ against Γ0/μξ, λ against ℓ.
     Wavelength(cmd_wavelength::WavelengthArgs),
