@@ -107,19 +107,13 @@ pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
         .map_err(|e| BadInput(format!("{}: {e}", a.scene.display())))?;
     pfrac_solver::Setup::new(&scene)
         .map_err(|e| BadInput(format!("{}: {e}", a.scene.display())))?;
-    if !(a.progress_minutes >= 0.0 && a.progress_minutes.is_finite()) {
-        return Err(BadInput(format!(
-            "--progress-minutes {}: allowed ≥ 0",
-            a.progress_minutes
-        ))
-        .into());
-    }
-    if !(a.checkpoint_minutes >= 0.0 && a.checkpoint_minutes.is_finite()) {
-        return Err(BadInput(format!(
-            "--checkpoint-minutes {}: allowed ≥ 0",
-            a.checkpoint_minutes
-        ))
-        .into());
+    for (flag, minutes) in [
+        ("--progress-minutes", a.progress_minutes),
+        ("--checkpoint-minutes", a.checkpoint_minutes),
+    ] {
+        if !(minutes >= 0.0 && minutes.is_finite()) {
+            return Err(BadInput(format!("{flag} {minutes}: allowed ≥ 0")).into());
+        }
     }
     let checkpoint =
         (a.checkpoint_minutes > 0.0 || a.checkpoint_steps > 0).then(|| CheckpointPolicy {
