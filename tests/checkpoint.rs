@@ -1,7 +1,7 @@
 //! Checkpoints with real processes: a run killed with SIGKILL and started again resumes from its
 //! checkpoint and ends bit for bit as the uninterrupted run, its movie frames and snapshots
-//! included; a corrupt or foreign checkpoint is refused with a warning and the run starts from
-//! scratch.
+//! included; a corrupt or foreign checkpoint is refused and left alone unless `--fresh` asks to
+//! start over.
 
 use crate::common::pfrac;
 use std::path::Path;
@@ -177,29 +177,60 @@ fn a_run_killed_twice_resumes_bit_for_bit() {
     }
 }
 
+/// A checkpoint the run cannot resume is refused (exit 2, the reason and the cure named) and left
+/// byte for byte as it was; with `--fresh` the run deletes it and ends as a clean run does.
+fn refused_then_fresh(scene: &Path, dir: &Path, clean: &Path, name: &str, why: &str) {
+    let ck = dir.join("checkpoint.pfck");
+    let before = std::fs::read(&ck).unwrap();
+    let out = run_to_end(scene, dir);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+    assert!(
+        err.contains(why) && err.contains("--fresh"),
+        "{name}: {err}"
+    );
+    assert_eq!(
+        std::fs::read(&ck).unwrap(),
+        before,
+        "{name}: the checkpoint was touched"
+    );
+    assert!(!dir.join("result.json").exists(), "{name}");
+    let out = run_to_end_with(scene, dir, &["--fresh"]);
+    assert!(
+        out.status.success(),
+        "{name}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        result_without_wall(clean),
+        result_without_wall(dir),
+        "{name}"
+    );
+}
+
 #[test]
-fn corrupt_or_foreign_checkpoints_are_refused_and_the_run_starts_afresh() {
+fn corrupt_or_foreign_checkpoints_are_refused_and_kept_unless_fresh() {
     let tmp = tempfile::tempdir().unwrap();
     let scene = tmp.path().join("s.toml");
     std::fs::write(&scene, "lx = 20\nly = 10\nt_end = 2\n").unwrap();
     let clean = tmp.path().join("clean");
     assert!(run_to_end(&scene, &clean).status.success());
-    for (name, bytes) in [
-        ("garbage", b"not a checkpoint".to_vec()),
-        ("truncated", b"PFRACCKP\x01\0\0\0\xff\xff".to_vec()),
+    for (name, bytes, why) in [
+        (
+            "garbage",
+            b"not a checkpoint".to_vec(),
+            "not a pfrac checkpoint",
+        ),
+        (
+            "truncated",
+            b"PFRACCKP\x01\0\0\0\xff\xff".to_vec(),
+            "not a pfrac checkpoint",
+        ),
     ] {
         let dir = tmp.path().join(name);
         std::fs::create_dir_all(&dir).unwrap();
         std::fs::write(dir.join("checkpoint.pfck"), bytes).unwrap();
-        let out = run_to_end(&scene, &dir);
-        assert!(out.status.success());
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains("starting from scratch"), "{name}: {err}");
-        assert_eq!(
-            result_without_wall(&clean),
-            result_without_wall(&dir),
-            "{name}"
-        );
+        refused_then_fresh(&scene, &dir, &clean, name, why);
     }
     // A checkpoint of another scene (other W/Γ0), left by a run that was killed.
     let other = tmp.path().join("other.toml");
@@ -227,11 +258,11 @@ fn corrupt_or_foreign_checkpoints_are_refused_and_the_run_starts_afresh() {
         dir.join("checkpoint.pfck").exists(),
         "the other scene left no checkpoint"
     );
-    let out = run_to_end(&scene, &dir);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("another scene") && err.contains("starting from scratch"),
-        "{err}"
+    refused_then_fresh(
+        &scene,
+        &dir,
+        &clean,
+        "foreign",
+        "checkpoint is of another scene (w_over_gamma0: 2.2 → 2.0)",
     );
-    assert_eq!(result_without_wall(&clean), result_without_wall(&dir));
 }

@@ -103,3 +103,68 @@ fn straight_crack_is_straight_and_its_gamma_is_w() {
     }
     assert_eq!(json["classify"]["amp_threshold"], 0.5);
 }
+
+/// A split run ends `observe.stop_after_split` after its split check first saw the split, and
+/// reports what the same run taken on to t_end reports of the crack before the split: the class,
+/// the split, v_steady and the amplitude, bit for bit (the two are the same run up to the stop).
+/// Only the distance, the final time and the reason differ. 40 × 20 at W/Γ0 3.5 splits
+/// symmetrically at t ≈ 40 of 120 (measured, session 20).
+#[test]
+fn a_split_run_stops_after_the_split_and_keeps_its_class() {
+    let scene = |stop: f64| {
+        let mut s = Scene::from_toml_with_sets(
+            "lx = 40\nly = 20\nh = 0.25\nt_end = 120\nw_over_gamma0 = 3.5\n",
+            &[],
+        )
+        .unwrap();
+        s.observe.stop_after_split = stop;
+        s
+    };
+    assert_eq!(
+        scene(20.0),
+        Scene::from_toml_with_sets(
+            "lx = 40\nly = 20\nh = 0.25\nt_end = 120\nw_over_gamma0 = 3.5\n",
+            &[]
+        )
+        .unwrap(),
+        "20 is the default"
+    );
+    let (stopped, ran_on) = (go(&scene(20.0)).result, go(&scene(0.0)).result);
+    let (a, b) = (&stopped.observables, &ran_on.observables);
+    assert_eq!(b.outcome.as_deref(), Some("tip-split"), "{b:?}");
+    let split = b.split.expect("a split event");
+    assert!(
+        split.t < 60.0,
+        "the split at t = {} leaves room to stop",
+        split.t
+    );
+    assert_eq!(ran_on.reason, None);
+    assert!(ran_on.t_final > 119.0);
+    // Stopped within a step of t_split + 20 (the check runs with the tip log, every 10 steps).
+    assert_eq!(stopped.status, pfrac_solver::Status::Completed);
+    let t_stop = split.t + 20.0;
+    assert!(
+        stopped.t_final >= t_stop && stopped.t_final < t_stop + 1.0,
+        "t_final {} for a split seen at {}",
+        stopped.t_final,
+        split.t
+    );
+    let why = stopped.reason.as_deref().unwrap_or("");
+    assert!(
+        why.contains("stopped observe.stop_after_split = 20 later"),
+        "{why}"
+    );
+    assert_eq!(a.split, b.split);
+    assert_eq!((&a.outcome, &a.split_kind), (&b.outcome, &b.split_kind));
+    assert_eq!(
+        (a.v_steady, a.amplitude, a.periods),
+        (b.v_steady, b.amplitude, b.periods)
+    );
+    assert!(a.distance.unwrap() < b.distance.unwrap() - 30.0);
+    assert!(
+        stopped.steps < ran_on.steps * 3 / 4,
+        "{} of {} steps",
+        stopped.steps,
+        ran_on.steps
+    );
+}

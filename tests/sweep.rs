@@ -552,21 +552,27 @@ fn edited_campaign_is_refused_but_an_extended_axis_adds_points() {
 }
 
 #[test]
-fn a_store_from_before_grips_were_explicit_reads_sliding_and_resumes_with_the_key_given() {
-    // Before session 18 the canonical scene left `grips` out at its then default, sliding; the
-    // default is clamped now. Make such a store: run a sliding campaign, then strip the key from
-    // its stored scenes and give the jobs the keys the old build hashed.
+fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
+    // Before session 18 the canonical scene left `grips` out at its then default, sliding (the
+    // default is clamped now), and before session 20 it had no `observe.stop_after_split`: runs
+    // went on after a split (0; the default is 20 now). Make such a store: run a sliding campaign,
+    // then strip both keys from its stored scenes and give the jobs the keys the old build hashed.
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let c = tiny_campaign(d, "old", 2, 10.0);
     let cs = c.to_str().unwrap();
     let plain = std::fs::read_to_string(&c).unwrap();
     let sliding = plain.replace("[scene]\n", "[scene]\ngrips = \"sliding\"\n");
+    let as_then = sliding.replace(
+        "[scene.observe]\n",
+        "[scene.observe]\nstop_after_split = 0\n",
+    );
     std::fs::write(&c, &sliding).unwrap();
     let db = d.join("old.db");
     let dbs = db.to_str().unwrap();
     assert!(run(&["sweep", "run", cs, "--db", dbs], d).status.success());
-    let keys_now: Vec<String> = expand(&Campaign::from_file(&c).unwrap())
+    std::fs::write(&c, &as_then).unwrap();
+    let keys_then: Vec<String> = expand(&Campaign::from_file(&c).unwrap())
         .unwrap()
         .jobs
         .iter()
@@ -585,8 +591,11 @@ fn a_store_from_before_grips_were_explicit_reads_sliding_and_resumes_with_the_ke
                 .unwrap();
             for r in rows {
                 let (id, json, version): (i64, String, String) = (r.get(0), r.get(1), r.get(2));
-                let old = json.replace("\"grips\":\"sliding\",", "");
+                let old = json
+                    .replace("\"grips\":\"sliding\",", "")
+                    .replace("\"stop_after_split\":20.0,", "");
                 assert!(!old.contains("grips"), "{old}");
+                assert!(!old.contains("stop_after_split"), "{old}");
                 sqlx::query("UPDATE jobs SET scene_json = ?, key = ? WHERE id = ?")
                     .bind(&old)
                     .bind(JobKey::of_canonical(&old, &version).0)
@@ -597,21 +606,19 @@ fn a_store_from_before_grips_were_explicit_reads_sliding_and_resumes_with_the_ke
             }
         })
     });
-    assert_eq!(
-        one(
-            &db,
-            "SELECT COUNT(*) FROM jobs WHERE scene_json LIKE '%grips%'"
-        ),
-        0
-    );
 
-    // The file as it was written then (no `grips`) now means clamped grips: refused, with the cure.
+    // The file as it was written then (neither key) now means clamped grips and stopping after
+    // a split: refused, with both cures.
     std::fs::write(&c, &plain).unwrap();
     let out = run(&["sweep", "resume", cs, "--db", dbs], d);
     let err = text(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("add grips = \"sliding\""), "{err}");
-    // Opening the store upgraded its scenes and keys to what the explicit key expands to, once.
+    assert!(
+        err.contains("add stop_after_split = 0 under the scene's [observe]"),
+        "{err}"
+    );
+    // Opening the store upgraded its scenes and keys to what the explicit keys expand to, once.
     assert_eq!(
         one(
             &db,
@@ -622,7 +629,8 @@ fn a_store_from_before_grips_were_explicit_reads_sliding_and_resumes_with_the_ke
     assert_eq!(
         one(
             &db,
-            "SELECT COUNT(*) FROM jobs WHERE scene_json LIKE '%\"grips\":\"sliding\"%'"
+            "SELECT COUNT(*) FROM jobs WHERE scene_json LIKE '%\"grips\":\"sliding\"%' \
+             AND scene_json LIKE '%\"stop_after_split\":0.0%'"
         ),
         2
     );
@@ -637,13 +645,21 @@ fn a_store_from_before_grips_were_explicit_reads_sliding_and_resumes_with_the_ke
                 .collect()
         })
     });
-    let mut want = keys_now.clone();
+    let mut want = keys_then.clone();
     stored.sort();
     want.sort();
     assert_eq!(stored, want);
 
-    // With the key given, the campaign resumes: nothing added, nothing run again.
+    // With grips given but not the stop, only the stop's cure is asked for.
     std::fs::write(&c, &sliding).unwrap();
+    let out = run(&["sweep", "resume", cs, "--db", dbs], d);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(!err.contains("add grips"), "{err}");
+    assert!(err.contains("add stop_after_split = 0"), "{err}");
+
+    // With both keys given, the campaign resumes: nothing added, nothing run again.
+    std::fs::write(&c, &as_then).unwrap();
     let out = run(&["sweep", "resume", cs, "--db", dbs], d);
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert_eq!(one(&db, "SELECT COUNT(*) FROM jobs"), 2);

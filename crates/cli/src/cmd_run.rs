@@ -45,6 +45,8 @@ use std::process::ExitCode;
 ///                       that counts as a blow-up                                            [0.2]
 ///   [observe] tip_every (steps) [10], v_window (ξ/c_s) [2],
 ///             split_every (ξ/c_s; φ-field check for tip splitting, 0 = at the end only) [5],
+///             stop_after_split (ξ/c_s; the run ends this long after a split is first seen:
+///             the class comes from the crack before it; 0 = run on to t_end) [20],
 ///             ell_every (ξ/c_s; ℓ samples over the final window, 0 = off) [2],
 ///             ell_radius, ell_seed_radius (ξ; where the r-region around the tip is sought) [50, 2],
 ///             ell_phi_min (least φ counted as intact for ℓ) [0.5]
@@ -84,6 +86,11 @@ pub struct RunArgs {
     /// Steps between checkpoints; 0 (the default) checkpoints by time only.
     #[arg(long, default_value_t = 0)]
     checkpoint_steps: u64,
+    /// Start over: delete OUT/checkpoint.pfck instead of resuming from it. Without it, a
+    /// checkpoint this run cannot resume (another scene or solver, or not a checkpoint) is
+    /// refused and left alone, never overwritten.
+    #[arg(long)]
+    fresh: bool,
     /// Snapshots of every field every EVERY (ξ/c_s) and at the end, in OUT/snapshots/.
     #[arg(long, value_name = "EVERY")]
     snapshots: Option<f64>,
@@ -98,6 +105,28 @@ pub struct RunArgs {
     /// terminal a progress bar shows the same.
     #[arg(long, default_value_t = 5.0)]
     progress_minutes: f64,
+}
+
+/// With `fresh`, deletes the checkpoint at `path`; otherwise refuses one this scene cannot resume
+/// from (bad input, the file untouched), so that a changed default or a typo in `--set` never
+/// costs a long run's checkpoint.
+fn resumable_or_fresh(scene: &Scene, path: &std::path::Path, fresh: bool) -> anyhow::Result<()> {
+    if !path.exists() {
+        return Ok(());
+    }
+    if fresh {
+        std::fs::remove_file(path)?;
+        return Ok(());
+    }
+    let bytes = std::fs::read(path)?;
+    pfrac_solver::simulation::checkpoint_fits(scene, &bytes).map_err(|e| {
+        BadInput(format!(
+            "{}: {e}; this run cannot resume from it. Run it with the settings the checkpoint was \
+             written with, or add --fresh to delete it and start over",
+            path.display()
+        ))
+    })?;
+    Ok(())
 }
 
 pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
@@ -170,6 +199,9 @@ pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
             field,
             a.out.join("movie"),
         )));
+    }
+    if let Some(p) = &opts.checkpoint {
+        resumable_or_fresh(&scene, &p.path, a.fresh)?;
     }
     std::fs::create_dir_all(&a.out)?;
     extra.push(Box::new(output::TipStream::new(

@@ -478,18 +478,21 @@ pub struct SplitEvent {
     pub at: Split,
 }
 
-/// Looks for a split in the φ field every `observe.split_every` and at the end; fills `split`.
+/// Looks for a split in the φ field every `observe.split_every` and at the end; fills `split`,
+/// and ends the run `observe.stop_after_split` after it first saw one (0: never).
 pub struct SplitObserver {
     every: f64,
     min_branch_length: f64,
+    stop_after: f64,
     first: Option<SplitEvent>,
 }
 
 impl SplitObserver {
-    pub fn new(every: f64, min_branch_length: f64) -> Self {
+    pub fn new(every: f64, min_branch_length: f64, stop_after: f64) -> Self {
         SplitObserver {
             every,
             min_branch_length,
+            stop_after,
             first: None,
         }
     }
@@ -528,6 +531,15 @@ impl Observer for SplitObserver {
     fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
         self.look(view.state);
         Ok(())
+    }
+    fn stop(&self, view: &View<'_>) -> Option<String> {
+        let first = self.first.as_ref().filter(|_| self.stop_after > 0.0)?;
+        (view.state.t >= first.t + self.stop_after).then(|| {
+            format!(
+                "tip-split seen at t = {:.1} (x = {:.1}); stopped observe.stop_after_split = {} later",
+                first.t, first.at.x, self.stop_after
+            )
+        })
     }
     fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), String> {
         self.look(view.state);

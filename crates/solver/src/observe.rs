@@ -18,6 +18,12 @@ pub struct ObserveConfig {
     pub v_window: f64,
     /// Time (ξ/c_s) between looks for tip splitting in the φ field; 0 looks only at the end.
     pub split_every: f64,
+    /// Time (ξ/c_s) a run goes on after the split check first sees a tip-split, then it ends
+    /// (completed, the reason says why); 0 runs on to t_end. The class and the measurements of a
+    /// split run come from the crack before the split, so the rest of the run only grows the
+    /// branches. Scenes stored before the key existed ran on: they read as 0
+    /// ([`crate::Scene::upgrade_canonical`]).
+    pub stop_after_split: f64,
     /// Time (ξ/c_s) between samples of ℓ over the final window; 0 switches ℓ off.
     pub ell_every: f64,
     /// Half-side (ξ) of the square around the tip where the nonlinear region of ℓ is sought.
@@ -34,6 +40,7 @@ impl Default for ObserveConfig {
             tip_every: 10,
             v_window: 2.0,
             split_every: 5.0,
+            stop_after_split: 20.0,
             ell_every: 2.0,
             ell_radius: 50.0,
             ell_seed_radius: 2.0,
@@ -60,13 +67,14 @@ impl ObserveConfig {
         }
         for (key, v) in [
             ("observe.split_every", self.split_every),
+            ("observe.stop_after_split", self.stop_after_split),
             ("observe.ell_every", self.ell_every),
         ] {
             if !(0.0..=1e6).contains(&v) {
                 return Err(crate::scene::range_error(
                     key,
                     v,
-                    "0 ≤ every ≤ 1e6 (ξ/c_s; 0 = off)",
+                    "0 ≤ value ≤ 1e6 (ξ/c_s; 0 = off)",
                 ));
             }
         }
@@ -229,6 +237,11 @@ pub trait Observer: Send {
     ) -> Result<(), crate::checkpoint::CheckpointError> {
         Ok(())
     }
+    /// Asked after every step the observers ran on: `Some(reason)` ends the run there (completed),
+    /// with that reason.
+    fn stop(&self, _view: &View<'_>) -> Option<String> {
+        None
+    }
     /// Called once at the end; fills the fields of the result the observer owns.
     fn finish(&mut self, _view: &View<'_>, _result: &mut RunResult) -> Result<(), String> {
         Ok(())
@@ -247,6 +260,7 @@ pub fn builtin_observers(scene: &Scene) -> Vec<Box<dyn Observer>> {
     v.push(Box::new(crate::classify::SplitObserver::new(
         o.split_every,
         scene.classify.min_branch_length,
+        o.stop_after_split,
     )));
     if o.ell_every > 0.0 {
         v.push(Box::new(crate::ell::EllObserver::new(

@@ -314,15 +314,30 @@ impl Scene {
     }
 
     /// A canonical form written by an earlier pfrac, brought to this one's: before session 18
-    /// `grips` was left out at its then default, "sliding". Forms that already hold every key
-    /// come back unchanged; text that is not a JSON object comes back as it is.
+    /// `grips` was left out at its then default, "sliding"; before session 20
+    /// `observe.stop_after_split` did not exist and runs went on to t_end after a split (0).
+    /// Forms that already hold every key come back unchanged; text that is not a JSON object
+    /// comes back as it is.
     pub fn upgrade_canonical(json: &str) -> String {
-        match serde_json::from_str::<serde_json::Value>(json) {
-            Ok(serde_json::Value::Object(mut m)) if !m.contains_key("grips") => {
-                m.insert("grips".into(), serde_json::Value::String("sliding".into()));
-                serde_json::to_string(&m).expect("json")
+        use serde_json::Value;
+        let Ok(Value::Object(mut m)) = serde_json::from_str::<Value>(json) else {
+            return json.to_string();
+        };
+        let mut changed = false;
+        if !m.contains_key("grips") {
+            m.insert("grips".into(), Value::String("sliding".into()));
+            changed = true;
+        }
+        if let Some(Value::Object(o)) = m.get_mut("observe") {
+            if !o.contains_key("stop_after_split") {
+                o.insert("stop_after_split".into(), Value::from(0.0));
+                changed = true;
             }
-            _ => json.to_string(),
+        }
+        if changed {
+            serde_json::to_string(&m).expect("json")
+        } else {
+            json.to_string()
         }
     }
 
@@ -609,6 +624,33 @@ mod tests {
             );
             assert_eq!(&Scene::from_canonical_json(&s.canonical_json()).unwrap(), s);
         }
+    }
+
+    #[test]
+    fn old_forms_without_stop_after_split_ran_on_after_a_split() {
+        // Before session 20 a run went on to t_end after a split: a stored form without the key
+        // must read as 0 (run on), never as the new default.
+        let now = Scene::default();
+        assert_eq!(now.observe.stop_after_split, 20.0);
+        let ran_on = Scene::from_toml_with_sets("[observe]\nstop_after_split = 0\n", &[]).unwrap();
+        let mut old: serde_json::Value = serde_json::from_str(&ran_on.canonical_json()).unwrap();
+        let o = old.get_mut("observe").unwrap().as_object_mut().unwrap();
+        assert!(o.remove("stop_after_split").is_some());
+        let old = serde_json::to_string(&old).unwrap();
+        assert!(!old.contains("stop_after_split"));
+        assert_eq!(Scene::upgrade_canonical(&old), ran_on.canonical_json());
+        assert_eq!(Scene::from_canonical_json(&old).unwrap(), ran_on);
+        assert_ne!(Scene::upgrade_canonical(&old), now.canonical_json());
+        // A form older still (no grips either) gets both.
+        let mut older: serde_json::Value = serde_json::from_str(&old).unwrap();
+        older.as_object_mut().unwrap().remove("grips");
+        let older = Scene::from_canonical_json(&serde_json::to_string(&older).unwrap()).unwrap();
+        assert_eq!(
+            (older.grips, older.observe.stop_after_split),
+            (Grips::Sliding, 0.0)
+        );
+        let e = Scene::from_toml_with_sets("[observe]\nstop_after_split = -1\n", &[]).unwrap_err();
+        assert!(e.to_string().contains("observe.stop_after_split"), "{e}");
     }
 
     #[test]

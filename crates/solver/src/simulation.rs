@@ -192,7 +192,8 @@ fn due(s: Schedule, step: u64, t: f64, dt: f64) -> bool {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Control {
     Continue,
-    /// Reached t_end, diverged, or the tip reached the edge; call [`Simulation::finish`].
+    /// Reached t_end, diverged, the tip reached the edge, or an observer ended the run (a split
+    /// seen); call [`Simulation::finish`].
     Stop,
 }
 
@@ -401,23 +402,7 @@ impl<M: Material> Simulation<M> {
     ) -> Result<Self, CheckpointError> {
         let body = crate::checkpoint::unseal(file)?;
         let mut r = crate::checkpoint::Reader::new(body);
-        let id = r.str()?;
-        let (their_scene, their_version) = id.rsplit_once('\n').ok_or(CheckpointError::Corrupt)?;
-        if their_version != SOLVER_VERSION {
-            return Err(CheckpointError::OtherSolver(
-                their_version.into(),
-                SOLVER_VERSION.into(),
-            ));
-        }
-        let (theirs, ours) = (
-            Scene::upgrade_canonical(their_scene),
-            scene.canonical_json(),
-        );
-        if theirs != ours {
-            return Err(CheckpointError::OtherScene(scene_differences(
-                &theirs, &ours,
-            )));
-        }
+        check_identity(&scene, &mut r)?;
         let mut sim = Self::build(mat, scene, setup, Vec::new(), false);
         let (nx, ny) = (r.u64()? as usize, r.u64()? as usize);
         if (nx, ny) != (sim.state.grid.nx, sim.state.grid.ny) {
@@ -495,7 +480,9 @@ impl<M: Material> Simulation<M> {
     /// One step: stepper, ledger, adaptive Δt, blow-up checks, tip and treadmill on schedule,
     /// observers when due.
     pub fn step(&mut self) -> Control {
+        // A reason on a completed run ends it early for good (the tip at the edge, a split seen).
         if self.status != Status::Completed
+            || self.reason.is_some()
             || self.state.t >= self.scene.t_end - 0.5 * self.stepper.p.dt
         {
             return Control::Stop;
@@ -625,11 +612,20 @@ impl<M: Material> Simulation<M> {
             state: &self.state,
             tips: &self.tips,
         };
+        let mut ran = false;
         for o in self.observers.iter_mut() {
             if due(o.schedule(), self.state.step, self.state.t, dt_taken) {
+                ran = true;
                 if let Err(e) = o.observe(&view) {
                     tracing::warn!("observer {} failed: {e}", o.name());
                 }
+            }
+        }
+        if ran {
+            if let Some(why) = self.observers.iter().find_map(|o| o.stop(&view)) {
+                tracing::info!("{why}");
+                self.reason = Some(why);
+                return Control::Stop;
             }
         }
         Control::Continue
@@ -692,6 +688,67 @@ impl<M: Material> Simulation<M> {
     }
 }
 
+/// Whether a checkpoint file is of this scene and solver: what [`Simulation::restore`] checks
+/// before it reads the fields, without building anything.
+pub fn checkpoint_fits(scene: &Scene, file: &[u8]) -> Result<(), CheckpointError> {
+    let body = crate::checkpoint::unseal(file)?;
+    check_identity(scene, &mut crate::checkpoint::Reader::new(body))
+}
+
+/// Reads the identity at the start of a checkpoint's body and compares it with this run's.
+fn check_identity(
+    scene: &Scene,
+    r: &mut crate::checkpoint::Reader<'_>,
+) -> Result<(), CheckpointError> {
+    let id = r.str()?;
+    let (their_scene, their_version) = id.rsplit_once('\n').ok_or(CheckpointError::Corrupt)?;
+    if their_version != SOLVER_VERSION {
+        return Err(CheckpointError::OtherSolver(
+            their_version.into(),
+            SOLVER_VERSION.into(),
+        ));
+    }
+    let (theirs, ours) = (
+        Scene::upgrade_canonical(their_scene),
+        scene.canonical_json(),
+    );
+    if theirs != ours {
+        return Err(CheckpointError::OtherScene(scene_differences(
+            &theirs, &ours,
+        )));
+    }
+    Ok(())
+}
+
+/// The keys in which two canonical scenes differ, as `key: a → b` (a table's as `table.key`), for
+/// the message that refuses a checkpoint of another scene.
+fn scene_differences(a: &str, b: &str) -> String {
+    use serde_json::{Map, Value};
+    let (Ok(Value::Object(a)), Ok(Value::Object(b))) = (
+        serde_json::from_str::<Value>(a),
+        serde_json::from_str::<Value>(b),
+    ) else {
+        return "unreadable scene".into();
+    };
+    // `key: checkpoint → this run`, a table's keys as `table.key`.
+    fn walk(prefix: &str, a: &Map<String, Value>, b: &Map<String, Value>, out: &mut Vec<String>) {
+        let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+        let show = |v: Option<&Value>| v.map_or("(absent)".to_string(), |v| v.to_string());
+        for k in keys {
+            match (a.get(k), b.get(k)) {
+                (Some(Value::Object(x)), Some(Value::Object(y))) => {
+                    walk(&format!("{prefix}{k}."), x, y, out)
+                }
+                (x, y) if x != y => out.push(format!("{prefix}{k}: {} → {}", show(x), show(y))),
+                _ => {}
+            }
+        }
+    }
+    let mut diffs = Vec::new();
+    walk("", &a, &b, &mut diffs);
+    diffs.join(", ")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -705,6 +762,7 @@ mod tests {
             Scene::from_toml_with_sets("", &sets).unwrap()
         };
         let (sliding, clamped) = (scene("sliding"), scene("clamped"));
+        let sliding_again = || scene("sliding");
         let setup = Setup::new(&sliding).unwrap();
         let mut sim = Simulation::new(
             NeoHookean::default(),
@@ -721,6 +779,20 @@ mod tests {
         assert_eq!(
             e,
             CheckpointError::OtherScene("grips: \"sliding\" → \"clamped\"".into())
+        );
+        // A table's key is named in full; `checkpoint_fits` says the same without a restore.
+        assert_eq!(checkpoint_fits(&sliding_again(), &bytes), Ok(()));
+        let mut ran_on = sliding_again();
+        ran_on.observe.stop_after_split = 0.0;
+        assert_eq!(
+            checkpoint_fits(&ran_on, &bytes),
+            Err(CheckpointError::OtherScene(
+                "observe.stop_after_split: 20.0 → 0.0".into()
+            ))
+        );
+        assert_eq!(
+            checkpoint_fits(&ran_on, b"not a checkpoint at all"),
+            Err(CheckpointError::NotACheckpoint)
         );
     }
 
@@ -745,28 +817,4 @@ mod tests {
         assert!(!energy_blew_up(&tips[..10], 10.0, 119.0, 100.0, 0.2));
         assert!(energy_blew_up(&tips, 1500.0, f64::NAN, 100.0, 0.2));
     }
-}
-
-/// The top-level keys in which two canonical scenes differ, as `key: a → b`, for the message that
-/// refuses a checkpoint of another scene (a table such as `observe` is named, not expanded).
-fn scene_differences(a: &str, b: &str) -> String {
-    use serde_json::Value;
-    let (Ok(Value::Object(a)), Ok(Value::Object(b))) = (
-        serde_json::from_str::<Value>(a),
-        serde_json::from_str::<Value>(b),
-    ) else {
-        return "unreadable scene".into();
-    };
-    let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
-    let show = |v: Option<&Value>| match v {
-        None => "(absent)".to_string(),
-        Some(Value::Object(_)) => "{…}".to_string(),
-        Some(v) => v.to_string(),
-    };
-    let diffs: Vec<String> = keys
-        .into_iter()
-        .filter(|k| a.get(*k) != b.get(*k))
-        .map(|k| format!("{k}: {} → {}", show(a.get(k)), show(b.get(k))))
-        .collect();
-    diffs.join(", ")
 }

@@ -359,17 +359,20 @@ impl Store {
         Ok(store)
     }
 
-    /// Brings every stored scene to this build's canonical form and re-keys its job: scenes stored
-    /// before session 18 left `grips` out and meant "sliding", the default then (the default is
-    /// "clamped" now, and the key is always written). Their keys become blake3 of the job's own
-    /// solver version and the upgraded form, the key a campaign file with `grips = "sliding"`
-    /// expands to, so such a campaign resumes; the same file without the key now means clamped
-    /// grips and is refused as changed ([`StoreError::CampaignChanged`] says why). It runs once:
-    /// migration 0004 leaves `meta.upgrade_scenes`, deleted in the same transaction, so a store
-    /// without that row is only read one row of. Returns the jobs re-keyed.
+    /// Brings every stored scene to this build's canonical form ([`Scene::upgrade_canonical`]) and
+    /// re-keys its job: scenes stored before session 18 left `grips` out and meant "sliding", the
+    /// default then (the default is "clamped" now, and the key is always written); scenes stored
+    /// before session 20 have no `observe.stop_after_split` and ran on after a split (0). Their
+    /// keys become blake3 of the job's own solver version and the upgraded form, the key a
+    /// campaign file with `grips = "sliding"` (or `observe.stop_after_split = 0`) expands to, so
+    /// such a campaign resumes; the same file without the key now means the new default and is
+    /// refused as changed ([`StoreError::CampaignChanged`] says why). It runs once per new key:
+    /// migrations 0004 and 0005 leave `meta.upgrade_scenes`, deleted in the same transaction, so a
+    /// store without that row is only read one row of. Returns the jobs re-keyed.
     pub async fn upgrade_scenes(&self) -> Result<usize, StoreError> {
         const PENDING: &str = "SELECT 1 FROM meta WHERE key = 'upgrade_scenes'";
-        const OLD: &str = "SELECT id, scene_json, solver_version FROM jobs WHERE scene_json NOT LIKE '%\"grips\":%'";
+        const OLD: &str = "SELECT id, scene_json, solver_version FROM jobs \
+             WHERE scene_json NOT LIKE '%\"grips\":%' OR scene_json NOT LIKE '%\"stop_after_split\":%'";
         let pending = sqlx::query(PENDING)
             .fetch_optional(&self.pool)
             .await
@@ -405,7 +408,7 @@ impl Store {
         tx.commit().await.map_err(self.db("upgrade scenes"))?;
         if !rows.is_empty() {
             tracing::info!(
-                "{}: {} stored scenes written before `grips` was explicit now say grips = \"sliding\" (their default then)",
+                "{}: {} stored scenes brought to this build's form (grips = \"sliding\" where `grips` was left out, observe.stop_after_split = 0 where it did not exist: what they meant)",
                 self.path.display(),
                 rows.len()
             );
@@ -522,13 +525,7 @@ impl Store {
                             "{lost} of its {} stored jobs are not in the file any more",
                             old_keys.len()
                         ));
-                        if grips_default_changed(&mut tx, id, jobs).await {
-                            changes.push(
-                                "its stored jobs ran with sliding grips, the default before session 18, and the file now \
-                                 means clamped ones: add grips = \"sliding\" to the file's scene to resume them"
-                                    .into(),
-                            );
-                        }
+                        changes.extend(changed_defaults(&mut tx, id, jobs).await);
                         return Err(StoreError::CampaignChanged {
                             path: self.path.clone(),
                             name: campaign.name.clone(),
@@ -1239,26 +1236,50 @@ async fn check_existing(path: &Path) -> Result<(), StoreError> {
     }
 }
 
-/// Whether a campaign's stored jobs ran sliding grips while every job of the file is clamped: the
-/// mark of a campaign file written before the default changed (session 18).
-async fn grips_default_changed(
+/// What a campaign file written before a default changed needs to resume its stored jobs: for
+/// each key whose old value a stored job holds (found by `pattern` in its scene) and none of the
+/// file's jobs has, the line that names the key to add.
+async fn changed_defaults(
     tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
     campaign_id: i64,
     jobs: &[Job],
-) -> bool {
-    let stored_sliding: Option<i64> = sqlx::query(
-        "SELECT 1 FROM jobs WHERE campaign_id = ? AND scene_json LIKE '%\"grips\":\"sliding\"%' LIMIT 1",
-    )
-    .bind(campaign_id)
-    .fetch_optional(&mut **tx)
-    .await
-    .ok()
-    .flatten()
-    .map(|r| r.get(0));
-    stored_sliding.is_some()
-        && jobs
-            .iter()
-            .all(|j| j.scene.grips == pfrac_solver::stepper::Grips::Clamped)
+) -> Vec<String> {
+    let defaults: [(&str, bool, &str); 2] = [
+        (
+            "%\"grips\":\"sliding\"%",
+            jobs.iter()
+                .all(|j| j.scene.grips == pfrac_solver::stepper::Grips::Clamped),
+            "its stored jobs ran with sliding grips, the default before session 18, and the file now \
+             means clamped ones: add grips = \"sliding\" to the file's scene to resume them",
+        ),
+        (
+            "%\"stop_after_split\":0.0%",
+            jobs.iter().all(|j| j.scene.observe.stop_after_split > 0.0),
+            "its stored jobs ran on to t_end after a split, as every run did before session 20, and the \
+             file now means stopping observe.stop_after_split = 20 ξ/c_s after one: add \
+             stop_after_split = 0 under the scene's [observe] ([scene.observe] in the campaign \
+             file) to resume them",
+        ),
+    ];
+    let mut hints = Vec::new();
+    for (pattern, file_has_new, hint) in defaults {
+        if !file_has_new {
+            continue;
+        }
+        let stored_old: Option<i64> =
+            sqlx::query("SELECT 1 FROM jobs WHERE campaign_id = ? AND scene_json LIKE ? LIMIT 1")
+                .bind(campaign_id)
+                .bind(pattern)
+                .fetch_optional(&mut **tx)
+                .await
+                .ok()
+                .flatten()
+                .map(|r| r.get(0));
+        if stored_old.is_some() {
+            hints.push(hint.to_string());
+        }
+    }
+    hints
 }
 
 /// Creates a store at a temporary name beside `path`, then links it into place only if nothing
