@@ -509,6 +509,53 @@ fn a_store_from_a_newer_pfrac_is_refused_and_left_alone() {
 }
 
 #[test]
+fn processes_opening_a_store_that_needs_a_migration_at_once_all_succeed() {
+    // The first open by a new build applies its migrations. Before session 20 two processes doing
+    // that at once raced (7 of 24 `sweep status` failed on a UNIQUE constraint of
+    // _sqlx_migrations, four at a time on a store from before migration 0005); each loser now
+    // finds the winner's migration applied and goes on.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "race", 1, 10.0);
+    let cs = c.to_str().unwrap();
+    let db = d.join("race.db");
+    let dbs = db.to_str().unwrap();
+    assert!(run(&["sweep", "run", cs, "--db", dbs], d).status.success());
+    for round in 0..6 {
+        // A store from before migration 0005 (its scenes already hold the key: nothing to upgrade).
+        sql_write(&db, |c| {
+            Box::pin(async move {
+                sqlx::query("DELETE FROM _sqlx_migrations WHERE version >= 5")
+                    .execute(&mut *c)
+                    .await
+                    .unwrap();
+            })
+        });
+        let children: Vec<Child> = (0..4)
+            .map(|k| {
+                spawn(
+                    &["sweep", "status", "--db", dbs],
+                    d,
+                    &format!("s{round}-{k}"),
+                )
+            })
+            .collect();
+        for (k, mut ch) in children.into_iter().enumerate() {
+            let ok = ch.wait().unwrap().success();
+            let err = std::fs::read_to_string(d.join(format!("s{round}-{k}.err"))).unwrap();
+            assert!(ok, "round {round}, process {k}: {err}");
+        }
+        assert_eq!(
+            one(
+                &db,
+                "SELECT COUNT(*) FROM _sqlx_migrations WHERE version = 5"
+            ),
+            1
+        );
+    }
+}
+
+#[test]
 fn edited_campaign_is_refused_but_an_extended_axis_adds_points() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

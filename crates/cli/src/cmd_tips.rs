@@ -42,7 +42,8 @@ pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
     } else {
         None
     };
-    let (key, csv) = match file {
+    // What the messages name: the file read, or the store's job.
+    let (what, csv) = match file {
         Some(f) => {
             let mut csv = std::fs::read_to_string(&f)
                 .map_err(|e| BadInput(format!("{}: {e}", f.display())))?;
@@ -50,10 +51,13 @@ pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
             csv.truncate(csv.rfind('\n').map_or(0, |i| i + 1));
             (f.display().to_string(), Some(csv))
         }
-        None => from_store(&a)?,
+        None => {
+            let (key, csv) = from_store(&a)?;
+            (format!("job {key}"), csv)
+        }
     };
     let Some(csv) = csv else {
-        return Err(BadInput(format!("job {key} has no tip series (not finished?)")).into());
+        return Err(BadInput(format!("{what} has no tip series (not finished?)")).into());
     };
     match &a.csv {
         Some(p) if p.as_os_str() != "-" => std::fs::write(p, &csv)?,
@@ -62,10 +66,10 @@ pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
         None => {}
     }
     if let Some(p) = &a.png {
-        let tips = parse_tip_csv(&csv).map_err(|e| anyhow::anyhow!("job {key}: {e}"))?;
+        let tips = parse_tip_csv(&csv).map_err(|e| anyhow::anyhow!("{what}: {e}"))?;
         crate::snapshot::trace_plot(&tips, p).map_err(|e| anyhow::anyhow!(e))?;
         eprintln!(
-            "{}: the trace of job {key} ({} samples)",
+            "{}: the trace of {what} ({} samples)",
             p.display(),
             tips.len()
         );

@@ -345,16 +345,35 @@ impl Store {
             pool,
             path: path.into(),
         };
-        MIGRATOR.run(&store.pool).await.map_err(|e| match e {
-            sqlx::migrate::MigrateError::VersionMissing(v) => StoreError::TooNew {
-                path: path.into(),
-                why: format!("it has migration {v}, which this build does not know"),
-            },
-            other => StoreError::Io {
-                path: path.into(),
-                why: format!("applying the schema: {other}"),
-            },
-        })?;
+        // Processes opening a store that lacks a migration at the same moment race to apply it
+        // (SQLite's migrator takes no lock): the loser's transaction fails on the version row the
+        // winner committed and is rolled back whole, and a second pass finds it applied. 7 of 24
+        // opens failed so before, four processes at a time on a store from before migration 0005.
+        let mut attempt = 0;
+        loop {
+            match MIGRATOR.run(&store.pool).await {
+                Ok(()) => break,
+                Err(sqlx::migrate::MigrateError::VersionMissing(v)) => {
+                    return Err(StoreError::TooNew {
+                        path: path.into(),
+                        why: format!("it has migration {v}, which this build does not know"),
+                    })
+                }
+                Err(
+                    sqlx::migrate::MigrateError::Execute(_)
+                    | sqlx::migrate::MigrateError::ExecuteMigration(..),
+                ) if attempt < 5 => {
+                    attempt += 1;
+                    tokio::time::sleep(std::time::Duration::from_millis(20 << attempt)).await;
+                }
+                Err(other) => {
+                    return Err(StoreError::Io {
+                        path: path.into(),
+                        why: format!("applying the schema: {other}"),
+                    })
+                }
+            }
+        }
         store.upgrade_scenes().await?;
         Ok(store)
     }
