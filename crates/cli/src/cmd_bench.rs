@@ -102,6 +102,8 @@ pub fn main(a: BenchArgs) -> anyhow::Result<ExitCode> {
                 Scene::from_toml_with_sets("", &sets).map_err(|e| BadInput(e.to_string()))?;
             scene.lx = (a.nx - 1) as f64 * scene.h;
             scene.ly = (a.ny - 1) as f64 * scene.h;
+            // A bench steps on whatever the crack does: a split must not end it.
+            scene.observe.stop_after_split = 0.0;
             scene.validate().map_err(|e| BadInput(e.to_string()))?;
             let setup = Setup::new(&scene).map_err(|e| BadInput(e.to_string()))?;
             let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build()?;
@@ -116,7 +118,16 @@ pub fn main(a: BenchArgs) -> anyhow::Result<ExitCode> {
                     for _ in 0..a.repeats {
                         let t0 = Instant::now();
                         for _ in 0..a.steps {
-                            sim.step();
+                            if sim.step() == Control::Stop {
+                                // The steps that follow would do nothing: no figure from them.
+                                let t = sim.state.t;
+                                let why =
+                                    sim.finish().result.reason.unwrap_or_else(|| "t_end".into());
+                                anyhow::bail!(
+                                    "the run stopped at t = {t:.1} ({why}): fewer --steps or \
+                                     --repeats, or a calmer --set"
+                                );
+                            }
                         }
                         times.push(t0.elapsed().as_secs_f64());
                     }
@@ -131,7 +142,7 @@ pub fn main(a: BenchArgs) -> anyhow::Result<ExitCode> {
                     let secs = times[times.len() / 2];
                     let cells = sim.state.grid.cells() as f64;
                     let (quiet, blocks) = sim.stepper.quiet_blocks();
-                    serde_json::json!({
+                    anyhow::Ok(serde_json::json!({
                         "material": kind.name(),
                         "threads": t,
                         "nx": a.nx,
@@ -149,9 +160,9 @@ pub fn main(a: BenchArgs) -> anyhow::Result<ExitCode> {
                         "peak_rss_mib": peak_rss_mib(),
                         // Node blocks whose φ work the last main pass skipped (exactly).
                         "quiet_share": quiet as f64 / blocks as f64,
-                    })
+                    }))
                 })
-            });
+            })?;
             println!("{line}");
         }
     }
