@@ -866,3 +866,56 @@ fn clamped_grips_hold_the_prestrained_strip_and_sliding_grips_let_it_contract() 
     );
     assert!(held_c > 0.93, "clamped grips hold {held_c} of W");
 }
+
+/// `pfrac bench` (issue 6) prints one JSON line per material and thread count with the fields the
+/// issue names, and refuses to report a run that stopped before its timed steps were done (each
+/// step after the stop returns at once: the figure would be the speed of doing nothing).
+#[test]
+fn bench_prints_one_line_per_case_and_never_times_a_stopped_run() {
+    let bench = |extra: &[&str]| {
+        std::process::Command::new(crate::common::pfrac())
+            .args(["bench", "--material", "nh", "--material", "linear"])
+            .args(["--threads", "1", "--nx", "33", "--ny", "33"])
+            .args([
+                "--steps",
+                "5",
+                "--repeats",
+                "2",
+                "--warmup",
+                "1",
+                "--no-stream",
+            ])
+            .args(extra)
+            .output()
+            .expect("pfrac runs")
+    };
+    let out = bench(&[]);
+    assert!(out.status.success(), "{}", crate::common::text(&out.stderr));
+    let lines: Vec<serde_json::Value> = crate::common::text(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect();
+    assert_eq!(lines.len(), 2);
+    for (l, m) in lines.iter().zip(["neo-hookean", "linear"]) {
+        assert_eq!(l["material"], m);
+        assert_eq!(
+            (l["threads"].as_u64(), l["nx"].as_u64()),
+            (Some(1), Some(33))
+        );
+        assert_eq!((l["ny"].as_u64(), l["steps"].as_u64()), (Some(33), Some(5)));
+        let (s, rate) = (
+            l["seconds"].as_f64().unwrap(),
+            l["mcells_per_s"].as_f64().unwrap(),
+        );
+        assert!(
+            s > 0.0 && (rate - 32.0 * 32.0 * 5.0 / s / 1e6).abs() < 1e-9 * rate,
+            "{l}"
+        );
+    }
+    // t_end inside the timed steps: refused, with when and why.
+    let out = bench(&["--set", "t_end=1.2"]);
+    let err = crate::common::text(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("the run stopped at t = 1.2 (t_end)"), "{err}");
+    assert!(out.stdout.is_empty(), "no figure for a stopped run");
+}
