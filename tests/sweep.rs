@@ -34,6 +34,30 @@ fn tiny_campaign(dir: &Path, name: &str, seeds: usize, t_end: f64) -> PathBuf {
     p
 }
 
+/// `pfrac sweep run` of the campaign `c` to the end into the store `dir/<db>`, which it returns.
+fn run_into(c: &Path, dir: &Path, db: &str) -> PathBuf {
+    let db = dir.join(db);
+    let out = run(
+        &[
+            "sweep",
+            "run",
+            c.to_str().unwrap(),
+            "--db",
+            db.to_str().unwrap(),
+        ],
+        dir,
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    db
+}
+
+/// [`tiny_campaign`] run to the end into the store `dir/<name>.db`: (the campaign, the store).
+fn tiny_store(dir: &Path, name: &str, seeds: usize, t_end: f64) -> (PathBuf, PathBuf) {
+    let c = tiny_campaign(dir, name, seeds, t_end);
+    let db = run_into(&c, dir, &format!("{name}.db"));
+    (c, db)
+}
+
 fn spawn(args: &[&str], dir: &Path, log: &str) -> Child {
     Command::new(pfrac())
         .args(args)
@@ -468,11 +492,8 @@ fn a_store_from_a_newer_pfrac_is_refused_and_left_alone() {
     // away from an upgraded store.
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let c = tiny_campaign(d, "n", 1, 10.0);
-    let cs = c.to_str().unwrap();
-    let db = d.join("n.db");
-    let dbs = db.to_str().unwrap();
-    assert!(run(&["sweep", "run", cs, "--db", dbs], d).status.success());
+    let (c, db) = tiny_store(d, "n", 1, 10.0);
+    let (cs, dbs) = (c.to_str().unwrap(), db.to_str().unwrap());
     sql_write(&db, |c| {
         Box::pin(async move {
             sqlx::query(
@@ -516,11 +537,8 @@ fn processes_opening_a_store_that_needs_a_migration_at_once_all_succeed() {
     // finds the winner's migration applied and goes on.
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let c = tiny_campaign(d, "race", 1, 10.0);
-    let cs = c.to_str().unwrap();
-    let db = d.join("race.db");
+    let (_, db) = tiny_store(d, "race", 1, 10.0);
     let dbs = db.to_str().unwrap();
-    assert!(run(&["sweep", "run", cs, "--db", dbs], d).status.success());
     for round in 0..6 {
         // A store from before migration 0005 (its scenes already hold the key: nothing to upgrade).
         sql_write(&db, |c| {
@@ -559,11 +577,8 @@ fn processes_opening_a_store_that_needs_a_migration_at_once_all_succeed() {
 fn edited_campaign_is_refused_but_an_extended_axis_adds_points() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let c = tiny_campaign(d, "ed", 2, 20.0);
-    let cs = c.to_str().unwrap();
-    let db = d.join("ed.db");
-    let dbs = db.to_str().unwrap();
-    assert!(run(&["sweep", "run", cs, "--db", dbs], d).status.success());
+    let (c, db) = tiny_store(d, "ed", 2, 20.0);
+    let (cs, dbs) = (c.to_str().unwrap(), db.to_str().unwrap());
     let original = std::fs::read_to_string(&c).unwrap();
 
     std::fs::write(&c, original.replace("t_end = 20", "t_end = 25")).unwrap();
@@ -615,9 +630,8 @@ fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
         "[scene.observe]\nstop_after_split = 0\n",
     );
     std::fs::write(&c, &sliding).unwrap();
-    let db = d.join("old.db");
+    let db = run_into(&c, d, "old.db");
     let dbs = db.to_str().unwrap();
-    assert!(run(&["sweep", "run", cs, "--db", dbs], d).status.success());
     std::fs::write(&c, &as_then).unwrap();
     let keys_then: Vec<String> = expand(&Campaign::from_file(&c).unwrap())
         .unwrap()
@@ -730,11 +744,8 @@ fn query_gives_one_object_per_job_keyed_by_scene_and_result_fields() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let c = two_material_campaign(d);
-    let db = d.join("q.db");
+    let db = run_into(&c, d, "q.db");
     let dbs = db.to_str().unwrap();
-    assert!(run(&["sweep", "run", c.to_str().unwrap(), "--db", dbs], d)
-        .status
-        .success());
     let out = run(
         &[
             "query",
@@ -799,11 +810,8 @@ fn diagram_writes_valid_svg_and_png() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let c = two_material_campaign(d);
-    let db = d.join("dia.db");
+    let db = run_into(&c, d, "dia.db");
     let dbs = db.to_str().unwrap();
-    assert!(run(&["sweep", "run", c.to_str().unwrap(), "--db", dbs], d)
-        .status
-        .success());
     let svg = d.join("dia.svg");
     let png = d.join("dia.png");
     for f in [&svg, &png] {
@@ -863,11 +871,8 @@ fn wavelength_and_tips_read_a_real_store() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let c = two_material_campaign(d);
-    let db = d.join("w.db");
+    let db = run_into(&c, d, "w.db");
     let dbs = db.to_str().unwrap();
-    assert!(run(&["sweep", "run", c.to_str().unwrap(), "--db", dbs], d)
-        .status
-        .success());
     // Frozen φ: nothing oscillates, so the figure is drawn with no points and says so.
     let png = d.join("w.png");
     let out = run(
@@ -1084,11 +1089,8 @@ fn diagram_marks_points_whose_class_changes_with_resolution() {
          [axes]\ndt_factor = [0.3, 1.0]\nw_over_gamma0 = [2.0, 3.0]\n",
     )
     .unwrap();
-    let db = d.join("mc.db");
+    let db = run_into(&c, d, "mc.db");
     let dbs = db.to_str().unwrap();
-    assert!(run(&["sweep", "run", c.to_str().unwrap(), "--db", dbs], d)
-        .status
-        .success());
     let svg = d.join("mc.svg");
     let out = run(
         &[
@@ -1174,11 +1176,8 @@ fn reclassify_reproduces_a_store_and_follows_its_tip_series_and_thresholds() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let c = two_material_campaign(d);
-    let db = d.join("r.db");
+    let db = run_into(&c, d, "r.db");
     let dbs = db.to_str().unwrap();
-    assert!(run(&["sweep", "run", c.to_str().unwrap(), "--db", dbs], d)
-        .status
-        .success());
     let query = || -> Vec<serde_json::Value> {
         let out = run(&["query", "--db", dbs, "--format", "json"], d);
         serde_json::from_slice::<serde_json::Value>(&out.stdout)
