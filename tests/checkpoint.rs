@@ -177,6 +177,77 @@ fn a_run_killed_twice_resumes_bit_for_bit() {
     }
 }
 
+/// SIGTERM (a batch system's time limit, `kill`) stops `pfrac run` at the next step with its
+/// checkpoint written, though none was due (checkpoints every 1000 minutes), and the same command
+/// resumes from it to the clean run's result. Before session 20 the signal killed the process and
+/// lost everything since the last periodic checkpoint.
+#[test]
+fn sigterm_writes_a_checkpoint_and_the_run_resumes_from_it() {
+    use std::io::{BufRead, Read};
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("s.toml");
+    // Long enough (≈ 6000 steps, seconds) to be stopped halfway.
+    std::fs::write(&scene, SCENE.replace("t_end = 60", "t_end = 400")).unwrap();
+    let clean = tmp.path().join("clean");
+    let out = run_to_end(&scene, &clean);
+    assert!(out.status.success());
+    let clean_start = first_progress_t(&out.stderr);
+    let dir = tmp.path().join("termed");
+    let mut child = Command::new(pfrac())
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ])
+        .args(["--threads", "1", "--checkpoint-minutes", "1000"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Its first progress line comes at the first tip sample; let it step a while after that.
+    let mut err = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    while !line.trim_end().ends_with(": stepping") {
+        line.clear();
+        assert!(err.read_line(&mut line).unwrap() > 0, "no progress line");
+    }
+    std::thread::sleep(Duration::from_millis(400));
+    assert!(
+        !dir.join("checkpoint.pfck").exists(),
+        "no checkpoint was due yet"
+    );
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(child.id() as i32),
+        nix::sys::signal::Signal::SIGTERM,
+    )
+    .unwrap();
+    let mut rest = String::new();
+    err.read_to_string(&mut rest).unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(1), "{rest}");
+    assert!(rest.contains("interrupted"), "{rest}");
+    assert!(
+        dir.join("checkpoint.pfck").exists(),
+        "SIGTERM left no checkpoint: {rest}"
+    );
+    let out = run_to_end_with(&scene, &dir, &["--checkpoint-minutes", "1000"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let resumed_start = first_progress_t(&out.stderr);
+    assert!(
+        resumed_start > clean_start + 5.0,
+        "resumed at t = {resumed_start}, a fresh run starts at t = {clean_start}"
+    );
+    assert_eq!(result_without_wall(&clean), result_without_wall(&dir));
+    assert_eq!(
+        std::fs::read_to_string(clean.join("tip.csv")).unwrap(),
+        std::fs::read_to_string(dir.join("tip.csv")).unwrap()
+    );
+}
+
 /// A checkpoint the run cannot resume is refused (exit 2, the reason and the cure named) and left
 /// byte for byte as it was; with `--fresh` the run deletes it and ends as a clean run does.
 fn refused_then_fresh(scene: &Path, dir: &Path, clean: &Path, name: &str, why: &str) {

@@ -80,7 +80,8 @@ pub struct RunArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     sets: Vec<String>,
     /// Minutes of wall time between checkpoints (DIR/checkpoint.pfck); 0 turns time-based
-    /// checkpoints off. Running the same command again resumes from the checkpoint, bit for bit.
+    /// checkpoints off. SIGTERM or Ctrl-C stops the run at the next step and writes one too.
+    /// Running the same command again resumes from the checkpoint, bit for bit.
     #[arg(long, default_value_t = 10.0)]
     checkpoint_minutes: f64,
     /// Steps between checkpoints; 0 (the default) checkpoints by time only.
@@ -150,9 +151,12 @@ pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
             every_steps: a.checkpoint_steps,
             every_seconds: 60.0 * a.checkpoint_minutes,
         });
+    // SIGTERM or Ctrl-C: stop at the next step, write the checkpoint (when there is a policy).
+    let rt = crate::stop::runtime()?;
     let mut opts = RunOptions {
         threads: a.threads,
         checkpoint,
+        cancel: Some(crate::stop::on_signal(&rt)),
         ..Default::default()
     };
     let bar = if std::io::stderr().is_terminal() {

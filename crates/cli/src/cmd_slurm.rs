@@ -12,8 +12,6 @@ use pfrac_sweep::slurm::{self, BatchOptions, Manifest, ManifestTask, WorkerResul
 use pfrac_sweep::{expand, Campaign, Store};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
 #[derive(Args)]
 pub struct SubmitArgs {
@@ -315,26 +313,10 @@ pub fn worker(a: WorkerArgs) -> anyhow::Result<ExitCode> {
         .unwrap_or(1)
         .max(1);
     let scene = Scene::from_canonical_json(&task.scene_json).context("the manifest's scene")?;
-    let cancel = Arc::new(AtomicBool::new(false));
     // SIGTERM (scancel, the time limit) stops the run at the next step; the solver then writes
     // its checkpoint, and the resubmitted task continues from it.
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()?;
-    {
-        let cancel = cancel.clone();
-        rt.spawn(async move {
-            use tokio::signal::unix::{signal, SignalKind};
-            if let Ok(mut term) = signal(SignalKind::terminate()) {
-                tokio::select! {
-                    _ = term.recv() => {}
-                    _ = tokio::signal::ctrl_c() => {}
-                }
-                cancel.store(true, Ordering::SeqCst);
-            }
-        });
-    }
+    let rt = crate::stop::runtime()?;
+    let cancel = crate::stop::on_signal(&rt);
     let ck = slurm::checkpoint_path(dir, &task.key);
     if ck.exists() {
         eprintln!("{}: resuming from {}", task.label, ck.display());

@@ -16,6 +16,7 @@ mod cmd_wavelength;
 mod figure;
 mod font;
 mod snapshot;
+mod stop;
 mod study_convergence;
 
 use clap::{Parser, Subcommand};
