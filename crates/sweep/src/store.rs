@@ -1272,7 +1272,8 @@ async fn changed_defaults(
              means clamped ones: add grips = \"sliding\" to the file's scene to resume them",
         ),
         (
-            "%\"stop_after_split\":0.0%",
+            // The comma (tip_every follows in the sorted form): 0.05 is not 0.
+            "%\"stop_after_split\":0.0,%",
             jobs.iter().all(|j| j.scene.observe.stop_after_split > 0.0),
             "its stored jobs ran on to t_end after a split, as every run did before session 20, and the \
              file now means stopping observe.stop_after_split = 20 ξ/c_s after one: add \
