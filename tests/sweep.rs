@@ -961,6 +961,44 @@ fn tips_reads_a_run_directory_even_halfway_through_a_line() {
     let out = run(&["tips", "r/tip.csv"], d);
     assert_eq!(text(&out.stdout), whole);
     assert_eq!(run(&["tips", "r/none.csv"], d).status.code(), Some(2));
+    // --analyse: the trace analysis of what was read, one JSON line, the CSV not repeated.
+    let out = run(&["tips", "r", "--analyse"], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let a: serde_json::Value = serde_json::from_str(text(&out.stdout).trim()).unwrap();
+    for k in [
+        "v_steady",
+        "amplitude",
+        "wavelength",
+        "periods",
+        "distance",
+        "window_start",
+    ] {
+        assert!(a.get(k).is_some(), "{k} missing from {a}");
+    }
+    // --after-x keeps the header and the rows past X, for every output.
+    let xs: Vec<f64> = whole
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+        .collect();
+    let mid = (xs[0] + xs[xs.len() - 1]) / 2.0;
+    let out = run(&["tips", "r", "--after-x", &mid.to_string()], d);
+    let kept = text(&out.stdout);
+    let want: Vec<&str> = whole
+        .lines()
+        .take(1)
+        .chain(
+            whole
+                .lines()
+                .skip(1)
+                .filter(|l| l.split(',').nth(1).unwrap().parse::<f64>().unwrap() > mid),
+        )
+        .collect();
+    assert_eq!(kept.lines().collect::<Vec<_>>(), want);
+    assert!(
+        want.len() > 1 && want.len() < whole.lines().count(),
+        "X = {mid} splits nothing"
+    );
 }
 
 /// The scale figures of the README: expanding, registering and resuming 10,000 jobs, and the

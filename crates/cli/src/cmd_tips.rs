@@ -1,11 +1,14 @@
 //! `pfrac tips`: one stored job's tip series, or a run directory's tip.csv (of a run still going
-//! too), as CSV and/or as the trace picture of `pfrac run --snapshots` (v(d), and the crack path
-//! y_tip(x_tip)).
+//! too), as CSV, as the trace picture of `pfrac run --snapshots` (v(d), and the crack path
+//! y_tip(x_tip)) and/or as the trace analysis.
 
 use crate::cmd_sweep::{store_error, DEFAULT_DB};
 use crate::BadInput;
 use clap::Args;
+use pfrac_solver::analysis::analyze_trace;
+use pfrac_solver::classify::ClassifyConfig;
 use pfrac_solver::output::parse_tip_csv;
+use pfrac_solver::Scene;
 use pfrac_sweep::Store;
 use std::io::Write;
 use std::path::PathBuf;
@@ -28,10 +31,20 @@ pub struct TipsArgs {
     /// Draw v(d)/c_s and y_tip(x_tip) into this PNG.
     #[arg(long)]
     png: Option<PathBuf>,
+    /// Print the trace analysis (SPEC §6: v_steady, amplitude, wavelength, periods, onset, over
+    /// the final window of the series read) as one JSON line: is a running run oscillating yet?
+    /// The thresholds are the run directory's scene.toml [classify], or the defaults.
+    #[arg(long)]
+    analyse: bool,
+    /// Only the samples with x_tip > X (ξ), for every output: the trace after a kick or a swing.
+    #[arg(long, value_name = "X")]
+    after_x: Option<f64>,
 }
 
 pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
     let given = PathBuf::from(&a.job);
+    // A run directory's own scene.toml holds the thresholds `--analyse` uses.
+    let run_dir = given.is_dir().then(|| given.clone());
     let file = if given.is_dir() {
         Some(given.join("tip.csv"))
     } else if given.is_file() {
@@ -56,13 +69,18 @@ pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
             (format!("job {key}"), csv)
         }
     };
-    let Some(csv) = csv else {
+    let Some(mut csv) = csv else {
         return Err(BadInput(format!("{what} has no tip series (not finished?)")).into());
     };
+    if let Some(x) = a.after_x {
+        csv = after_x(&csv, x).map_err(|e| anyhow::anyhow!("{what}: {e}"))?;
+    }
     match &a.csv {
         Some(p) if p.as_os_str() != "-" => std::fs::write(p, &csv)?,
         Some(_) => std::io::stdout().lock().write_all(csv.as_bytes())?,
-        None if a.png.is_none() => std::io::stdout().lock().write_all(csv.as_bytes())?,
+        None if a.png.is_none() && !a.analyse => {
+            std::io::stdout().lock().write_all(csv.as_bytes())?
+        }
         None => {}
     }
     if let Some(p) = &a.png {
@@ -74,7 +92,44 @@ pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
             tips.len()
         );
     }
+    if a.analyse {
+        let tips = parse_tip_csv(&csv).map_err(|e| anyhow::anyhow!("{what}: {e}"))?;
+        let cfg = match &run_dir {
+            Some(d) if d.join("scene.toml").is_file() => {
+                let text = std::fs::read_to_string(d.join("scene.toml"))?;
+                Scene::from_toml_with_sets(&text, &[])
+                    .map_err(|e| BadInput(format!("{}: {e}", d.join("scene.toml").display())))?
+                    .classify
+            }
+            _ => ClassifyConfig::default(),
+        };
+        let trace = analyze_trace(&tips, &cfg);
+        println!("{}", serde_json::to_string(&trace)?);
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The header and the rows of a tip CSV whose x_tip exceeds `x`.
+fn after_x(csv: &str, x: f64) -> Result<String, String> {
+    let mut lines = csv.lines();
+    let header = lines.next().ok_or("an empty tip series")?;
+    let col = header
+        .split(',')
+        .position(|c| c == "x_tip")
+        .ok_or("no x_tip column")?;
+    let mut out = format!("{header}\n");
+    for l in lines {
+        let v: f64 = l
+            .split(',')
+            .nth(col)
+            .and_then(|s| s.parse().ok())
+            .ok_or_else(|| format!("a row without a number for x_tip: {l}"))?;
+        if v > x {
+            out.push_str(l);
+            out.push('\n');
+        }
+    }
+    Ok(out)
 }
 
 /// The tip series of job `a.job` in the store `a.db`: (its key, the CSV if it has finished).
