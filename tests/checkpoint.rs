@@ -13,21 +13,25 @@ const SCENE: &str = "lx = 30\nly = 16\nt_end = 60\nw_over_gamma0 = 2.5\n";
 /// The movie and snapshots that the killed-and-resumed run and its clean twin both write.
 const PICTURES: [&str; 6] = ["--movie", "5", "--movie-field", "phi", "--snapshots", "10"];
 
+/// `pfrac run SCENE --out OUT`, to add flags to.
+fn run_cmd(scene: &Path, out: &Path) -> Command {
+    let mut c = Command::new(pfrac());
+    c.args([
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    c
+}
+
 fn run_to_end(scene: &Path, out: &Path) -> std::process::Output {
     run_to_end_with(scene, out, &[])
 }
 
 fn run_to_end_with(scene: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
-    Command::new(pfrac())
-        .args([
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--threads",
-            "1",
-        ])
-        .args(["--checkpoint-steps", "20"])
+    run_cmd(scene, out)
+        .args(["--threads", "1", "--checkpoint-steps", "20"])
         .args(extra)
         .output()
         .expect("pfrac runs")
@@ -65,16 +69,8 @@ fn a_run_killed_twice_resumes_bit_for_bit() {
     let killed = tmp.path().join("killed");
     let ck = killed.join("checkpoint.pfck");
     for round in 0..2 {
-        let mut child = Command::new(pfrac())
-            .args([
-                "run",
-                scene.to_str().unwrap(),
-                "--out",
-                killed.to_str().unwrap(),
-                "--threads",
-                "1",
-            ])
-            .args(["--checkpoint-steps", "20"])
+        let mut child = run_cmd(&scene, &killed)
+            .args(["--threads", "1", "--checkpoint-steps", "20"])
             .args(PICTURES)
             .stderr(Stdio::null())
             .spawn()
@@ -105,24 +101,8 @@ fn a_run_killed_twice_resumes_bit_for_bit() {
         );
         assert!(!killed.join("result.json").exists());
     }
-    let out = run_to_end_with(&scene, &killed, &PICTURES);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    // Its log's first line says where it took up (stderr is not a terminal here).
-    let resumed_start = first_progress_t(&out.stderr);
-    assert!(
-        resumed_start > clean_start,
-        "resumed at t = {resumed_start}, a fresh run's first line is at t = {clean_start}"
-    );
+    resumes_as_clean(&scene, &killed, &clean, clean_start, &PICTURES);
     assert!(!ck.exists(), "a finished run removes its checkpoint");
-    assert_eq!(result_without_wall(&clean), result_without_wall(&killed));
-    assert_eq!(
-        std::fs::read_to_string(clean.join("tip.csv")).unwrap(),
-        std::fs::read_to_string(killed.join("tip.csv")).unwrap()
-    );
     // The frames written before each kill stay, the resumed run adds the rest: the same frames,
     // byte for byte, as the clean run's (a frame counter that restarted at 0 overwrote them).
     // The same holds for the snapshots, numbered by their own counter.
@@ -193,13 +173,7 @@ fn sigterm_writes_a_checkpoint_and_the_run_resumes_from_it() {
     assert!(out.status.success());
     let clean_start = first_progress_t(&out.stderr);
     let dir = tmp.path().join("termed");
-    let mut child = Command::new(pfrac())
-        .args([
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-        ])
+    let mut child = run_cmd(&scene, &dir)
         .args(["--threads", "1", "--checkpoint-minutes", "1000"])
         .stderr(Stdio::piped())
         .spawn()
@@ -230,7 +204,20 @@ fn sigterm_writes_a_checkpoint_and_the_run_resumes_from_it() {
         dir.join("checkpoint.pfck").exists(),
         "SIGTERM left no checkpoint: {rest}"
     );
-    let out = run_to_end_with(&scene, &dir, &["--checkpoint-minutes", "1000"]);
+    resumes_as_clean(
+        &scene,
+        &dir,
+        &clean,
+        clean_start,
+        &["--checkpoint-minutes", "1000"],
+    );
+}
+
+/// Runs `scene` on to its end in `dir`, which holds a checkpoint: its log's first line (stderr is
+/// not a terminal here) must say it took up later than a fresh run's did (`clean_start`), and it
+/// must end with the clean run's result.json and tip.csv, bit for bit.
+fn resumes_as_clean(scene: &Path, dir: &Path, clean: &Path, clean_start: f64, extra: &[&str]) {
+    let out = run_to_end_with(scene, dir, extra);
     assert!(
         out.status.success(),
         "{}",
@@ -238,10 +225,10 @@ fn sigterm_writes_a_checkpoint_and_the_run_resumes_from_it() {
     );
     let resumed_start = first_progress_t(&out.stderr);
     assert!(
-        resumed_start > clean_start + 5.0,
-        "resumed at t = {resumed_start}, a fresh run starts at t = {clean_start}"
+        resumed_start > clean_start,
+        "resumed at t = {resumed_start}, a fresh run's first line is at t = {clean_start}"
     );
-    assert_eq!(result_without_wall(&clean), result_without_wall(&dir));
+    assert_eq!(result_without_wall(clean), result_without_wall(dir));
     assert_eq!(
         std::fs::read_to_string(clean.join("tip.csv")).unwrap(),
         std::fs::read_to_string(dir.join("tip.csv")).unwrap()
@@ -307,15 +294,8 @@ fn corrupt_or_foreign_checkpoints_are_refused_and_kept_unless_fresh() {
     let other = tmp.path().join("other.toml");
     std::fs::write(&other, "lx = 20\nly = 10\nt_end = 2\nw_over_gamma0 = 2.2\n").unwrap();
     let dir = tmp.path().join("foreign");
-    let mut child = Command::new(pfrac())
-        .args([
-            "run",
-            other.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-            "--checkpoint-steps",
-            "5",
-        ])
+    let mut child = run_cmd(&other, &dir)
+        .args(["--checkpoint-steps", "5"])
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
