@@ -72,9 +72,18 @@ pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
     let Some(mut csv) = csv else {
         return Err(BadInput(format!("{what} has no tip series (not finished?)")).into());
     };
-    if let Some(x) = a.after_x {
-        csv = after_x(&csv, x).map_err(|e| anyhow::anyhow!("{what}: {e}"))?;
-    }
+    // Parsed once, for whatever needs the samples; with --after-x the CSV is written back from
+    // the samples kept (csv_row gives the rows the run wrote, bit for bit).
+    let tips = if a.png.is_some() || a.analyse || a.after_x.is_some() {
+        let mut tips = parse_tip_csv(&csv).map_err(|e| anyhow::anyhow!("{what}: {e}"))?;
+        if let Some(x) = a.after_x {
+            tips.retain(|s| s.x_tip > x);
+            csv = pfrac_solver::output::tip_csv(&tips);
+        }
+        tips
+    } else {
+        Vec::new()
+    };
     match &a.csv {
         Some(p) if p.as_os_str() != "-" => std::fs::write(p, &csv)?,
         Some(_) => std::io::stdout().lock().write_all(csv.as_bytes())?,
@@ -84,7 +93,6 @@ pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
         None => {}
     }
     if let Some(p) = &a.png {
-        let tips = parse_tip_csv(&csv).map_err(|e| anyhow::anyhow!("{what}: {e}"))?;
         crate::snapshot::trace_plot(&tips, p).map_err(|e| anyhow::anyhow!(e))?;
         eprintln!(
             "{}: the trace of {what} ({} samples)",
@@ -93,7 +101,6 @@ pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
         );
     }
     if a.analyse {
-        let tips = parse_tip_csv(&csv).map_err(|e| anyhow::anyhow!("{what}: {e}"))?;
         let cfg = match &run_dir {
             Some(d) if d.join("scene.toml").is_file() => {
                 let text = std::fs::read_to_string(d.join("scene.toml"))?;
@@ -107,29 +114,6 @@ pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string(&trace)?);
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// The header and the rows of a tip CSV whose x_tip exceeds `x`.
-fn after_x(csv: &str, x: f64) -> Result<String, String> {
-    let mut lines = csv.lines();
-    let header = lines.next().ok_or("an empty tip series")?;
-    let col = header
-        .split(',')
-        .position(|c| c == "x_tip")
-        .ok_or("no x_tip column")?;
-    let mut out = format!("{header}\n");
-    for l in lines {
-        let v: f64 = l
-            .split(',')
-            .nth(col)
-            .and_then(|s| s.parse().ok())
-            .ok_or_else(|| format!("a row without a number for x_tip: {l}"))?;
-        if v > x {
-            out.push_str(l);
-            out.push('\n');
-        }
-    }
-    Ok(out)
 }
 
 /// The tip series of job `a.job` in the store `a.db`: (its key, the CSV if it has finished).
