@@ -1,7 +1,7 @@
 //! Checkpoints with real processes: a run killed with SIGKILL and started again resumes from its
 //! checkpoint and ends bit for bit as the uninterrupted run, its movie frames and snapshots
 //! included; a corrupt or foreign checkpoint is refused and left alone unless `--fresh` asks to
-//! start over.
+//! start over; `pfrac peek` classifies a checkpoint as if its run ended there and leaves it.
 
 use crate::common::pfrac;
 use std::path::Path;
@@ -161,19 +161,18 @@ fn a_run_killed_twice_resumes_bit_for_bit() {
 /// checkpoint written, though none was due (checkpoints every 1000 minutes), and the same command
 /// resumes from it to the clean run's result. Before session 20 the signal killed the process and
 /// lost everything since the last periodic checkpoint.
-#[test]
-fn sigterm_writes_a_checkpoint_and_the_run_resumes_from_it() {
-    use std::io::{BufRead, Read};
-    let tmp = tempfile::tempdir().unwrap();
-    let scene = tmp.path().join("s.toml");
-    // Long enough (≈ 6000 steps, seconds) to be stopped halfway.
+/// The SIGTERM test's scene: long enough (≈ 6000 steps, seconds) to be stopped halfway.
+fn long_scene(tmp: &Path) -> std::path::PathBuf {
+    let scene = tmp.join("s.toml");
     std::fs::write(&scene, SCENE.replace("t_end = 60", "t_end = 400")).unwrap();
-    let clean = tmp.path().join("clean");
-    let out = run_to_end(&scene, &clean);
-    assert!(out.status.success());
-    let clean_start = first_progress_t(&out.stderr);
-    let dir = tmp.path().join("termed");
-    let mut child = run_cmd(&scene, &dir)
+    scene
+}
+
+/// Starts `scene` in `dir` with no checkpoint due, stops it with SIGTERM a while after its first
+/// tip sample, and checks that it ended `interrupted` (exit 1) with a checkpoint written.
+fn stop_with_sigterm(scene: &Path, dir: &Path) {
+    use std::io::{BufRead, Read};
+    let mut child = run_cmd(scene, dir)
         .args(["--threads", "1", "--checkpoint-minutes", "1000"])
         .stderr(Stdio::piped())
         .spawn()
@@ -204,6 +203,18 @@ fn sigterm_writes_a_checkpoint_and_the_run_resumes_from_it() {
         dir.join("checkpoint.pfck").exists(),
         "SIGTERM left no checkpoint: {rest}"
     );
+}
+
+#[test]
+fn sigterm_writes_a_checkpoint_and_the_run_resumes_from_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = long_scene(tmp.path());
+    let clean = tmp.path().join("clean");
+    let out = run_to_end(&scene, &clean);
+    assert!(out.status.success());
+    let clean_start = first_progress_t(&out.stderr);
+    let dir = tmp.path().join("termed");
+    stop_with_sigterm(&scene, &dir);
     resumes_as_clean(
         &scene,
         &dir,
@@ -211,6 +222,85 @@ fn sigterm_writes_a_checkpoint_and_the_run_resumes_from_it() {
         clean_start,
         &["--checkpoint-minutes", "1000"],
     );
+}
+
+/// `pfrac peek` of the checkpoint an interrupted run left: the interrupted run's own result.json
+/// (its measurements at that step, no class) with the class added, as a completed run; the
+/// checkpoint untouched, and a snapshot of the state drawn on request.
+#[test]
+fn peek_classifies_a_checkpoint_as_if_the_run_ended_there_and_leaves_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = long_scene(tmp.path());
+    let dir = tmp.path().join("termed");
+    stop_with_sigterm(&scene, &dir);
+    let ck = dir.join("checkpoint.pfck");
+    let before = std::fs::read(&ck).unwrap();
+    let pics = tmp.path().join("pics");
+    let out = Command::new(pfrac())
+        .args(["peek", dir.to_str().unwrap(), "--snapshots"])
+        .arg(&pics)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("outcome: "), "{err}");
+    assert_eq!(
+        std::fs::read(&ck).unwrap(),
+        before,
+        "peek changed the checkpoint"
+    );
+    let mut peeked: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let mut termed = result_without_wall(&dir);
+    assert_eq!(termed["status"], "interrupted");
+    assert_eq!(peeked["status"], "completed");
+    assert!(
+        peeked["reason"]
+            .as_str()
+            .unwrap()
+            .starts_with("peeked at t = "),
+        "{}",
+        peeked["reason"]
+    );
+    let class = peeked["outcome"].as_str().unwrap().to_string();
+    assert!(
+        [
+            "arrested",
+            "straight",
+            "oscillatory",
+            "tip-split",
+            "inconclusive"
+        ]
+        .contains(&class.as_str()),
+        "{class}"
+    );
+    assert!(peeked["v_steady"].as_f64().unwrap() > 0.0);
+    for v in [&mut peeked, &mut termed] {
+        // The observables are flattened into result.json's top level.
+        let o = v.as_object_mut().unwrap();
+        for k in [
+            "status",
+            "reason",
+            "wall_seconds",
+            "outcome",
+            "split_kind",
+            "outcome_reason",
+        ] {
+            o.remove(k);
+        }
+    }
+    assert_eq!(peeked, termed);
+    for f in ["phi_final.png", "e_final.png", "trace.png"] {
+        let png = std::fs::read(pics.join(f)).unwrap();
+        assert_eq!(&png[1..4], b"PNG", "{f}");
+    }
+    let foreign = tmp.path().join("not-a-checkpoint");
+    std::fs::write(&foreign, b"hello").unwrap();
+    let out = Command::new(pfrac())
+        .args(["peek", foreign.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a pfrac checkpoint"));
 }
 
 /// Runs `scene` on to its end in `dir`, which holds a checkpoint: its log's first line (stderr is

@@ -279,7 +279,7 @@ fn progress_lines(minutes: f64) -> Box<dyn Fn(f64, f64) + Send + Sync> {
 }
 
 /// One line on what the run became, for the terminal.
-fn r_outcome(r: &pfrac_solver::RunResult) -> Option<String> {
+pub(crate) fn r_outcome(r: &pfrac_solver::RunResult) -> Option<String> {
     let o = &r.observables;
     let f = |v: Option<f64>| v.map_or("null".to_string(), |x| format!("{x:.3}"));
     Some(format!(

@@ -5,6 +5,7 @@ mod cmd_bench;
 mod cmd_diagram;
 mod cmd_material;
 mod cmd_movie;
+mod cmd_peek;
 mod cmd_query;
 mod cmd_reclassify;
 mod cmd_run;
@@ -54,6 +55,8 @@ enum Command {
     Movie(cmd_movie::MovieArgs),
     /// A stored job's tip series, or a run directory's (one still going too): CSV and the trace picture.
     Tips(cmd_tips::TipsArgs),
+    /// What a run would report if it ended now, from its checkpoint (left as it is).
+    Peek(cmd_peek::PeekArgs),
     /// The wavelength curves of a campaign (Fig. 2): λ/ξ and ℓ/ξ against Γ0/μξ, λ against ℓ.
     Wavelength(cmd_wavelength::WavelengthArgs),
     /// Run one task of a Slurm array from its manifest (what `sweep submit --slurm` submits).
@@ -88,6 +91,7 @@ fn main() -> ExitCode {
         Command::Query(a) => cmd_query::main(a),
         Command::Diagram(a) => cmd_diagram::main(a),
         Command::Tips(a) => cmd_tips::main(a),
+        Command::Peek(a) => cmd_peek::main(a),
         Command::Movie(a) => cmd_movie::main(a),
         Command::Wavelength(a) => cmd_wavelength::main(a),
         Command::Worker(a) => cmd_slurm::worker(a),

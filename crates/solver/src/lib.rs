@@ -25,4 +25,4 @@ pub use material::{Mat2, Material, MaterialKind};
 pub use result::{Observables, RunResult, Status};
 pub use scene::{Scene, SceneError};
 pub use setup::Setup;
-pub use simulation::{run, RunOptions, RunOutput, SOLVER_VERSION};
+pub use simulation::{peek, run, RunOptions, RunOutput, SOLVER_VERSION};

@@ -83,18 +83,14 @@ pub fn run(
                 }
             });
             let mut sim = match restored {
-                Some(mut sim) => {
-                    sim.set_observers(observers);
-                    let bytes = sim.pending_observer_state.take().unwrap_or_default();
-                    match sim.load_observers(&bytes) {
-                        Ok(()) => sim,
-                        Err(e) => {
-                            tracing::warn!("checkpoint observers: {e}; starting from scratch");
-                            let observers = sim.take_observers();
-                            Simulation::new(m, scene.clone(), setup.clone(), observers)
-                        }
+                Some(mut sim) => match sim.attach_restored(observers, true) {
+                    Ok(()) => sim,
+                    Err(e) => {
+                        tracing::warn!("checkpoint observers: {e}; starting from scratch");
+                        let observers = sim.take_observers();
+                        Simulation::new(m, scene.clone(), setup.clone(), observers)
                     }
-                }
+                },
                 None => Simulation::new(m, scene.clone(), setup.clone(), observers),
             };
             sim.progress = opts.progress;
@@ -328,11 +324,6 @@ impl<M: Material> Simulation<M> {
         }
     }
 
-    /// Replaces the observers (they must be the ones the checkpoint was written with, in order).
-    pub fn set_observers(&mut self, observers: Vec<Box<dyn Observer>>) {
-        self.observers = observers;
-    }
-
     fn take_observers(&mut self) -> Vec<Box<dyn Observer>> {
         std::mem::take(&mut self.observers)
     }
@@ -447,26 +438,45 @@ impl<M: Material> Simulation<M> {
         Ok(sim)
     }
 
-    /// Applies observer state read by [`Simulation::restore`].
-    fn load_observers(&mut self, bytes: &[u8]) -> Result<(), CheckpointError> {
-        let mut r = crate::checkpoint::Reader::new(bytes);
+    /// Attaches `observers` to a run rebuilt by [`Simulation::restore`] and applies the state saved
+    /// for them. `strict` (a resumed run): the observers saved, in their order. Not strict
+    /// ([`peek`]): each attached observer takes the state saved under its name, a fresh one keeps
+    /// its initial state, and saved ones not attached (a run's snapshots or movie) are skipped.
+    fn attach_restored(
+        &mut self,
+        observers: Vec<Box<dyn Observer>>,
+        strict: bool,
+    ) -> Result<(), CheckpointError> {
+        self.observers = observers;
+        let bytes = self.pending_observer_state.take().unwrap_or_default();
+        let mut r = crate::checkpoint::Reader::new(&bytes);
         let n = r.u64()? as usize;
-        if n != self.observers.len() {
+        if strict && n != self.observers.len() {
             return Err(CheckpointError::Shape(format!(
                 "{n} observers saved, {} now",
                 self.observers.len()
             )));
         }
-        for o in self.observers.iter_mut() {
-            let name = r.str()?;
-            if name != o.name() {
-                return Err(CheckpointError::Shape(format!(
-                    "observer {name} saved where {} is",
-                    o.name()
-                )));
+        let mut saved = Vec::with_capacity(n);
+        for _ in 0..n {
+            saved.push((r.str()?, r.bytes()?));
+        }
+        for (k, o) in self.observers.iter_mut().enumerate() {
+            let state = if strict {
+                let (name, state) = (&saved[k].0, saved[k].1);
+                if name != o.name() {
+                    return Err(CheckpointError::Shape(format!(
+                        "observer {name} saved where {} is",
+                        o.name()
+                    )));
+                }
+                Some(state)
+            } else {
+                saved.iter().find(|(name, _)| name == o.name()).map(|s| s.1)
+            };
+            if let Some(state) = state {
+                o.load(&mut crate::checkpoint::Reader::new(state))?;
             }
-            let mut one = crate::checkpoint::Reader::new(r.bytes()?);
-            o.load(&mut one)?;
         }
         Ok(())
     }
@@ -686,6 +696,41 @@ impl<M: Material> Simulation<M> {
             setup: self.setup,
         }
     }
+}
+
+/// What the run a checkpoint holds would report if it ended now: rebuilt from the file (for the
+/// scene inside it), with the scene's built-in observers and `extra` ones attached, and finished
+/// as completed at the checkpoint's time, so that the classifier gives the outcome of the trace
+/// so far and the split observer looks at the φ field as it is. The file is only read: the run
+/// goes on from it as before.
+pub fn peek(
+    file: &[u8],
+    extra: Vec<Box<dyn Observer>>,
+) -> Result<(Scene, RunOutput), CheckpointError> {
+    let scene = checkpoint_scene(file)?;
+    let setup = Setup::new(&scene).map_err(|e| CheckpointError::Shape(e.to_string()))?;
+    let mut observers = crate::observe::builtin_observers(&scene);
+    observers.extend(extra);
+    let out = crate::with_material!(scene.material, |m| {
+        let mut sim = Simulation::restore(m, scene.clone(), setup.clone(), file)?;
+        sim.attach_restored(observers, false)?;
+        sim.reason = Some(format!(
+            "peeked at t = {:.2} of t_end {}",
+            sim.state.t, scene.t_end
+        ));
+        sim.finish()
+    });
+    Ok((scene, out))
+}
+
+/// The scene a checkpoint was written for, from its identity, in this pfrac's form
+/// ([`Scene::from_canonical_json`]).
+pub fn checkpoint_scene(file: &[u8]) -> Result<Scene, CheckpointError> {
+    let body = crate::checkpoint::unseal(file)?;
+    let id = crate::checkpoint::Reader::new(body).str()?;
+    let (scene, _version) = id.rsplit_once('\n').ok_or(CheckpointError::Corrupt)?;
+    Scene::from_canonical_json(scene)
+        .map_err(|e| CheckpointError::Shape(format!("the scene it holds: {e}")))
 }
 
 /// Whether a checkpoint file is of this scene and solver: what [`Simulation::restore`] checks
