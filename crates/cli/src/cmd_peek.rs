@@ -15,7 +15,8 @@ use std::process::ExitCode;
 /// Example: `pfrac peek runs/3a --snapshots /tmp/3a-now` (the run's pictures as they are now).
 #[derive(Args)]
 pub struct PeekArgs {
-    /// A `pfrac run` directory (its checkpoint.pfck) or a checkpoint file.
+    /// A `pfrac run` directory (its checkpoint.pfck) or a checkpoint file: a campaign's running
+    /// or interrupted job keeps its own as DB.checkpoints/KEY.pfck.
     checkpoint: PathBuf,
     /// Also draw the snapshots of the state (every field, a tip close-up, the trace) into DIR.
     #[arg(long, value_name = "DIR")]
