@@ -157,10 +157,6 @@ fn a_run_killed_twice_resumes_bit_for_bit() {
     }
 }
 
-/// SIGTERM (a batch system's time limit, `kill`) stops `pfrac run` at the next step with its
-/// checkpoint written, though none was due (checkpoints every 1000 minutes), and the same command
-/// resumes from it to the clean run's result. Before session 20 the signal killed the process and
-/// lost everything since the last periodic checkpoint.
 /// The SIGTERM test's scene: long enough (≈ 6000 steps, seconds) to be stopped halfway.
 fn long_scene(tmp: &Path) -> std::path::PathBuf {
     let scene = tmp.join("s.toml");
@@ -205,6 +201,10 @@ fn stop_with_sigterm(scene: &Path, dir: &Path) {
     );
 }
 
+/// SIGTERM (a batch system's time limit, `kill`) stops `pfrac run` at the next step with its
+/// checkpoint written, though none was due (checkpoints every 1000 minutes), and the same command
+/// resumes from it to the clean run's result. Before session 20 the signal killed the process and
+/// lost everything since the last periodic checkpoint.
 #[test]
 fn sigterm_writes_a_checkpoint_and_the_run_resumes_from_it() {
     let tmp = tempfile::tempdir().unwrap();

@@ -42,7 +42,7 @@ pub fn main(a: PeekArgs) -> anyhow::Result<ExitCode> {
         )));
     }
     let peek = || pfrac_solver::peek(&bytes, extra);
-    let (_scene, out) = match a.threads {
+    let out = match a.threads {
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n.max(1))
             .build()?

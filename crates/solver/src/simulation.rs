@@ -703,15 +703,12 @@ impl<M: Material> Simulation<M> {
 /// as completed at the checkpoint's time, so that the classifier gives the outcome of the trace
 /// so far and the split observer looks at the φ field as it is. The file is only read: the run
 /// goes on from it as before.
-pub fn peek(
-    file: &[u8],
-    extra: Vec<Box<dyn Observer>>,
-) -> Result<(Scene, RunOutput), CheckpointError> {
+pub fn peek(file: &[u8], extra: Vec<Box<dyn Observer>>) -> Result<RunOutput, CheckpointError> {
     let scene = checkpoint_scene(file)?;
     let setup = Setup::new(&scene).map_err(|e| CheckpointError::Shape(e.to_string()))?;
     let mut observers = crate::observe::builtin_observers(&scene);
     observers.extend(extra);
-    let out = crate::with_material!(scene.material, |m| {
+    Ok(crate::with_material!(scene.material, |m| {
         let mut sim = Simulation::restore(m, scene.clone(), setup.clone(), file)?;
         sim.attach_restored(observers, false)?;
         sim.reason = Some(format!(
@@ -719,18 +716,26 @@ pub fn peek(
             sim.state.t, scene.t_end
         ));
         sim.finish()
-    });
-    Ok((scene, out))
+    }))
 }
 
 /// The scene a checkpoint was written for, from its identity, in this pfrac's form
 /// ([`Scene::from_canonical_json`]).
-pub fn checkpoint_scene(file: &[u8]) -> Result<Scene, CheckpointError> {
+fn checkpoint_scene(file: &[u8]) -> Result<Scene, CheckpointError> {
     let body = crate::checkpoint::unseal(file)?;
-    let id = crate::checkpoint::Reader::new(body).str()?;
-    let (scene, _version) = id.rsplit_once('\n').ok_or(CheckpointError::Corrupt)?;
-    Scene::from_canonical_json(scene)
+    let (scene, _version) = read_identity(&mut crate::checkpoint::Reader::new(body))?;
+    Scene::from_canonical_json(&scene)
         .map_err(|e| CheckpointError::Shape(format!("the scene it holds: {e}")))
+}
+
+/// The identity at the start of a checkpoint's body ([`Simulation::identity`]): the canonical
+/// scene as it was written, and the solver version.
+fn read_identity(
+    r: &mut crate::checkpoint::Reader<'_>,
+) -> Result<(String, String), CheckpointError> {
+    let id = r.str()?;
+    let (scene, version) = id.rsplit_once('\n').ok_or(CheckpointError::Corrupt)?;
+    Ok((scene.to_string(), version.to_string()))
 }
 
 /// Whether a checkpoint file is of this scene and solver: what [`Simulation::restore`] checks
@@ -745,8 +750,7 @@ fn check_identity(
     scene: &Scene,
     r: &mut crate::checkpoint::Reader<'_>,
 ) -> Result<(), CheckpointError> {
-    let id = r.str()?;
-    let (their_scene, their_version) = id.rsplit_once('\n').ok_or(CheckpointError::Corrupt)?;
+    let (their_scene, their_version) = read_identity(r)?;
     if their_version != SOLVER_VERSION {
         return Err(CheckpointError::OtherSolver(
             their_version.into(),
@@ -754,7 +758,7 @@ fn check_identity(
         ));
     }
     let (theirs, ours) = (
-        Scene::upgrade_canonical(their_scene),
+        Scene::upgrade_canonical(&their_scene),
         scene.canonical_json(),
     );
     if theirs != ours {
