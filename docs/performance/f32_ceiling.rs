@@ -24,7 +24,6 @@ pub trait Lane:
 {
     const N: usize;
     fn splat(x: f64) -> Self;
-    fn load(s: &[f64], at: usize) -> Self;
     fn store(self, s: &mut [f64], at: usize);
     /// s[p..] − s[q..], subtracted in f64 and then rounded to the lane type.
     fn diff(s: &[f64], p: usize, q: usize) -> Self;
@@ -46,9 +45,8 @@ ops!(F64x4, _mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd, _mm256_div_pd, _mm256_x
 ops!(F32x8, _mm256_add_ps, _mm256_sub_ps, _mm256_mul_ps, _mm256_div_ps, _mm256_xor_ps, _mm256_set1_ps);
 impl Lane for F64x4 {
   const N: usize = 4;
-  #[inline(always)] fn diff(s:&[f64],p:usize,q:usize)->Self{ Self::load(s,p) - Self::load(s,q) }
+  #[inline(always)] fn diff(s:&[f64],p:usize,q:usize)->Self{ unsafe{ assert!(p.max(q)+4<=s.len()); F64x4(_mm256_sub_pd(_mm256_loadu_pd(s.as_ptr().add(p)),_mm256_loadu_pd(s.as_ptr().add(q)))) } }
   #[inline(always)] fn splat(x:f64)->Self{ unsafe{F64x4(_mm256_set1_pd(x))} }
-  #[inline(always)] fn load(s:&[f64],at:usize)->Self{ assert!(at+4<=s.len()); unsafe{F64x4(_mm256_loadu_pd(s.as_ptr().add(at)))} }
   #[inline(always)] fn store(self,s:&mut [f64],at:usize){ assert!(at+4<=s.len()); unsafe{_mm256_storeu_pd(s.as_mut_ptr().add(at),self.0)} }
   #[inline(always)] fn ge_select(self,t:Self,a:Self,b:Self)->Self{ unsafe{ let m=_mm256_cmp_pd::<_CMP_GE_OQ>(self.0,t.0); F64x4(_mm256_blendv_pd(b.0,a.0,m)) } }
   #[inline(always)] fn max(self,o:Self)->Self{ unsafe{F64x4(_mm256_max_pd(self.0,o.0))} }
@@ -58,7 +56,6 @@ impl Lane for F32x8 {
   #[inline(always)] fn diff(s:&[f64],p:usize,q:usize)->Self{ assert!(p.max(q)+8<=s.len()); unsafe{ let (a,b)=(s.as_ptr().add(p),s.as_ptr().add(q));
       let lo=_mm256_cvtpd_ps(_mm256_sub_pd(_mm256_loadu_pd(a),_mm256_loadu_pd(b))); let hi=_mm256_cvtpd_ps(_mm256_sub_pd(_mm256_loadu_pd(a.add(4)),_mm256_loadu_pd(b.add(4)))); F32x8(_mm256_set_m128(hi,lo)) } }
   #[inline(always)] fn splat(x:f64)->Self{ unsafe{F32x8(_mm256_set1_ps(x as f32))} }
-  #[inline(always)] fn load(s:&[f64],at:usize)->Self{ assert!(at+8<=s.len()); unsafe{ let p=s.as_ptr().add(at); let lo=_mm256_cvtpd_ps(_mm256_loadu_pd(p)); let hi=_mm256_cvtpd_ps(_mm256_loadu_pd(p.add(4))); F32x8(_mm256_set_m128(hi,lo)) } }
   #[inline(always)] fn store(self,s:&mut [f64],at:usize){ assert!(at+8<=s.len()); unsafe{ let p=s.as_mut_ptr().add(at); _mm256_storeu_pd(p,_mm256_cvtps_pd(_mm256_castps256_ps128(self.0))); _mm256_storeu_pd(p.add(4),_mm256_cvtps_pd(_mm256_extractf128_ps::<1>(self.0))); } }
   #[inline(always)] fn ge_select(self,t:Self,a:Self,b:Self)->Self{ unsafe{ let m=_mm256_cmp_ps::<_CMP_GE_OQ>(self.0,t.0); F32x8(_mm256_blendv_ps(b.0,a.0,m)) } }
   #[inline(always)] fn max(self,o:Self)->Self{ unsafe{F32x8(_mm256_max_ps(self.0,o.0))} }
@@ -77,9 +74,8 @@ pbin!(Add, add, +); pbin!(Sub, sub, -); pbin!(Mul, mul, *); pbin!(Div, div, /);
 impl Neg for PV { type Output = PV; #[inline(always)] fn neg(self) -> PV { let mut r = [0.0; 4]; for l in 0..4 { r[l] = -self.0[l]; } PV(r) } }
 impl Lane for PV {
   const N: usize = 4;
-  #[inline(always)] fn diff(s:&[f64],p:usize,q:usize)->Self{ Self::load(s,p) - Self::load(s,q) }
+  #[inline(always)] fn diff(s:&[f64],p:usize,q:usize)->Self{ let l = |at: usize| PV(s[at..at + 4].try_into().unwrap()); l(p) - l(q) }
   #[inline(always)] fn splat(x: f64) -> Self { PV([x; 4]) }
-  #[inline(always)] fn load(s: &[f64], at: usize) -> Self { PV(s[at..at + 4].try_into().unwrap()) }
   #[inline(always)] fn store(self, s: &mut [f64], at: usize) { s[at..at + 4].copy_from_slice(&self.0); }
   #[inline(always)] fn ge_select(self, t: Self, a: Self, b: Self) -> Self {
     let mut m = [0u64; 4]; for l in 0..4 { m[l] = if self.0[l] >= t.0[l] { !0 } else { 0 }; }
@@ -239,23 +235,21 @@ fn main() {
     let mut t64 = Vec::new();
     let mut t32 = Vec::new();
     let mut tpv = Vec::new();
-    let (mut e64, mut e32) = (0.0, 0.0);
-    for _round in 0..9 {
+    let mut e64 = 0.0;
+    for _ in 0..9 {
         let t = Instant::now();
         for _ in 0..5 { e64 = unsafe { sweep::<F64x4, false>(&k, &ux, &uy, nx, ny, &mut out) }; }
         t64.push(cells * 5.0 / t.elapsed().as_secs_f64() / 1e6);
-        let f64out = out[0][100];
         let t = Instant::now();
-        for _ in 0..5 { e32 = unsafe { sweep::<F32x8, false>(&k, &ux, &uy, nx, ny, &mut out) }; }
+        for _ in 0..5 { unsafe { sweep::<F32x8, false>(&k, &ux, &uy, nx, ny, &mut out) }; }
         t32.push(cells * 5.0 / t.elapsed().as_secs_f64() / 1e6);
-        let f32out = out[0][100];
         let t = Instant::now();
         for _ in 0..5 { let ep = unsafe { sweep::<PV, false>(&k, &ux, &uy, nx, ny, &mut out) }; assert_eq!(ep.to_bits(), e64.to_bits()); }
         tpv.push(cells * 5.0 / t.elapsed().as_secs_f64() / 1e6);
-        if _round == 0 { println!("energy f64 {e64:.12e} f32 {e32:.12e} rel {:.2e}; fx corner0 row100 (last col) f64 {f64out:.6e} f32 {f32out:.6e}", (e32 - e64) / e64); }
     }
-    // Accuracy over the last column's corner-0 forces: f64 (F form) against f32 in both forms,
-    // and the f64 H form against the F form.
+    // Accuracy: the energy summed over every cell, and the corner forces (fx, fy at the four
+    // corners) of the last cell column (the corner arrays hold one column at a time); f64 in the
+    // F form against f32 in both forms, and the f64 H form against the F form.
     let run = |f: &dyn Fn(&mut [Vec<f64>; 12]) -> f64| { let mut o: [Vec<f64>; 12] = std::array::from_fn(|_| vec![0.0; ny + 16]); let e = f(&mut o); (e, o) };
     let (ef, of) = run(&|o| unsafe { sweep::<F64x4, false>(&k, &ux, &uy, nx, ny, o) });
     for (name, (e, o)) in [
