@@ -573,6 +573,53 @@ fn processes_opening_a_store_that_needs_a_migration_at_once_all_succeed() {
     }
 }
 
+/// The journal mode the store's header records: bytes 18–19 are 2 in WAL mode, 1 otherwise.
+fn in_wal(db: &Path) -> bool {
+    let head = std::fs::read(db).unwrap();
+    head[18] == 2 && head[19] == 2
+}
+
+#[test]
+fn a_store_in_rollback_journal_mode_is_put_into_wal_by_processes_opening_it_at_once() {
+    // Switching a file into WAL takes an exclusive lock that SQLite's busy timeout does not wait
+    // for: before session 23 every open asked for it, and a process that did so while another held
+    // the store open failed with "database is locked" (two runners on a new store, in CI). New
+    // stores are made in WAL before they are linked into place; one that is not (copied back
+    // from a rollback-journal backup, say) is switched by whichever opener gets the lock, and the
+    // others wait for it.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (_, db) = tiny_store(d, "jm", 1, 10.0);
+    assert!(in_wal(&db), "a new store is made in WAL mode");
+    let dbs = db.to_str().unwrap();
+    for round in 0..4 {
+        sql_write(&db, |c| {
+            Box::pin(async move {
+                sqlx::query("PRAGMA journal_mode = DELETE")
+                    .execute(&mut *c)
+                    .await
+                    .unwrap();
+            })
+        });
+        assert!(!in_wal(&db), "round {round}: the store was left in WAL");
+        let children: Vec<Child> = (0..4)
+            .map(|k| {
+                spawn(
+                    &["sweep", "status", "--db", dbs],
+                    d,
+                    &format!("j{round}-{k}"),
+                )
+            })
+            .collect();
+        for (k, mut ch) in children.into_iter().enumerate() {
+            let ok = ch.wait().unwrap().success();
+            let err = std::fs::read_to_string(d.join(format!("j{round}-{k}.err"))).unwrap();
+            assert!(ok, "round {round}, process {k}: {err}");
+        }
+        assert!(in_wal(&db), "round {round}: nobody put the store into WAL");
+    }
+}
+
 #[test]
 fn edited_campaign_is_refused_but_an_extended_axis_adds_points() {
     let dir = tempfile::tempdir().unwrap();

@@ -328,9 +328,11 @@ impl Store {
                 why: "no such store (run `pfrac sweep run` first, or give --db)".into(),
             });
         }
-        let opts = base_options(path)
-            .create_if_missing(false)
-            .journal_mode(SqliteJournalMode::Wal);
+        // No journal_mode here: a store is made in WAL mode before it is linked into place
+        // (`create_new`), and switching a file into WAL needs an exclusive lock that SQLite's busy
+        // timeout cannot wait for, so a pool that asked for it failed with "database is locked"
+        // whenever another process held the new store open (two runners starting on one store).
+        let opts = base_options(path).create_if_missing(false);
         let pool = SqlitePoolOptions::new()
             .max_connections(4)
             .acquire_timeout(BUSY_TIMEOUT)
@@ -345,6 +347,7 @@ impl Store {
             pool,
             path: path.into(),
         };
+        store.ensure_wal().await?;
         // Processes opening a store that lacks a migration at the same moment race to apply it
         // (SQLite's migrator takes no lock): the loser's transaction fails on the version row the
         // winner committed and is rolled back whole, and a second pass finds it applied. 7 of 24
@@ -376,6 +379,42 @@ impl Store {
         }
         store.upgrade_scenes().await?;
         Ok(store)
+    }
+
+    /// Puts a store made by a build before session 23 (in rollback-journal mode) into WAL mode,
+    /// retrying while another process holds it open: the switch takes an exclusive lock that the
+    /// busy timeout does not wait for. A store already in WAL (every new one) costs one pragma.
+    async fn ensure_wal(&self) -> Result<(), StoreError> {
+        let mode = |r: sqlx::sqlite::SqliteRow| r.get::<String, _>(0).to_ascii_lowercase();
+        let deadline = std::time::Instant::now() + BUSY_TIMEOUT;
+        loop {
+            let now = sqlx::query("PRAGMA journal_mode")
+                .fetch_one(&self.pool)
+                .await
+                .map(mode)
+                .map_err(self.db("open"))?;
+            if now == "wal" {
+                return Ok(());
+            }
+            match sqlx::query("PRAGMA journal_mode = WAL")
+                .fetch_one(&self.pool)
+                .await
+                .map(mode)
+            {
+                Ok(m) if m == "wal" => return Ok(()),
+                // Another connection held a lock (SQLite answers the old mode, or busy).
+                Ok(_) | Err(_) if std::time::Instant::now() < deadline => {
+                    tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+                }
+                Ok(m) => {
+                    return Err(StoreError::Io {
+                        path: self.path.clone(),
+                        why: format!("could not put the store into WAL mode (it stayed {m})"),
+                    })
+                }
+                Err(e) => return Err(self.db("open")(e)),
+            }
+        }
     }
 
     /// Brings every stored scene to this build's canonical form ([`Scene::upgrade_canonical`]) and
@@ -1302,8 +1341,9 @@ async fn changed_defaults(
     hints
 }
 
-/// Creates a store at a temporary name beside `path`, then links it into place only if nothing
-/// is there yet: two processes creating the same store at once end up sharing one.
+/// Creates a store at a temporary name beside `path`, in WAL mode and checkpointed, then links it
+/// into place only if nothing is there yet: two processes creating the same store at once end up
+/// sharing one, and neither has to switch its journal mode under the other.
 async fn create_new(path: &Path) -> Result<(), StoreError> {
     let io = |why: String| StoreError::Io {
         path: path.into(),
@@ -1323,7 +1363,7 @@ async fn create_new(path: &Path) -> Result<(), StoreError> {
     {
         let opts = base_options(&tmp)
             .create_if_missing(true)
-            .journal_mode(SqliteJournalMode::Delete);
+            .journal_mode(SqliteJournalMode::Wal);
         let mut conn = sqlx::SqliteConnection::connect_with(&opts)
             .await
             .map_err(|e| io(format!("creating: {e}")))?;
@@ -1335,12 +1375,21 @@ async fn create_new(path: &Path) -> Result<(), StoreError> {
             .run(&mut conn)
             .await
             .map_err(|e| io(format!("creating: {e}")))?;
+        // Everything into the main file before it is linked: the link carries no -wal beside it.
+        sqlx::query("PRAGMA wal_checkpoint(TRUNCATE)")
+            .execute(&mut conn)
+            .await
+            .map_err(|e| io(format!("creating: {e}")))?;
         conn.close()
             .await
             .map_err(|e| io(format!("creating: {e}")))?;
     }
     let linked = std::fs::hard_link(&tmp, path);
-    let _ = std::fs::remove_file(&tmp);
+    for suffix in ["", "-wal", "-shm"] {
+        let mut name = tmp.clone().into_os_string();
+        name.push(suffix);
+        let _ = std::fs::remove_file(name);
+    }
     match linked {
         Ok(()) => Ok(()),
         Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => check_existing(path).await,
