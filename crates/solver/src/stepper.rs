@@ -33,8 +33,11 @@ use crate::state::{Fields, State};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// Node columns per parallel chunk (fixed, for determinism across thread counts).
-const CHUNK: usize = 16;
+/// Node columns per parallel chunk (fixed, for determinism across thread counts). Each chunk
+/// computes the cell column left of its first node column again (its halo), so the width sets that
+/// overhead: 32 against 16 halves it, ≈ 4–5% of a step at 1000² (docs/performance.md, "Session
+/// 23"). The width changes no field, only how the energy ledger's sums are grouped (≈ 10⁻¹⁵).
+const CHUNK: usize = 32;
 
 /// The finite element on the node grid (the scene's `element`).
 ///
