@@ -128,6 +128,15 @@ fn one(db: &Path, q: &'static str) -> i64 {
     })
 }
 
+/// Runs one statement on the store with a connection of its own.
+fn exec(db: &Path, q: &'static str) {
+    sql_write(db, move |c| {
+        Box::pin(async move {
+            sqlx::query(q).execute(&mut *c).await.unwrap();
+        })
+    });
+}
+
 fn finished(db: &Path) -> i64 {
     let s = statuses(db);
     s.get("completed").unwrap_or(&0) + s.get("diverged").unwrap_or(&0)
@@ -529,6 +538,18 @@ fn a_store_from_a_newer_pfrac_is_refused_and_left_alone() {
     );
 }
 
+/// Four `sweep status` on one store started at once; each must succeed (logs `tag-k.err`).
+fn four_statuses_at_once(d: &Path, dbs: &str, tag: &str) {
+    let children: Vec<Child> = (0..4)
+        .map(|k| spawn(&["sweep", "status", "--db", dbs], d, &format!("{tag}-{k}")))
+        .collect();
+    for (k, mut ch) in children.into_iter().enumerate() {
+        let ok = ch.wait().unwrap().success();
+        let err = std::fs::read_to_string(d.join(format!("{tag}-{k}.err"))).unwrap();
+        assert!(ok, "{tag}, process {k}: {err}");
+    }
+}
+
 #[test]
 fn processes_opening_a_store_that_needs_a_migration_at_once_all_succeed() {
     // The first open by a new build applies its migrations. Before session 20 two processes doing
@@ -541,28 +562,8 @@ fn processes_opening_a_store_that_needs_a_migration_at_once_all_succeed() {
     let dbs = db.to_str().unwrap();
     for round in 0..6 {
         // A store from before migration 0005 (its scenes already hold the key: nothing to upgrade).
-        sql_write(&db, |c| {
-            Box::pin(async move {
-                sqlx::query("DELETE FROM _sqlx_migrations WHERE version >= 5")
-                    .execute(&mut *c)
-                    .await
-                    .unwrap();
-            })
-        });
-        let children: Vec<Child> = (0..4)
-            .map(|k| {
-                spawn(
-                    &["sweep", "status", "--db", dbs],
-                    d,
-                    &format!("s{round}-{k}"),
-                )
-            })
-            .collect();
-        for (k, mut ch) in children.into_iter().enumerate() {
-            let ok = ch.wait().unwrap().success();
-            let err = std::fs::read_to_string(d.join(format!("s{round}-{k}.err"))).unwrap();
-            assert!(ok, "round {round}, process {k}: {err}");
-        }
+        exec(&db, "DELETE FROM _sqlx_migrations WHERE version >= 5");
+        four_statuses_at_once(d, dbs, &format!("s{round}"));
         assert_eq!(
             one(
                 &db,
@@ -593,29 +594,9 @@ fn a_store_in_rollback_journal_mode_is_put_into_wal_by_processes_opening_it_at_o
     assert!(in_wal(&db), "a new store is made in WAL mode");
     let dbs = db.to_str().unwrap();
     for round in 0..4 {
-        sql_write(&db, |c| {
-            Box::pin(async move {
-                sqlx::query("PRAGMA journal_mode = DELETE")
-                    .execute(&mut *c)
-                    .await
-                    .unwrap();
-            })
-        });
+        exec(&db, "PRAGMA journal_mode = DELETE");
         assert!(!in_wal(&db), "round {round}: the store was left in WAL");
-        let children: Vec<Child> = (0..4)
-            .map(|k| {
-                spawn(
-                    &["sweep", "status", "--db", dbs],
-                    d,
-                    &format!("j{round}-{k}"),
-                )
-            })
-            .collect();
-        for (k, mut ch) in children.into_iter().enumerate() {
-            let ok = ch.wait().unwrap().success();
-            let err = std::fs::read_to_string(d.join(format!("j{round}-{k}.err"))).unwrap();
-            assert!(ok, "round {round}, process {k}: {err}");
-        }
+        four_statuses_at_once(d, dbs, &format!("j{round}"));
         assert!(in_wal(&db), "round {round}: nobody put the store into WAL");
     }
 }
