@@ -390,12 +390,8 @@ pub fn trace_plot(tips: &[TipSample], path: &Path) -> Result<(), String> {
     let d_max = curve.iter().map(|p| p.0).fold(1.0, f64::max);
     // Up to c_s, or past it where the crack outruns c_s (SVK's shear speed stiffens under
     // tension: its cracks reach 1.0–1.05 c_s, which a fixed 0..1 axis cut off).
-    let v_max = curve.iter().map(|p| p.1).fold(1.0, f64::max);
-    let v_top = if v_max > 1.0 {
-        (v_max * 20.0).ceil() / 20.0
-    } else {
-        1.0
-    };
+    // The fold starts at 1, so this is 1 unless the crack went faster (then the next 0.05 up).
+    let v_top = (curve.iter().map(|p| p.1).fold(1.0, f64::max) * 20.0).ceil() / 20.0;
     let mut c = ChartBuilder::on(&top)
         .caption("v(d) / c_s", ("sans-serif", 17))
         .margin(12)

@@ -381,9 +381,10 @@ impl Store {
         Ok(store)
     }
 
-    /// Puts a store made by a build before session 23 (in rollback-journal mode) into WAL mode,
-    /// retrying while another process holds it open: the switch takes an exclusive lock that the
-    /// busy timeout does not wait for. A store already in WAL (every new one) costs one pragma.
+    /// Puts a store found in another journal mode (a rollback-journal copy, say: every store a
+    /// pfrac made is in WAL) into WAL mode, retrying while another process holds it open: the
+    /// switch takes an exclusive lock that the busy timeout does not wait for. A store already in
+    /// WAL costs one pragma.
     async fn ensure_wal(&self) -> Result<(), StoreError> {
         let mode = |r: sqlx::sqlite::SqliteRow| r.get::<String, _>(0).to_ascii_lowercase();
         let deadline = std::time::Instant::now() + BUSY_TIMEOUT;
