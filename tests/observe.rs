@@ -118,13 +118,15 @@ fn a_split_run_stops_after_the_split_and_keeps_its_class() {
         )
         .unwrap();
         s.observe.stop_after_split = stop;
+        // The branches of the run that goes on reach the grips: this test is of the split's stop.
+        s.observe.stop_at_grip = 0.0;
         s
     };
     assert_eq!(
         scene(20.0),
         Scene::from_toml_with_sets(
             "lx = 40\nly = 20\nh = 0.25\nt_end = 120\nw_over_gamma0 = 3.5\n",
-            &[]
+            &["observe.stop_at_grip=0".into()]
         )
         .unwrap(),
         "20 is the default"
@@ -167,4 +169,44 @@ fn a_split_run_stops_after_the_split_and_keeps_its_class() {
         stopped.steps,
         ran_on.steps
     );
+}
+
+/// A crack that runs into a grip ends the run there (completed, with the reason and a class),
+/// where without the check it runs on along the clamped edge and the run fails. 40 × 12 ξ², the
+/// seed 2.5 ξ above the axis with its last 3 ξ turned 30° up, W/Γ0 3 (measured, session 24:
+/// broken material 1 ξ from the top edge at t ≈ 20.5; without the check the crack runs along the
+/// grip and the total energy blows up at t ≈ 27).
+#[test]
+fn a_crack_that_reaches_a_grip_ends_the_run_there() {
+    let text = "lx = 40\nly = 12\nh = 0.25\nt_end = 40\nw_over_gamma0 = 3.0\nseed_offset = 2.5\n\
+                seed_kink_angle = 30.0\nseed_kink_length = 3.0\n";
+    let scene = |reach: f64| {
+        let mut s = Scene::from_toml_with_sets(text, &[]).unwrap();
+        s.observe.stop_at_grip = reach;
+        s
+    };
+    assert_eq!(
+        scene(1.0),
+        Scene::from_toml_with_sets(text, &[]).unwrap(),
+        "1 is the default"
+    );
+    let (stopped, ran_on) = (go(&scene(1.0)).result, go(&scene(0.0)).result);
+    assert_eq!(stopped.status, pfrac_solver::Status::Completed);
+    let why = stopped.reason.as_deref().unwrap_or("");
+    assert!(why.contains("a crack reached the top grip"), "{why}");
+    assert!(why.contains("1.00 ξ from the edge"), "{why}");
+    assert!(
+        stopped.t_final > 10.0 && stopped.t_final < 25.0,
+        "{}",
+        stopped.t_final
+    );
+    assert!(stopped.observables.outcome.is_some(), "{stopped:?}");
+    assert_eq!(
+        ran_on.status,
+        pfrac_solver::Status::Diverged,
+        "{:?}",
+        ran_on.reason
+    );
+    assert!(ran_on.t_final > stopped.t_final + 2.0);
+    assert!(ran_on.observables.outcome.is_none());
 }

@@ -644,9 +644,11 @@ fn edited_campaign_is_refused_but_an_extended_axis_adds_points() {
 #[test]
 fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
     // Before session 18 the canonical scene left `grips` out at its then default, sliding (the
-    // default is clamped now), and before session 20 it had no `observe.stop_after_split`: runs
-    // went on after a split (0; the default is 20 now). Make such a store: run a sliding campaign,
-    // then strip both keys from its stored scenes and give the jobs the keys the old build hashed.
+    // default is clamped now), before session 20 it had no `observe.stop_after_split` (runs went
+    // on after a split: 0; the default is 20 now) and before session 24 no `observe.stop_at_grip`
+    // (runs went on past a crack at a grip: 0; the default is 1 now). Make such a store: run a
+    // sliding campaign, then strip the three keys from its stored scenes and give the jobs the
+    // keys the old build hashed.
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let c = tiny_campaign(d, "old", 2, 10.0);
@@ -655,7 +657,7 @@ fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
     let sliding = plain.replace("[scene]\n", "[scene]\ngrips = \"sliding\"\n");
     let as_then = sliding.replace(
         "[scene.observe]\n",
-        "[scene.observe]\nstop_after_split = 0\n",
+        "[scene.observe]\nstop_after_split = 0\nstop_at_grip = 0\n",
     );
     std::fs::write(&c, &sliding).unwrap();
     let db = run_into(&c, d, "old.db");
@@ -682,9 +684,11 @@ fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
                 let (id, json, version): (i64, String, String) = (r.get(0), r.get(1), r.get(2));
                 let old = json
                     .replace("\"grips\":\"sliding\",", "")
-                    .replace("\"stop_after_split\":20.0,", "");
+                    .replace("\"stop_after_split\":20.0,", "")
+                    .replace("\"stop_at_grip\":1.0,", "");
                 assert!(!old.contains("grips"), "{old}");
                 assert!(!old.contains("stop_after_split"), "{old}");
+                assert!(!old.contains("stop_at_grip"), "{old}");
                 sqlx::query("UPDATE jobs SET scene_json = ?, key = ? WHERE id = ?")
                     .bind(&old)
                     .bind(JobKey::of_canonical(&old, &version).0)
@@ -707,6 +711,10 @@ fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
         err.contains("add stop_after_split = 0 under the scene's [observe]"),
         "{err}"
     );
+    assert!(
+        err.contains("add stop_at_grip = 0 under the scene's [observe]"),
+        "{err}"
+    );
     // Opening the store upgraded its scenes and keys to what the explicit keys expand to, once.
     assert_eq!(
         one(
@@ -719,7 +727,8 @@ fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
         one(
             &db,
             "SELECT COUNT(*) FROM jobs WHERE scene_json LIKE '%\"grips\":\"sliding\"%' \
-             AND scene_json LIKE '%\"stop_after_split\":0.0%'"
+             AND scene_json LIKE '%\"stop_after_split\":0.0%' \
+             AND scene_json LIKE '%\"stop_at_grip\":0.0%'"
         ),
         2
     );

@@ -47,6 +47,8 @@ use std::process::ExitCode;
 ///             split_every (ξ/c_s; φ-field check for tip splitting, 0 = at the end only) [5],
 ///             stop_after_split (ξ/c_s; the run ends this long after a split is first seen:
 ///             the class comes from the crack before it; 0 = run on to t_end) [20],
+///             stop_at_grip (ξ; the run ends when broken material comes this close to the
+///             top or bottom edge: the strip is cut; 0 = run on) [1],
 ///             ell_every (ξ/c_s; ℓ samples over the final window, 0 = off) [2],
 ///             ell_radius, ell_seed_radius (ξ; where the r-region around the tip is sought) [50, 2],
 ///             ell_phi_min (least φ counted as intact for ℓ) [0.5]

@@ -8,6 +8,7 @@ pub mod checkpoint;
 pub mod classify;
 pub mod ell;
 pub mod grid;
+pub mod grip;
 pub mod lanes;
 pub mod material;
 pub mod observe;

@@ -24,6 +24,11 @@ pub struct ObserveConfig {
     /// branches. Scenes stored before the key existed ran on: they read as 0
     /// ([`crate::Scene::upgrade_canonical`]).
     pub stop_after_split: f64,
+    /// Distance (ξ) from the top or bottom edge at which broken material (φ < ½) ends the run
+    /// (completed, the reason says where): a crack that reaches a grip has cut the strip, and
+    /// what follows is the grip's, not the crack's (SVK runs went on to fail there, session 23).
+    /// 0 runs on. Scenes stored before the key existed ran on: they read as 0.
+    pub stop_at_grip: f64,
     /// Time (ξ/c_s) between samples of ℓ over the final window; 0 switches ℓ off.
     pub ell_every: f64,
     /// Half-side (ξ) of the square around the tip where the nonlinear region of ℓ is sought.
@@ -41,6 +46,7 @@ impl Default for ObserveConfig {
             v_window: 2.0,
             split_every: 5.0,
             stop_after_split: 20.0,
+            stop_at_grip: 1.0,
             ell_every: 2.0,
             ell_radius: 50.0,
             ell_seed_radius: 2.0,
@@ -68,6 +74,7 @@ impl ObserveConfig {
         for (key, v) in [
             ("observe.split_every", self.split_every),
             ("observe.stop_after_split", self.stop_after_split),
+            ("observe.stop_at_grip", self.stop_at_grip),
             ("observe.ell_every", self.ell_every),
         ] {
             if !(0.0..=1e6).contains(&v) {
@@ -251,7 +258,8 @@ pub trait Observer: Send {
 /// The observers a scene enables through `[observe]`, added by [`crate::run`] before any the caller
 /// passes. A disabled observer is not built, so it costs nothing. Always on: the energy budget
 /// and Γ (O(L_y) work per look), the split check (O(cells) every `split_every`) and the classifier
-/// (at the end only, after the split check it reads). ℓ is on unless `ell_every = 0`.
+/// (at the end only, after the split check it reads). ℓ is on unless `ell_every = 0`, the grip
+/// check (O(L_x) per look, with the tip) unless `stop_at_grip = 0`.
 pub fn builtin_observers(scene: &Scene) -> Vec<Box<dyn Observer>> {
     let o = &scene.observe;
     let mut v: Vec<Box<dyn Observer>> = vec![Box::new(crate::budget::BudgetObserver::new(
@@ -262,6 +270,12 @@ pub fn builtin_observers(scene: &Scene) -> Vec<Box<dyn Observer>> {
         scene.classify.min_branch_length,
         o.stop_after_split,
     )));
+    if o.stop_at_grip > 0.0 {
+        v.push(Box::new(crate::grip::GripObserver::new(
+            o.tip_every as u64,
+            o.stop_at_grip,
+        )));
+    }
     if o.ell_every > 0.0 {
         v.push(Box::new(crate::ell::EllObserver::new(
             o.ell_every,

@@ -315,7 +315,8 @@ impl Scene {
 
     /// A canonical form written by an earlier pfrac, brought to this one's: before session 18
     /// `grips` was left out at its then default, "sliding"; before session 20
-    /// `observe.stop_after_split` did not exist and runs went on to t_end after a split (0).
+    /// `observe.stop_after_split` did not exist and runs went on to t_end after a split (0); before
+    /// session 24 `observe.stop_at_grip` did not exist and runs went on past a crack at a grip (0).
     /// Forms that already hold every key come back unchanged; text that is not a JSON object
     /// comes back as it is.
     pub fn upgrade_canonical(json: &str) -> String {
@@ -331,6 +332,10 @@ impl Scene {
         if let Some(Value::Object(o)) = m.get_mut("observe") {
             if !o.contains_key("stop_after_split") {
                 o.insert("stop_after_split".into(), Value::from(0.0));
+                changed = true;
+            }
+            if !o.contains_key("stop_at_grip") {
+                o.insert("stop_at_grip".into(), Value::from(0.0));
                 changed = true;
             }
         }
@@ -651,6 +656,22 @@ mod tests {
         );
         let e = Scene::from_toml_with_sets("[observe]\nstop_after_split = -1\n", &[]).unwrap_err();
         assert!(e.to_string().contains("observe.stop_after_split"), "{e}");
+    }
+
+    #[test]
+    fn old_forms_without_stop_at_grip_ran_on_past_a_crack_at_a_grip() {
+        // Before session 24 a run went on after its crack reached a grip: a stored form without
+        // the key reads as 0, never as the new default (1 ξ).
+        assert_eq!(Scene::default().observe.stop_at_grip, 1.0);
+        let ran_on = Scene::from_toml_with_sets("[observe]\nstop_at_grip = 0\n", &[]).unwrap();
+        let mut old: serde_json::Value = serde_json::from_str(&ran_on.canonical_json()).unwrap();
+        let o = old.get_mut("observe").unwrap().as_object_mut().unwrap();
+        assert!(o.remove("stop_at_grip").is_some());
+        let old = serde_json::to_string(&old).unwrap();
+        assert_eq!(Scene::upgrade_canonical(&old), ran_on.canonical_json());
+        assert_eq!(Scene::from_canonical_json(&old).unwrap(), ran_on);
+        let e = Scene::from_toml_with_sets("[observe]\nstop_at_grip = -2\n", &[]).unwrap_err();
+        assert!(e.to_string().contains("observe.stop_at_grip"), "{e}");
     }
 
     #[test]

@@ -421,17 +421,19 @@ impl Store {
     /// Brings every stored scene to this build's canonical form ([`Scene::upgrade_canonical`]) and
     /// re-keys its job: scenes stored before session 18 left `grips` out and meant "sliding", the
     /// default then (the default is "clamped" now, and the key is always written); scenes stored
-    /// before session 20 have no `observe.stop_after_split` and ran on after a split (0). Their
+    /// before session 20 have no `observe.stop_after_split` and ran on after a split (0), those
+    /// before session 24 no `observe.stop_at_grip` and ran on past a crack at a grip (0). Their
     /// keys become blake3 of the job's own solver version and the upgraded form, the key a
-    /// campaign file with `grips = "sliding"` (or `observe.stop_after_split = 0`) expands to, so
-    /// such a campaign resumes; the same file without the key now means the new default and is
-    /// refused as changed ([`StoreError::CampaignChanged`] says why). It runs once per new key:
-    /// migrations 0004 and 0005 leave `meta.upgrade_scenes`, deleted in the same transaction, so a
+    /// campaign file with `grips = "sliding"` (or `observe.stop_after_split = 0`, `stop_at_grip =
+    /// 0`) expands to, so such a campaign resumes; the same file without the key now means the new
+    /// default and is refused as changed ([`StoreError::CampaignChanged`] says why). It runs once
+    /// per new key: migrations 0004–0006 leave `meta.upgrade_scenes`, deleted in the same transaction, so a
     /// store without that row is only read one row of. Returns the jobs re-keyed.
     pub async fn upgrade_scenes(&self) -> Result<usize, StoreError> {
         const PENDING: &str = "SELECT 1 FROM meta WHERE key = 'upgrade_scenes'";
         const OLD: &str = "SELECT id, scene_json, solver_version FROM jobs \
-             WHERE scene_json NOT LIKE '%\"grips\":%' OR scene_json NOT LIKE '%\"stop_after_split\":%'";
+             WHERE scene_json NOT LIKE '%\"grips\":%' OR scene_json NOT LIKE '%\"stop_after_split\":%' \
+             OR scene_json NOT LIKE '%\"stop_at_grip\":%'";
         let pending = sqlx::query(PENDING)
             .fetch_optional(&self.pool)
             .await
@@ -467,7 +469,7 @@ impl Store {
         tx.commit().await.map_err(self.db("upgrade scenes"))?;
         if !rows.is_empty() {
             tracing::info!(
-                "{}: {} stored scenes brought to this build's form (grips = \"sliding\" where `grips` was left out, observe.stop_after_split = 0 where it did not exist: what they meant)",
+                "{}: {} stored scenes brought to this build's form (grips = \"sliding\" where `grips` was left out, observe.stop_after_split = 0 and observe.stop_at_grip = 0 where they did not exist: what they meant)",
                 self.path.display(),
                 rows.len()
             );
@@ -1303,7 +1305,7 @@ async fn changed_defaults(
     campaign_id: i64,
     jobs: &[Job],
 ) -> Vec<String> {
-    let defaults: [(&str, bool, &str); 2] = [
+    let defaults: [(&str, bool, &str); 3] = [
         (
             "%\"grips\":\"sliding\"%",
             jobs.iter()
@@ -1319,6 +1321,14 @@ async fn changed_defaults(
              file now means stopping observe.stop_after_split = 20 ξ/c_s after one: add \
              stop_after_split = 0 under the scene's [observe] ([scene.observe] in the campaign \
              file) to resume them",
+        ),
+        (
+            "%\"stop_at_grip\":0.0,%",
+            jobs.iter().all(|j| j.scene.observe.stop_at_grip > 0.0),
+            "its stored jobs ran on after a crack reached a grip, as every run did before session \
+             24, and the file now means stopping there (observe.stop_at_grip = 1 ξ): add \
+             stop_at_grip = 0 under the scene's [observe] ([scene.observe] in the campaign file) \
+             to resume them",
         ),
     ];
     let mut hints = Vec::new();
