@@ -16,25 +16,31 @@ pub struct GripHit {
 }
 
 /// The broken node (φ < ½) nearest the top or bottom edge, if one lies within `reach` ξ of it:
-/// the bottom edge is looked at first, and within a row the leftmost node is taken. O(n_x ×
-/// rows within reach).
+/// at equal distance the bottom edge before the top and the leftmost node. Reads the k rows
+/// within reach at each end of every column (contiguous in memory): O(n_x k).
 pub fn grip_hit(state: &State, reach: f64) -> Option<GripHit> {
     let g = state.grid;
-    // Rows 0..=k (and their mirror) lie within reach of their edge.
     let k = ((reach / g.h + 1e-9).floor() as usize).min((g.ny - 1) / 2);
-    for d in 0..=k {
-        for (j, top) in [(d, false), (g.ny - 1 - d, true)] {
-            if let Some(i) = (0..g.nx).find(|&i| state.f.phi[g.idx(i, j)] < 0.5) {
-                return Some(GripHit {
-                    t: state.t,
-                    x: state.lab_x(g.x(i)),
-                    distance: d as f64 * g.h,
-                    top,
-                });
+    // (rows from the edge, top, column) of the nearest broken node so far.
+    let mut best: Option<(usize, bool, usize)> = None;
+    for i in 0..g.nx {
+        let col = &state.f.phi[g.idx(i, 0)..g.idx(i, 0) + g.ny];
+        let bottom = (0..=k).find(|&d| col[d] < 0.5).map(|d| (d, false));
+        let top = (0..=k)
+            .find(|&d| col[g.ny - 1 - d] < 0.5)
+            .map(|d| (d, true));
+        for (d, is_top) in [bottom, top].into_iter().flatten() {
+            if best.is_none_or(|(bd, bt, _)| (d, is_top) < (bd, bt)) {
+                best = Some((d, is_top, i));
             }
         }
     }
-    None
+    best.map(|(d, top, i)| GripHit {
+        t: state.t,
+        x: state.lab_x(g.x(i)),
+        distance: d as f64 * g.h,
+        top,
+    })
 }
 
 /// Ends the run at the first look that finds broken material within `reach` ξ of a grip
