@@ -362,20 +362,7 @@ fn ctrl_c_marks_running_jobs_interrupted_and_resume_finishes() {
     let fresh = d.join("fresh.db");
     let out = run(&["sweep", "run", c, "--db", fresh.to_str().unwrap()], d);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let tips = |db: &Path| -> BTreeMap<String, String> {
-        sql(db, |c| {
-            Box::pin(async move {
-                sqlx::query("SELECT j.key, t.csv FROM tip_series t JOIN jobs j ON j.id = t.job_id")
-                    .fetch_all(c)
-                    .await
-                    .unwrap()
-                    .iter()
-                    .map(|r| (r.get(0), r.get(1)))
-                    .collect()
-            })
-        })
-    };
-    assert_eq!(tips(&db), tips(&fresh));
+    assert_eq!(tip_series(&db), tip_series(&fresh));
     let out = run(&["sweep", "status", "int", "--db", dbs], d);
     assert!(out.status.success());
     assert!(
@@ -383,6 +370,128 @@ fn ctrl_c_marks_running_jobs_interrupted_and_resume_finishes() {
         "{}",
         text(&out.stdout)
     );
+}
+
+/// Every job's tip series in a store, by job key.
+fn tip_series(db: &Path) -> BTreeMap<String, String> {
+    sql(db, |c| {
+        Box::pin(async move {
+            sqlx::query("SELECT j.key, t.csv FROM tip_series t JOIN jobs j ON j.id = t.job_id")
+                .fetch_all(c)
+                .await
+                .unwrap()
+                .iter()
+                .map(|r| (r.get(0), r.get(1)))
+                .collect()
+        })
+    })
+}
+
+/// The checkpoints (`.pfck` stems: job keys) in a store's checkpoint folder.
+fn checkpoint_keys(db: &Path) -> std::collections::BTreeSet<String> {
+    std::fs::read_dir(pfrac_sweep::checkpoint_dir(db))
+        .map(|r| {
+            r.flatten()
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|x| x == "pfck"))
+                .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// An interrupted job of a store written before a default changed keeps its checkpoint through
+/// the upgrade that re-keys the job: the file is renamed to the new key, and the job resumes and
+/// ends as an uninterrupted run does. The store is made old as in
+/// `an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given`, for
+/// `observe.stop_at_grip` (session 24): the campaign runs with the key at 0, is stopped with
+/// SIGINT, and then the key is stripped from its scenes, its jobs keyed by the old build's hash
+/// and its checkpoints named by those keys.
+#[test]
+fn an_upgrade_that_re_keys_an_interrupted_job_renames_its_checkpoint() {
+    use nix::sys::signal::{kill, Signal};
+    use nix::unistd::Pid;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "rk", 4, 3000.0);
+    let plain = std::fs::read_to_string(&c).unwrap();
+    let as_then = plain.replace("[scene.observe]\n", "[scene.observe]\nstop_at_grip = 0\n");
+    std::fs::write(&c, &as_then).unwrap();
+    let cs = c.to_str().unwrap();
+    let db = d.join("rk.db");
+    let dbs = db.to_str().unwrap();
+    let mut child = spawn(&["sweep", "run", cs, "--db", dbs, "--jobs", "2"], d, "rk");
+    wait_until("two running jobs", Duration::from_secs(60), || {
+        statuses(&db).get("running").copied().unwrap_or(0) == 2
+    });
+    kill(Pid::from_raw(child.id() as i32), Signal::SIGINT).unwrap();
+    assert_eq!(child.wait().unwrap().code(), Some(130));
+    let keys_now = checkpoint_keys(&db);
+    assert!(!keys_now.is_empty(), "an interrupted job left a checkpoint");
+
+    let old_of: BTreeMap<String, String> = sql_write(&db, |c| {
+        Box::pin(async move {
+            sqlx::query("DELETE FROM _sqlx_migrations WHERE version >= 6")
+                .execute(&mut *c)
+                .await
+                .unwrap();
+            let rows = sqlx::query("SELECT id, scene_json, solver_version, key FROM jobs")
+                .fetch_all(&mut *c)
+                .await
+                .unwrap();
+            let mut old_of = BTreeMap::new();
+            for r in rows {
+                let (id, json, version, key): (i64, String, String, String) =
+                    (r.get(0), r.get(1), r.get(2), r.get(3));
+                let old = json.replace("\"stop_at_grip\":0.0,", "");
+                assert!(!old.contains("stop_at_grip"), "{old}");
+                let old_key = JobKey::of_canonical(&old, &version).0;
+                sqlx::query("UPDATE jobs SET scene_json = ?, key = ? WHERE id = ?")
+                    .bind(&old)
+                    .bind(&old_key)
+                    .bind(id)
+                    .execute(&mut *c)
+                    .await
+                    .unwrap();
+                old_of.insert(key, old_key);
+            }
+            old_of
+        })
+    });
+    let ck = pfrac_sweep::checkpoint_dir(&db);
+    for k in &keys_now {
+        std::fs::rename(
+            ck.join(format!("{k}.pfck")),
+            ck.join(format!("{}.pfck", old_of[k])),
+        )
+        .unwrap();
+    }
+    let old_keys: std::collections::BTreeSet<String> =
+        keys_now.iter().map(|k| old_of[k].clone()).collect();
+    assert!(
+        old_keys.is_disjoint(&keys_now),
+        "the old build's keys are other keys"
+    );
+    assert_eq!(checkpoint_keys(&db), old_keys);
+
+    // Opening the store (here for its status) upgrades the scenes and renames the checkpoints.
+    let out = run(&["sweep", "status", "rk", "--db", dbs], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(checkpoint_keys(&db), keys_now);
+    let out = run(&["sweep", "resume", cs, "--db", dbs], d);
+    let err = text(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        !err.contains("starting from scratch"),
+        "a checkpoint was refused: {err}"
+    );
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 4);
+    assert!(
+        checkpoint_keys(&db).is_empty(),
+        "finished jobs keep no checkpoint"
+    );
+    let fresh = run_into(&c, d, "fresh.db");
+    assert_eq!(tip_series(&db), tip_series(&fresh));
 }
 
 #[test]

@@ -7,20 +7,14 @@ use crate::BadInput;
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use pfrac_sweep::{
-    expand, Campaign, Event, JobStatus, Runner, RunnerConfig, Split, Store, StoreError,
+    checkpoint_dir, expand, Campaign, Event, JobStatus, Runner, RunnerConfig, Split, Store,
+    StoreError,
 };
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
-
-/// Where a store's running jobs keep their checkpoints.
-pub fn checkpoint_dir(db: &std::path::Path) -> PathBuf {
-    let mut name = db.file_name().unwrap_or_default().to_os_string();
-    name.push(".checkpoints");
-    db.with_file_name(name)
-}
 
 /// The store used when --db is not given: `pfrac.db` in the current directory.
 pub const DEFAULT_DB: &str = "pfrac.db";

@@ -19,5 +19,7 @@ pub use campaign::{Axis, Campaign, CampaignError};
 pub use diagram::{DiagramPoint, Panel, PhaseDiagram, PointClass, Resolution};
 pub use job::{expand, Expansion, Job, JobKey};
 pub use runner::{Event, Runner, RunnerConfig, Split, Summary};
-pub use store::{Counts, JobStatus, Owner, QueryRow, Registration, Store, StoreError};
+pub use store::{
+    checkpoint_dir, Counts, JobStatus, Owner, QueryRow, Registration, Store, StoreError,
+};
 pub use wavelength::{LineFit, Series, WavePoint, WavelengthCurves, PAPER_ALPHA};

@@ -22,6 +22,14 @@ use std::str::FromStr;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use thiserror::Error;
 
+/// Where the jobs of the store `db` keep their checkpoints: `DB.checkpoints/` beside it, one
+/// `KEY.pfck` a job (a `sweep run`'s; Slurm jobs keep theirs in the submission's folder).
+pub fn checkpoint_dir(db: &Path) -> PathBuf {
+    let mut name = db.file_name().unwrap_or_default().to_os_string();
+    name.push(".checkpoints");
+    db.with_file_name(name)
+}
+
 /// `PRAGMA application_id` of a pfrac store: "pfrc".
 pub const APPLICATION_ID: i32 = 0x7066_7263;
 /// The store format this build writes (`meta.format_version`).
@@ -428,10 +436,12 @@ impl Store {
     /// 0`) expands to, so such a campaign resumes; the same file without the key now means the new
     /// default and is refused as changed ([`StoreError::CampaignChanged`] says why). It runs once
     /// per new key: migrations 0004–0006 leave `meta.upgrade_scenes`, deleted in the same transaction, so a
-    /// store without that row is only read one row of. Returns the jobs re-keyed.
+    /// store without that row is only read one row of. A re-keyed job's checkpoint in
+    /// [`checkpoint_dir`] is renamed to its new key inside the transaction (no runner can claim
+    /// the job meanwhile), so an interrupted job resumes where it was. Returns the jobs re-keyed.
     pub async fn upgrade_scenes(&self) -> Result<usize, StoreError> {
         const PENDING: &str = "SELECT 1 FROM meta WHERE key = 'upgrade_scenes'";
-        const OLD: &str = "SELECT id, scene_json, solver_version FROM jobs \
+        const OLD: &str = "SELECT id, scene_json, solver_version, key FROM jobs \
              WHERE scene_json NOT LIKE '%\"grips\":%' OR scene_json NOT LIKE '%\"stop_after_split\":%' \
              OR scene_json NOT LIKE '%\"stop_at_grip\":%'";
         let pending = sqlx::query(PENDING)
@@ -450,10 +460,24 @@ impl Store {
             .fetch_all(&mut *tx)
             .await
             .map_err(self.db("upgrade scenes"))?;
+        let ck = checkpoint_dir(&self.path);
+        let mut moved = 0;
         for r in &rows {
             let (id, old, version): (i64, String, String) = (r.get(0), r.get(1), r.get(2));
+            let old_key: String = r.get(3);
             let new = Scene::upgrade_canonical(&old);
             let key = JobKey::of_canonical(&new, &version);
+            let (from, to) = (
+                ck.join(format!("{old_key}.pfck")),
+                ck.join(format!("{}.pfck", key.0)),
+            );
+            if key.0 != old_key && from.exists() && !to.exists() {
+                std::fs::rename(&from, &to).map_err(|e| StoreError::Io {
+                    path: from.clone(),
+                    why: format!("renaming the checkpoint to its job's new key: {e}"),
+                })?;
+                moved += 1;
+            }
             sqlx::query("UPDATE jobs SET scene_json = ?, key = ? WHERE id = ?")
                 .bind(&new)
                 .bind(&key.0)
@@ -469,7 +493,7 @@ impl Store {
         tx.commit().await.map_err(self.db("upgrade scenes"))?;
         if !rows.is_empty() {
             tracing::info!(
-                "{}: {} stored scenes brought to this build's form (grips = \"sliding\" where `grips` was left out, observe.stop_after_split = 0 and observe.stop_at_grip = 0 where they did not exist: what they meant)",
+                "{}: {} stored scenes brought to this build's form (grips = \"sliding\" where `grips` was left out, observe.stop_after_split = 0 and observe.stop_at_grip = 0 where they did not exist: what they meant); {moved} checkpoints renamed to their jobs' new keys",
                 self.path.display(),
                 rows.len()
             );
