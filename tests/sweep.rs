@@ -319,23 +319,33 @@ fn two_runners_on_one_store_never_run_a_job_twice() {
     assert_eq!(started(&ea) + started(&eb), 10, "{ea}\n{eb}");
 }
 
-#[test]
-fn ctrl_c_marks_running_jobs_interrupted_and_resume_finishes() {
+/// `sweep run CAMPAIGN --db DB --jobs 2`, stopped with SIGINT (Ctrl-C) once two jobs run; it
+/// must exit with 130.
+fn interrupt_with_two_running(campaign: &str, db: &Path, d: &Path) {
     use nix::sys::signal::{kill, Signal};
     use nix::unistd::Pid;
+    let dbs = db.to_str().unwrap();
+    let mut child = spawn(
+        &["sweep", "run", campaign, "--db", dbs, "--jobs", "2"],
+        d,
+        "int",
+    );
+    wait_until("two running jobs", Duration::from_secs(60), || {
+        statuses(db).get("running").copied().unwrap_or(0) == 2
+    });
+    kill(Pid::from_raw(child.id() as i32), Signal::SIGINT).unwrap();
+    assert_eq!(child.wait().unwrap().code(), Some(130));
+}
+
+#[test]
+fn ctrl_c_marks_running_jobs_interrupted_and_resume_finishes() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let c = tiny_campaign(d, "int", 6, 3000.0);
     let c = c.to_str().unwrap();
     let db = d.join("i.db");
     let dbs = db.to_str().unwrap();
-    let mut child = spawn(&["sweep", "run", c, "--db", dbs, "--jobs", "2"], d, "int");
-    wait_until("two running jobs", Duration::from_secs(60), || {
-        statuses(&db).get("running").copied().unwrap_or(0) == 2
-    });
-    kill(Pid::from_raw(child.id() as i32), Signal::SIGINT).unwrap();
-    let st = child.wait().unwrap();
-    assert_eq!(st.code(), Some(130));
+    interrupt_with_two_running(c, &db, d);
     let s = statuses(&db);
     assert_eq!(s.get("running"), None, "{s:?}");
     let interrupted = s.get("interrupted").copied().unwrap_or(0);
@@ -409,8 +419,6 @@ fn checkpoint_keys(db: &Path) -> std::collections::BTreeSet<String> {
 /// and its checkpoints named by those keys.
 #[test]
 fn an_upgrade_that_re_keys_an_interrupted_job_renames_its_checkpoint() {
-    use nix::sys::signal::{kill, Signal};
-    use nix::unistd::Pid;
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let c = tiny_campaign(d, "rk", 4, 3000.0);
@@ -420,12 +428,7 @@ fn an_upgrade_that_re_keys_an_interrupted_job_renames_its_checkpoint() {
     let cs = c.to_str().unwrap();
     let db = d.join("rk.db");
     let dbs = db.to_str().unwrap();
-    let mut child = spawn(&["sweep", "run", cs, "--db", dbs, "--jobs", "2"], d, "rk");
-    wait_until("two running jobs", Duration::from_secs(60), || {
-        statuses(&db).get("running").copied().unwrap_or(0) == 2
-    });
-    kill(Pid::from_raw(child.id() as i32), Signal::SIGINT).unwrap();
-    assert_eq!(child.wait().unwrap().code(), Some(130));
+    interrupt_with_two_running(cs, &db, d);
     let keys_now = checkpoint_keys(&db);
     assert!(!keys_now.is_empty(), "an interrupted job left a checkpoint");
 
