@@ -64,9 +64,10 @@ use std::process::ExitCode;
 /// tip-split run, v_steady, v_onset, wavelength, amplitude, periods and onset_distance are those of
 /// the crack before the split (distance is the whole run's).
 ///
-/// Pictures on request: --snapshots EVERY writes PNGs of g(φ)e/e_c, log₁₀ of it, φ and the r ≥ 0.5
-/// region every EVERY ξ/c_s and at the end into OUT/snapshots/, with trace.png (v(d), y_tip(x_tip));
-/// --movie EVERY writes frames of --movie-field (e, log-e, phi, r) into OUT/movie/ and movie.gif.
+/// Pictures on request: --snapshots EVERY writes PNGs of g(φ)e/e_c, log₁₀ of it, φ, the r ≥ 0.5
+/// region and J = det F every EVERY ξ/c_s and at the end into OUT/snapshots/, with trace.png
+/// (v(d), y_tip(x_tip));
+/// --movie EVERY writes frames of --movie-field (e, log-e, phi, r, j) into OUT/movie/ and movie.gif.
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct RunArgs {
@@ -100,7 +101,7 @@ pub struct RunArgs {
     /// Movie frames every EVERY (ξ/c_s) in OUT/movie/, assembled into OUT/movie/movie.gif.
     #[arg(long, value_name = "EVERY")]
     movie: Option<f64>,
-    /// The field of the movie: e, log-e, phi or r.
+    /// The field of the movie: e, log-e, phi, r or j (J = det F).
     #[arg(long, default_value = "e")]
     movie_field: String,
     /// When stderr is not a terminal (nohup, a batch job's log), a line with t, the share done
@@ -196,7 +197,7 @@ pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
     if let Some(every) = a.movie {
         let field = crate::snapshot::Field::parse(&a.movie_field).ok_or_else(|| {
             BadInput(format!(
-                "--movie-field {}: allowed e, log-e, phi, r",
+                "--movie-field {}: allowed e, log-e, phi, r, j",
                 a.movie_field
             ))
         })?;

@@ -23,14 +23,17 @@ pub enum Field {
     Phi,
     /// Intact material with r ≥ 0.5 (and 0.3 ≤ r < 0.5), broken material apart.
     Nonlinear,
+    /// J = det F at the cell centre, 0 to 1.5: where cells are crushed or inverted.
+    Jacobian,
 }
 
 impl Field {
-    pub const ALL: [Field; 4] = [
+    pub const ALL: [Field; 5] = [
         Field::Energy,
         Field::LogEnergy,
         Field::Phi,
         Field::Nonlinear,
+        Field::Jacobian,
     ];
     pub fn as_str(self) -> &'static str {
         match self {
@@ -38,6 +41,7 @@ impl Field {
             Field::LogEnergy => "log-e",
             Field::Phi => "phi",
             Field::Nonlinear => "r",
+            Field::Jacobian => "j",
         }
     }
     pub fn parse(s: &str) -> Option<Field> {
@@ -49,6 +53,7 @@ impl Field {
             Field::LogEnergy => "log₁₀(g(φ) e / e_c)",
             Field::Phi => "φ",
             Field::Nonlinear => "r = |∂e_nl/∂H| / |∂e_le/∂H|",
+            Field::Jacobian => "J = det F (cell centre)",
         }
     }
     fn range(self) -> (f64, f64) {
@@ -57,6 +62,7 @@ impl Field {
             Field::LogEnergy => (-3.0, 1.0),
             Field::Phi => (0.0, 1.0),
             Field::Nonlinear => (0.0, 1.0),
+            Field::Jacobian => (0.0, 1.5),
         }
     }
 }
@@ -99,6 +105,7 @@ fn colour(field: Field, maps: &CellMaps, id: usize) -> RGBColor {
         Field::Energy => scale(maps.e_over_ec[id]),
         Field::LogEnergy => scale(maps.e_over_ec[id].max(1e-12).log10()),
         Field::Phi => scale(maps.phi[id]),
+        Field::Jacobian => scale(maps.j[id]),
         Field::Nonlinear => {
             let r = maps.r[id];
             if !r.is_finite() {
@@ -245,7 +252,7 @@ where
             }
             Ok(())
         }
-        Field::Energy | Field::LogEnergy | Field::Phi => {
+        Field::Energy | Field::LogEnergy | Field::Phi | Field::Jacobian => {
             let (lo, hi) = field.range();
             let mut bar = ChartBuilder::on(area)
                 .margin_top(45)
@@ -644,6 +651,7 @@ mod tests {
                 .map(|k| if k % 3 == 0 { f64::NAN } else { 0.6 })
                 .collect(),
             phi: vec![1.0; n],
+            j: vec![1.0; n],
         };
         let fr = Frame {
             maps: &maps,

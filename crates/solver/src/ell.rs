@@ -162,7 +162,7 @@ pub fn measure_ell(kind: MaterialKind, state: &State, p: EllParams) -> Option<[O
     Some([a[0].map(f64::sqrt), a[1].map(f64::sqrt)])
 }
 
-/// Cell-centred maps for pictures: e(H)/e_c, r(H) (NaN where broken) and φ, each
+/// Cell-centred maps for pictures: e(H)/e_c, r(H) (NaN where broken), φ and J = det F, each
 /// (nx − 1) × (ny − 1) cells, indexed `c * (ny − 1) + r` like the grid.
 pub struct CellMaps {
     pub cells_x: usize,
@@ -170,6 +170,7 @@ pub struct CellMaps {
     pub e_over_ec: Vec<f64>,
     pub r: Vec<f64>,
     pub phi: Vec<f64>,
+    pub j: Vec<f64>,
 }
 
 /// The maps of [`CellMaps`] from a state, with H at the cell centre.
@@ -187,6 +188,7 @@ fn cell_maps_for<M: Material>(mat: &M, e_c: f64, state: &State) -> CellMaps {
         e_over_ec: vec![0.0; cx * cy],
         r: vec![f64::NAN; cx * cy],
         phi: vec![0.0; cx * cy],
+        j: vec![0.0; cx * cy],
     };
     let h = grid.h;
     for c in 0..cx {
@@ -203,6 +205,7 @@ fn cell_maps_for<M: Material>(mat: &M, e_c: f64, state: &State) -> CellMaps {
             let id = c * cy + r;
             out.e_over_ec[id] = mat.energy(hm) / e_c;
             out.phi[id] = phi;
+            out.j[id] = (hm + Mat2::IDENTITY).det();
             if phi >= 0.5 {
                 out.r[id] = if M::IS_LINEAR {
                     0.0
