@@ -5,7 +5,7 @@
 use pfrac_solver::grid::Grid;
 use pfrac_solver::material::{
     linear_energy, linear_stress, Linear, Mat2, Material, MaterialKind, NeoHookean,
-    SaintVenantKirchhoff, TruncatedNeoHookean,
+    SaintVenantKirchhoff, TruncatedNeoHookean, SVK_J_BARRIER,
 };
 use pfrac_solver::simulation::step_params;
 use pfrac_solver::state::State;
@@ -78,7 +78,8 @@ proptest! {
     fn every_law_stress_is_energy_gradient(h in mat2()) {
         assert_stress_is_gradient(Linear, h);
         assert_stress_is_gradient(NeoHookean::default(), h);
-        assert_stress_is_gradient(SaintVenantKirchhoff, h);
+        assert_stress_is_gradient(SaintVenantKirchhoff::default(), h);
+        assert_stress_is_gradient(SaintVenantKirchhoff::with_barrier(0.0), h);
         // TNH: the unregularised stress is the gradient of Eq. 2; the regulariser only acts
         // where H:P < 0.
         let fd = fd_gradient(|x| TruncatedNeoHookean.energy(x), h);
@@ -110,6 +111,23 @@ proptest! {
         if j < m.j_ext {
             prop_assert!(lam <= 9.0 + 1e-6, "|C| {lam} at J = {j}");
         }
+    }
+
+    #[test]
+    fn saint_venant_kirchhoff_resists_crushing_and_its_tangent_stays_estimated(
+        (a, b, c, d) in (-3.0..3.0f64, -3.0..3.0f64, -3.0..3.0f64, -3.0..3.0f64)
+    ) {
+        // Below J_b the barrier ½k(J_b − J)² is added; the stress is still the energy's gradient,
+        // and the step's stiffening estimate (6·stiffening bounds |∂P/∂H|) covers the barrier's
+        // tangent too, so Δt shrinks where a cell is crushed instead of the step blowing up.
+        let m = SaintVenantKirchhoff::default();
+        let h = Mat2::new(a, b, c, d);
+        let j = (h + Mat2::IDENTITY).det();
+        prop_assume!((j - SVK_J_BARRIER).abs() > 1e-3);
+        let fd = fd_gradient(|x| m.energy(x), h);
+        prop_assert!((fd - m.stress(h)).norm() < 1e-5 * (1.0 + m.stress(h).norm()));
+        let lam = largest_tangent_eigenvalue(&m, h);
+        prop_assert!(lam <= 6.0 * m.stiffening(h) * (1.0 + 1e-6) + 1e-6, "|C| {lam} at J = {j}, estimate 6·{}", m.stiffening(h));
     }
 
     #[test]
@@ -161,6 +179,36 @@ fn uniaxial_curves_soften_for_nh_and_stiffen_for_svk() {
     assert!(nh < lin && svk > lin, "nh {nh} lin {lin} svk {svk}");
     let small = uniaxial_stress(MaterialKind::NeoHookean, 1e-4).unwrap();
     assert!((small / 1e-4 - 3.0).abs() < 1e-2);
+}
+
+#[test]
+fn saint_venant_kirchhoff_compressive_stress_grows_all_the_way_through_inversion() {
+    // Compressed along x with y held (F = diag(s, 1)), SVK's σ_xx = 2s(s² − 1) peaks at s = 1/√3
+    // and falls back to 0 at s = 0: a crushed cell stops resisting (Table S1 1b's failure). With
+    // the barrier below J_b the stress keeps growing in magnitude as s falls, through s = 0 and on
+    // into inversion, and above J_b the law is untouched.
+    let m = SaintVenantKirchhoff::default();
+    let sxx = |s: f64| m.stress(Mat2::new(s - 1.0, 0.0, 0.0, 0.0)).xx;
+    let mut prev = sxx(1.0);
+    let mut s = 1.0;
+    while s > -0.5 {
+        s -= 0.01;
+        let now = sxx(s);
+        assert!(
+            now < prev,
+            "σ_xx({s:.2}) = {now} is not below σ_xx({:.2}) = {prev}",
+            s + 0.01
+        );
+        prev = now;
+        if s > SVK_J_BARRIER {
+            let bare = 2.0 * s * (s * s - 1.0);
+            assert!(
+                (now - bare).abs() < 1e-12,
+                "{now} ≠ {bare}: touched above J_b at s = {s}"
+            );
+        }
+    }
+    assert!(sxx(0.0) < -1.0, "σ_xx(0) = {}", sxx(0.0));
 }
 
 /// The two elements: every elastodynamic check below holds for both.

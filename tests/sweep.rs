@@ -758,19 +758,25 @@ fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
     // Before session 18 the canonical scene left `grips` out at its then default, sliding (the
     // default is clamped now), before session 20 it had no `observe.stop_after_split` (runs went
     // on after a split: 0; the default is 20 now) and before session 24 no `observe.stop_at_grip`
-    // (runs went on past a crack at a grip: 0; the default is 1 now). Make such a store: run a
-    // sliding campaign, then strip the three keys from its stored scenes and give the jobs the
-    // keys the old build hashed.
+    // (runs went on past a crack at a grip: 0; the default is 1 now), and before session 25 an
+    // SVK scene had no `svk_j_barrier` (the bare law: 0; the default is 0.6 now). Make such a
+    // store: run a sliding SVK campaign, then strip the four keys from its stored scenes and give
+    // the jobs the keys the old build hashed.
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let c = tiny_campaign(d, "old", 2, 10.0);
     let cs = c.to_str().unwrap();
-    let plain = std::fs::read_to_string(&c).unwrap();
-    let sliding = plain.replace("[scene]\n", "[scene]\ngrips = \"sliding\"\n");
-    let as_then = sliding.replace(
-        "[scene.observe]\n",
-        "[scene.observe]\nstop_after_split = 0\nstop_at_grip = 0\n",
+    let plain = std::fs::read_to_string(&c).unwrap().replace(
+        "[scene]\n",
+        "[scene]\nmaterial = \"saint-venant-kirchhoff\"\n",
     );
+    let sliding = plain.replace("[scene]\n", "[scene]\ngrips = \"sliding\"\n");
+    let as_then = sliding
+        .replace("[scene]\n", "[scene]\nsvk_j_barrier = 0\n")
+        .replace(
+            "[scene.observe]\n",
+            "[scene.observe]\nstop_after_split = 0\nstop_at_grip = 0\n",
+        );
     std::fs::write(&c, &sliding).unwrap();
     let db = run_into(&c, d, "old.db");
     let dbs = db.to_str().unwrap();
@@ -797,7 +803,9 @@ fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
                 let old = json
                     .replace("\"grips\":\"sliding\",", "")
                     .replace("\"stop_after_split\":20.0,", "")
-                    .replace("\"stop_at_grip\":1.0,", "");
+                    .replace("\"stop_at_grip\":1.0,", "")
+                    .replace("\"svk_j_barrier\":0.6,", "");
+                assert!(!old.contains("svk_j_barrier"), "{old}");
                 assert!(!old.contains("grips"), "{old}");
                 assert!(!old.contains("stop_after_split"), "{old}");
                 assert!(!old.contains("stop_at_grip"), "{old}");
@@ -827,6 +835,10 @@ fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
         err.contains("add stop_at_grip = 0 under the scene's [observe]"),
         "{err}"
     );
+    assert!(
+        err.contains("add svk_j_barrier = 0 to the file's scene"),
+        "{err}"
+    );
     // Opening the store upgraded its scenes and keys to what the explicit keys expand to, once.
     assert_eq!(
         one(
@@ -840,7 +852,8 @@ fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
             &db,
             "SELECT COUNT(*) FROM jobs WHERE scene_json LIKE '%\"grips\":\"sliding\"%' \
              AND scene_json LIKE '%\"stop_after_split\":0.0%' \
-             AND scene_json LIKE '%\"stop_at_grip\":0.0%'"
+             AND scene_json LIKE '%\"stop_at_grip\":0.0%' \
+             AND scene_json LIKE '%\"svk_j_barrier\":0.0%'"
         ),
         2
     );

@@ -108,7 +108,7 @@ pub fn main(a: BenchArgs) -> anyhow::Result<ExitCode> {
             let setup = Setup::new(&scene).map_err(|e| BadInput(e.to_string()))?;
             let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build()?;
             let line = pool.install(|| {
-                pfrac_solver::with_material!(kind, |m| {
+                pfrac_solver::with_material!(scene.law(), |m| {
                     let observers = pfrac_solver::observe::builtin_observers(&scene);
                     let mut sim = Simulation::new(m, scene.clone(), setup.clone(), observers);
                     while sim.state.t < a.warmup && sim.step() == Control::Continue {}

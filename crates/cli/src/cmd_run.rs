@@ -30,6 +30,8 @@ use std::process::ExitCode;
 ///   kinetic_term, irreversible, treadmill, freeze_phi, mass_scaling   switches  [true, true, true, false, true]
 ///   irreversible_below   with irreversible: φ may not increase where φ < this          [0.5]
 ///   g_floor         mass floor m ≥ g_floor·A (broken material keeps this much inertia)      [0.05]
+///   svk_j_barrier   SVK only: below J = det F = this a barrier ½·4μ(J_b − J)² resists
+///                   crushing (SVK's own stress falls to 0 at J = 0); 0 = the bare law       [0.6]
 ///   drag_gamma, drag_g_thr   drag on nodes with m/A < g_thr (c_s/ξ, mass/area); off at 0    [0, 0.05]
 ///   damping         velocity damping of every node, c_s/ξ (an experiment; booked as drag)   [0]
 ///   sponge_left, sponge_right   absorbing layers (ξ wide) at the left/right edge; off at 0  [0, 0]

@@ -300,7 +300,7 @@ fn frame_of<'a>(view: &View<'_>, maps: &'a CellMaps) -> Frame<'a> {
 }
 
 fn maps_of(view: &View<'_>) -> CellMaps {
-    let mut m = cell_maps(view.scene.material, view.scene.e_c, view.state);
+    let mut m = cell_maps(view.scene.law(), view.scene.e_c, view.state);
     // Stored energy: the broken band holds none of its (large) e(H).
     for (e, phi) in m.e_over_ec.iter_mut().zip(&m.phi) {
         *e *= pfrac_solver::phasefield::g(phi.clamp(0.0, 1.0));

@@ -54,7 +54,7 @@ fn step_linear(b: divan::Bencher, n: usize) {
 
 #[divan::bench(args = [250])]
 fn step_saint_venant_kirchhoff(b: divan::Bencher, n: usize) {
-    step(b, SaintVenantKirchhoff, n, false);
+    step(b, SaintVenantKirchhoff::default(), n, false);
 }
 
 /// The main pass alone: φ frozen, so no D_q, no residual and no sub-steps.

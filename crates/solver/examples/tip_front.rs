@@ -36,7 +36,7 @@ fn crossing(
 fn peak_energy(v: &View<'_>, xt: f64, yt: f64) -> f64 {
     let s = v.state;
     let gr = s.grid;
-    let maps = cell_maps(v.scene.material, v.scene.e_c, s);
+    let maps = cell_maps(v.scene.law(), v.scene.e_c, s);
     let mut best: f64 = 0.0;
     for c in 0..maps.cells_x {
         for r in 0..maps.cells_y {

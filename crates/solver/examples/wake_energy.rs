@@ -160,8 +160,8 @@ impl Observer for Wake {
         };
         let s = v.state;
         let gr = s.grid;
-        let cols = pfrac_solver::with_material!(v.scene.material, |m| column_energy(&m, v));
-        let w = pfrac_solver::with_material!(v.scene.material, |m| {
+        let cols = pfrac_solver::with_material!(v.scene.law(), |m| column_energy(&m, v));
+        let w = pfrac_solver::with_material!(v.scene.law(), |m| {
             gr.ly() * m.energy(Mat2::new(0.0, 0.0, 0.0, v.setup.eps0))
         });
         let x_tip = tip.x_tip - s.shift as f64 * gr.h;
@@ -289,7 +289,7 @@ fn prescribed(mut scene: Scene, v: f64, wake: Box<dyn Observer>) -> RunResult {
     let band = BandProfile::new();
     let x0 = scene.seed_length * scene.lx;
     let yc = scene.seed_offset;
-    pfrac_solver::with_material!(scene.material, |m| {
+    pfrac_solver::with_material!(scene.law(), |m| {
         let mut sim = Simulation::new(m, scene.clone(), setup.clone(), vec![wake]);
         loop {
             let t = sim.state.t;

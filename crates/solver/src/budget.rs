@@ -207,18 +207,18 @@ impl Observer for BudgetObserver {
         // holds the columns dropped just now, so C uses the dropped total from before them.
         let before = self.dropped_surface + self.dropped_broken;
         let shift = view.state.shift;
-        let kind = view.scene.material;
+        let law = view.scene.law();
         let st = view.state;
         if shift > self.last_shift {
             let s = Self::column_surface(st, view.setup.kappa, view.scene.e_c);
-            let b = crate::with_material!(kind, |m| broken_energy(&m, st, 0, 1));
+            let b = crate::with_material!(law, |m| broken_energy(&m, st, 0, 1));
             self.dropped_surface += s * (shift - self.last_shift) as f64;
             self.dropped_broken += b * (shift - self.last_shift) as f64;
             self.last_shift = shift;
         }
         if let Some(tip) = view.tips.last() {
             if tip.t == st.t {
-                let b = crate::with_material!(kind, |m| broken_energy(&m, st, 0, st.grid.nx));
+                let b = crate::with_material!(law, |m| broken_energy(&m, st, 0, st.grid.nx));
                 self.consumed.push((
                     tip.t,
                     tip.x_tip,

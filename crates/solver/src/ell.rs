@@ -12,7 +12,7 @@
 //! the mean of the local samples when they are at least half of all (`ell_samples` counts them).
 
 use crate::grid::{Grid, Quadrature};
-use crate::material::{Mat2, Material, MaterialKind};
+use crate::material::{Law, Mat2, Material};
 use crate::observe::{Observer, Schedule, View};
 use crate::result::RunResult;
 use crate::state::{Fields, State};
@@ -149,9 +149,9 @@ pub fn nonlinear_areas<M: Material>(
 }
 
 /// ℓ = √A for each of [`ELL_THRESHOLDS`] at the state's current tip; `None` without a tip.
-pub fn measure_ell(kind: MaterialKind, state: &State, p: EllParams) -> Option<[Option<f64>; 2]> {
+pub fn measure_ell(law: Law, state: &State, p: EllParams) -> Option<[Option<f64>; 2]> {
     let tip = find_tip(&state.grid, &state.f.phi)?;
-    let a = crate::with_material!(kind, |m| nonlinear_areas(
+    let a = crate::with_material!(law, |m| nonlinear_areas(
         &m,
         &state.grid,
         &state.f,
@@ -174,8 +174,8 @@ pub struct CellMaps {
 }
 
 /// The maps of [`CellMaps`] from a state, with H at the cell centre.
-pub fn cell_maps(kind: MaterialKind, e_c: f64, state: &State) -> CellMaps {
-    crate::with_material!(kind, |m| cell_maps_for(&m, e_c, state))
+pub fn cell_maps(law: Law, e_c: f64, state: &State) -> CellMaps {
+    crate::with_material!(law, |m| cell_maps_for(&m, e_c, state))
 }
 
 fn cell_maps_for<M: Material>(mat: &M, e_c: f64, state: &State) -> CellMaps {
@@ -271,7 +271,7 @@ impl Observer for EllObserver {
     fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
         let t0 = (1.0 - view.scene.classify.window_fraction) * view.scene.t_end;
         if view.state.t >= t0 {
-            if let Some(s) = measure_ell(view.scene.material, view.state, self.params) {
+            if let Some(s) = measure_ell(view.scene.law(), view.state, self.params) {
                 self.samples.push(s);
             }
         }
@@ -279,7 +279,7 @@ impl Observer for EllObserver {
     }
     fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), String> {
         if self.samples.is_empty() {
-            if let Some(s) = measure_ell(view.scene.material, view.state, self.params) {
+            if let Some(s) = measure_ell(view.scene.law(), view.state, self.params) {
                 self.samples.push(s);
             }
         }

@@ -454,7 +454,8 @@ mod tests {
     fn lane_laws_give_the_bits_of_the_scalar_laws() {
         check(Linear);
         check(NeoHookean::default());
-        check(SaintVenantKirchhoff);
+        check(SaintVenantKirchhoff::default());
+        check(SaintVenantKirchhoff::with_barrier(0.0));
         check(TruncatedNeoHookean);
     }
 }

@@ -308,10 +308,39 @@ impl Material for NeoHookean {
 }
 
 /// `saint-venant-kirchhoff`: e = ½λ̃ tr²(E) + μ tr(E²), E = ½(FᵀF − I); P = F S, S = λ̃ tr(E) I + 2μE.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct SaintVenantKirchhoff;
+///
+/// SVK alone does not resist crushing: its compressive stress peaks (uniaxially at J = 1/√3, σ =
+/// −0.77μ) and falls to zero at J = 0, and e(F) = e(−F), so an inverted cell costs nothing more
+/// than an upright one. Below J = [`SVK_J_BARRIER`] it is therefore stiffened by a barrier
+/// ½k(J_b − J)², k = [`SVK_K_BARRIER`] (C¹ at J_b; the uniaxial tangent 2(3J² − 1) + k stays
+/// positive for every J < J_b), the counterpart of NH's continuation below `j_ext` **[ours]**:
+/// a squeezed-shut side branch crushed its cells through J = 0 without it (docs/validation.md,
+/// Table S1 1b). It acts only where J < J_b, far outside the strains of an intact running crack;
+/// the scene's `svk_j_barrier` sets J_b (0 = off, the bare law).
+#[derive(Clone, Copy, Debug)]
+pub struct SaintVenantKirchhoff {
+    /// J_b, or −∞ where the barrier is off (so J_b − J is never positive).
+    j_b: f64,
+}
+
+impl Default for SaintVenantKirchhoff {
+    fn default() -> Self {
+        SaintVenantKirchhoff::with_barrier(SVK_J_BARRIER)
+    }
+}
+
+/// Where SVK's compression barrier starts: just above the uniaxial stress peak at J = 1/√3.
+pub const SVK_J_BARRIER: f64 = 0.6;
+/// The barrier's stiffness (in μ): k > 2 keeps the uniaxial tangent positive down to J = 0 and beyond.
+pub const SVK_K_BARRIER: f64 = 4.0;
 
 impl SaintVenantKirchhoff {
+    /// The law with its barrier below J = `j_b`; `j_b` ≤ 0 turns it off.
+    pub fn with_barrier(j_b: f64) -> Self {
+        SaintVenantKirchhoff {
+            j_b: if j_b > 0.0 { j_b } else { f64::NEG_INFINITY },
+        }
+    }
     /// F, C = FᵀF, the Green–Lagrange strain E and the second Piola–Kirchhoff stress S.
     #[inline]
     fn kinematics(h: Mat2) -> (Mat2, Mat2, Mat2, Mat2) {
@@ -347,33 +376,57 @@ impl Material for SaintVenantKirchhoff {
     fn energy_stress(&self, h: Mat2) -> (f64, Mat2) {
         let (f, _, e, s) = Self::kinematics(h);
         let t = e.trace();
-        (t * t + e.ddot(e), f.matmul(s)) // ½·2·tr² + tr(E²) with λ̃ = 2, μ = 1
+        let (en, p) = (t * t + e.ddot(e), f.matmul(s)); // ½·2·tr² + tr(E²) with λ̃ = 2, μ = 1
+        let d = self.j_b - f.det();
+        if d > 0.0 {
+            // ∂J/∂F = cof F.
+            let k = SVK_K_BARRIER;
+            (en + 0.5 * k * d * d, p - f.cofactor() * (k * d))
+        } else {
+            (en, p)
+        }
     }
-    /// The tangent is F·ℂ·Fᵀ + S⊗I: bounded by 6 λ_max(FᵀF) + λ_max(S); 6 at H = 0.
+    /// The tangent is F·ℂ·Fᵀ + S⊗I: bounded by 6 λ_max(FᵀF) + λ_max(S); 6 at H = 0. The barrier
+    /// adds k cof F ⊗ cof F + k(J_b − J) ∂²J/∂F², bounded by k(|F|² + J_b − J).
     #[inline]
     fn stiffening(&self, h: Mat2) -> f64 {
-        let (_, c, _, s) = Self::kinematics(h);
+        let (f, c, _, s) = Self::kinematics(h);
         // Largest eigenvalue of a symmetric 2×2 tensor.
         let lmax = |m: Mat2| {
             let d = 0.5 * (m.xx - m.yy);
             0.5 * m.trace() + (d * d + m.xy * m.xy).sqrt()
         };
-        ((6.0 * lmax(c) + lmax(s)) / 6.0).max(1.0)
+        let d = (self.j_b - f.det()).max(0.0);
+        let barrier = if d > 0.0 {
+            SVK_K_BARRIER * (c.trace() + d)
+        } else {
+            0.0
+        };
+        ((6.0 * lmax(c) + lmax(s) + barrier) / 6.0).max(1.0)
     }
     #[inline(always)]
     fn energy_stress_lanes(&self, h: M2) -> (V, M2) {
         let (f, _, e, s) = Self::kinematics_lanes(h);
         let t = e.trace();
-        (t * t + e.ddot(e), f.matmul(s))
+        let (en, p) = (t * t + e.ddot(e), f.matmul(s));
+        let d = V::splat(self.j_b) - f.det();
+        let on = d.gt(V::ZERO);
+        let k = SVK_K_BARRIER;
+        let eb = en + 0.5 * k * d * d;
+        let pb = p.sub(f.cofactor().scale(k * d));
+        (on.select(eb, en), M2::select(on, pb, p))
     }
     #[inline(always)]
     fn stiffening_lanes(&self, h: M2) -> V {
-        let (_, c, _, s) = Self::kinematics_lanes(h);
+        let (f, c, _, s) = Self::kinematics_lanes(h);
         let lmax = |m: M2| {
             let d = 0.5 * (m.xx - m.yy);
             0.5 * m.trace() + (d * d + m.xy * m.xy).sqrt()
         };
-        ((6.0 * lmax(c) + lmax(s)) / 6.0).map(|x| x.max(1.0))
+        let d = (V::splat(self.j_b) - f.det()).pos_part();
+        let on = d.gt(V::ZERO);
+        let barrier = on.select(SVK_K_BARRIER * (c.trace() + d), V::ZERO);
+        ((6.0 * lmax(c) + lmax(s) + barrier) / 6.0).map(|x| x.max(1.0))
     }
 }
 
@@ -470,6 +523,14 @@ pub enum MaterialKind {
 }
 
 impl MaterialKind {
+    /// The law with its default parameters.
+    pub fn law(self) -> Law {
+        Law {
+            kind: self,
+            svk_j_barrier: SVK_J_BARRIER,
+        }
+    }
+
     pub const ALL: [MaterialKind; 4] = [
         MaterialKind::Linear,
         MaterialKind::NeoHookean,
@@ -499,15 +560,15 @@ impl MaterialKind {
 
     /// e(H) through the runtime name (not for hot loops).
     pub fn energy(self, h: Mat2) -> f64 {
-        crate::with_material!(self, |m| m.energy(h))
+        crate::with_material!(self.law(), |m| m.energy(h))
     }
     /// P(H) through the runtime name (not for hot loops).
     pub fn stress(self, h: Mat2) -> Mat2 {
-        crate::with_material!(self, |m| m.stress(h))
+        crate::with_material!(self.law(), |m| m.stress(h))
     }
     /// r(H) through the runtime name (not for hot loops).
     pub fn nonlinearity(self, h: Mat2) -> f64 {
-        crate::with_material!(self, |m| m.nonlinearity(h))
+        crate::with_material!(self.law(), |m| m.nonlinearity(h))
     }
 }
 
@@ -517,12 +578,23 @@ impl fmt::Display for MaterialKind {
     }
 }
 
-/// Turns a [`MaterialKind`] into a concrete law value bound to `$m` and evaluates `$body` with it:
-/// the one `match` from runtime name to type.
+/// A law by name with its parameters: what [`with_material!`](crate::with_material) turns into a
+/// type. A scene gives its own ([`Scene::law`](crate::Scene::law)); [`MaterialKind::law`] gives
+/// the defaults.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Law {
+    pub kind: MaterialKind,
+    /// SVK's compression barrier J_b (0 = off); the other laws ignore it.
+    pub svk_j_barrier: f64,
+}
+
+/// Turns a [`Law`] into a concrete law value bound to `$m` and evaluates `$body` with it: the one
+/// `match` from runtime name to type.
 #[macro_export]
 macro_rules! with_material {
-    ($kind:expr, |$m:ident| $body:expr) => {
-        match $kind {
+    ($law:expr, |$m:ident| $body:expr) => {{
+        let law: $crate::material::Law = $law;
+        match law.kind {
             $crate::material::MaterialKind::Linear => {
                 let $m = $crate::material::Linear;
                 $body
@@ -532,7 +604,7 @@ macro_rules! with_material {
                 $body
             }
             $crate::material::MaterialKind::SaintVenantKirchhoff => {
-                let $m = $crate::material::SaintVenantKirchhoff;
+                let $m = $crate::material::SaintVenantKirchhoff::with_barrier(law.svk_j_barrier);
                 $body
             }
             $crate::material::MaterialKind::TruncatedNeoHookean => {
@@ -540,7 +612,7 @@ macro_rules! with_material {
                 $body
             }
         }
-    };
+    }};
 }
 
 /// Nominal stress P_xx under uniaxial tension H = diag(ε, η) with the lateral stress P_yy = 0

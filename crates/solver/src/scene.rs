@@ -95,6 +95,11 @@ pub struct Scene {
     /// tangent line (session 9) a floor of 1e-4 without drag was stable too in every case tried
     /// (docs/validation.md).
     pub g_floor: f64,
+    /// SVK's compression barrier: below J = det F = this, ½k(J_b − J)² (k = 4μ) is added to the
+    /// law, since SVK's own compressive stress falls to zero at J = 0 and a crushed cell inverts
+    /// at no cost (Table S1 1b diverged so, session 24). 0 = off, the bare law; range 0 or
+    /// (0, 0.9]. Only SVK reads it, and only an SVK scene's identity holds it.
+    pub svk_j_barrier: f64,
     /// Drag rate γ (c_s/ξ) on nearly massless nodes: force −γ r m v, r = max(0, 1 − (m/A)/g_thr)².
     /// Off by default (0); SPEC §9's cure was γ = 20 with g_floor = 1e-4.
     pub drag_gamma: f64,
@@ -181,6 +186,7 @@ impl Default for Scene {
             irreversible: true,
             irreversible_below: 0.5,
             g_floor: 0.05,
+            svk_j_barrier: crate::material::SVK_J_BARRIER,
             drag_gamma: 0.0,
             drag_g_thr: 0.05,
             damping: 0.0,
@@ -308,15 +314,31 @@ impl Scene {
 
     /// The canonical form hashed into a job's identity: JSON with sorted keys, every default filled,
     /// numbers as parsed (so `3e6` and `3000000` agree).
+    /// `svk_j_barrier` is left out unless the law is SVK, so the other laws' identities did not
+    /// change when it came (session 25).
     pub fn canonical_json(&self) -> String {
-        let v = serde_json::to_value(self).expect("a scene always serialises");
+        let mut v = serde_json::to_value(self).expect("a scene always serialises");
+        if self.material != MaterialKind::SaintVenantKirchhoff {
+            if let Some(m) = v.as_object_mut() {
+                m.remove("svk_j_barrier");
+            }
+        }
         serde_json::to_string(&v).expect("json")
+    }
+
+    /// The constitutive law with its parameters, as the stepping loop evaluates it.
+    pub fn law(&self) -> crate::material::Law {
+        crate::material::Law {
+            kind: self.material,
+            svk_j_barrier: self.svk_j_barrier,
+        }
     }
 
     /// A canonical form written by an earlier pfrac, brought to this one's: before session 18
     /// `grips` was left out at its then default, "sliding"; before session 20
     /// `observe.stop_after_split` did not exist and runs went on to t_end after a split (0); before
-    /// session 24 `observe.stop_at_grip` did not exist and runs went on past a crack at a grip (0).
+    /// session 24 `observe.stop_at_grip` did not exist and runs went on past a crack at a grip (0);
+    /// before session 25 SVK had no compression barrier (`svk_j_barrier` 0, SVK scenes only).
     /// Forms that already hold every key come back unchanged; text that is not a JSON object
     /// comes back as it is.
     pub fn upgrade_canonical(json: &str) -> String {
@@ -327,6 +349,12 @@ impl Scene {
         let mut changed = false;
         if !m.contains_key("grips") {
             m.insert("grips".into(), Value::String("sliding".into()));
+            changed = true;
+        }
+        let svk = m.get("material").and_then(Value::as_str)
+            == Some(MaterialKind::SaintVenantKirchhoff.name());
+        if svk && !m.contains_key("svk_j_barrier") {
+            m.insert("svk_j_barrier".into(), Value::from(0.0));
             changed = true;
         }
         if let Some(Value::Object(o)) = m.get_mut("observe") {
@@ -501,6 +529,13 @@ impl Scene {
         if !(self.g_floor > 0.0 && self.g_floor <= 0.1) {
             return Err(out_of_range("g_floor", self.g_floor, "0 < g_floor ≤ 0.1"));
         }
+        if !(self.svk_j_barrier == 0.0 || (self.svk_j_barrier > 0.0 && self.svk_j_barrier <= 0.9)) {
+            return Err(out_of_range(
+                "svk_j_barrier",
+                self.svk_j_barrier,
+                "0 (off) or 0 < svk_j_barrier ≤ 0.9 (a J = det F)",
+            ));
+        }
         if !(self.drag_gamma >= 0.0 && self.drag_gamma <= 1e4) {
             return Err(out_of_range(
                 "drag_gamma",
@@ -672,6 +707,44 @@ mod tests {
         assert_eq!(Scene::from_canonical_json(&old).unwrap(), ran_on);
         let e = Scene::from_toml_with_sets("[observe]\nstop_at_grip = -2\n", &[]).unwrap_err();
         assert!(e.to_string().contains("observe.stop_at_grip"), "{e}");
+    }
+
+    #[test]
+    fn old_svk_forms_ran_the_bare_law_and_other_laws_never_hold_the_barrier() {
+        // Before session 25 SVK had no compression barrier: a stored SVK form without the key
+        // reads as 0 (the bare law), never as the new default J_b = 0.6. The other laws ignore
+        // the key, so their identities leave it out and stayed what they were.
+        let svk = ["material=\"saint-venant-kirchhoff\"".to_string()];
+        assert_eq!(
+            Scene::from_toml_with_sets("", &svk).unwrap().svk_j_barrier,
+            0.6
+        );
+        let bare = Scene::from_toml_with_sets("svk_j_barrier = 0\n", &svk).unwrap();
+        let mut old: serde_json::Value = serde_json::from_str(&bare.canonical_json()).unwrap();
+        assert!(old
+            .as_object_mut()
+            .unwrap()
+            .remove("svk_j_barrier")
+            .is_some());
+        let old = serde_json::to_string(&old).unwrap();
+        assert_eq!(Scene::upgrade_canonical(&old), bare.canonical_json());
+        assert_eq!(Scene::from_canonical_json(&old).unwrap(), bare);
+        for kind in MaterialKind::ALL {
+            let mut s = Scene::default();
+            s.material = kind;
+            let json = s.canonical_json();
+            let svk = kind == MaterialKind::SaintVenantKirchhoff;
+            assert_eq!(
+                json.contains("\"svk_j_barrier\":0.6"),
+                svk,
+                "{kind}: {json}"
+            );
+            assert_eq!(Scene::upgrade_canonical(&json), json, "{kind}");
+            s.svk_j_barrier = 0.3;
+            assert_eq!(s.canonical_json() == json, !svk, "{kind}");
+        }
+        let e = Scene::from_toml_with_sets("svk_j_barrier = 1.2\n", &svk).unwrap_err();
+        assert!(e.to_string().contains("svk_j_barrier"), "{e}");
     }
 
     #[test]

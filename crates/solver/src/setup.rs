@@ -77,7 +77,7 @@ impl Setup {
         let chi = 1.0 / (2.0 * scene.e_c * scene.beta);
         let h0 = Mat2::new(0.0, 0.0, 0.0, eps0);
         let stiffening =
-            crate::with_material!(scene.material, |m| crate::material::Material::stiffening(
+            crate::with_material!(scene.law(), |m| crate::material::Material::stiffening(
                 &m, h0
             ))
             .max(1.0)

@@ -62,7 +62,7 @@ pub fn run(
     let mut observers = crate::observe::builtin_observers(scene);
     observers.extend(extra);
     let go = || {
-        crate::with_material!(scene.material, |m| {
+        crate::with_material!(scene.law(), |m| {
             let policy = opts.checkpoint.clone();
             let restored = policy.as_ref().filter(|p| p.path.exists()).and_then(|p| {
                 let restore = std::fs::read(&p.path)
@@ -708,7 +708,7 @@ pub fn peek(file: &[u8], extra: Vec<Box<dyn Observer>>) -> Result<RunOutput, Che
     let setup = Setup::new(&scene).map_err(|e| CheckpointError::Shape(e.to_string()))?;
     let mut observers = crate::observe::builtin_observers(&scene);
     observers.extend(extra);
-    Ok(crate::with_material!(scene.material, |m| {
+    Ok(crate::with_material!(scene.law(), |m| {
         let mut sim = Simulation::restore(m, scene.clone(), setup.clone(), file)?;
         sim.attach_restored(observers, false)?;
         sim.reason = Some(format!(

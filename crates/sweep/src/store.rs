@@ -430,12 +430,13 @@ impl Store {
     /// re-keys its job: scenes stored before session 18 left `grips` out and meant "sliding", the
     /// default then (the default is "clamped" now, and the key is always written); scenes stored
     /// before session 20 have no `observe.stop_after_split` and ran on after a split (0), those
-    /// before session 24 no `observe.stop_at_grip` and ran on past a crack at a grip (0). Their
+    /// before session 24 no `observe.stop_at_grip` and ran on past a crack at a grip (0), SVK
+    /// scenes before session 25 no `svk_j_barrier` and ran the bare law (0). Their
     /// keys become blake3 of the job's own solver version and the upgraded form, the key a
     /// campaign file with `grips = "sliding"` (or `observe.stop_after_split = 0`, `stop_at_grip =
-    /// 0`) expands to, so such a campaign resumes; the same file without the key now means the new
+    /// 0`, `svk_j_barrier = 0`) expands to, so such a campaign resumes; the same file without the key now means the new
     /// default and is refused as changed ([`StoreError::CampaignChanged`] says why). It runs once
-    /// per new key: migrations 0004–0006 leave `meta.upgrade_scenes`, deleted in the same transaction, so a
+    /// per new key: migrations 0004–0007 leave `meta.upgrade_scenes`, deleted in the same transaction, so a
     /// store without that row is only read one row of. A re-keyed job's checkpoint in
     /// [`checkpoint_dir`] is renamed to its new key inside the transaction (no runner can claim
     /// the job meanwhile), so an interrupted job resumes where it was. Returns the jobs re-keyed.
@@ -443,7 +444,9 @@ impl Store {
         const PENDING: &str = "SELECT 1 FROM meta WHERE key = 'upgrade_scenes'";
         const OLD: &str = "SELECT id, scene_json, solver_version, key FROM jobs \
              WHERE scene_json NOT LIKE '%\"grips\":%' OR scene_json NOT LIKE '%\"stop_after_split\":%' \
-             OR scene_json NOT LIKE '%\"stop_at_grip\":%'";
+             OR scene_json NOT LIKE '%\"stop_at_grip\":%' \
+             OR (scene_json LIKE '%\"material\":\"saint-venant-kirchhoff\"%' \
+                 AND scene_json NOT LIKE '%\"svk_j_barrier\":%')";
         let pending = sqlx::query(PENDING)
             .fetch_optional(&self.pool)
             .await
@@ -493,7 +496,7 @@ impl Store {
         tx.commit().await.map_err(self.db("upgrade scenes"))?;
         if !rows.is_empty() {
             tracing::info!(
-                "{}: {} stored scenes brought to this build's form (grips = \"sliding\" where `grips` was left out, observe.stop_after_split = 0 and observe.stop_at_grip = 0 where they did not exist: what they meant); {moved} checkpoints renamed to their jobs' new keys",
+                "{}: {} stored scenes brought to this build's form (grips = \"sliding\" where `grips` was left out, observe.stop_after_split = 0, observe.stop_at_grip = 0 and an SVK scene's svk_j_barrier = 0 where they did not exist: what they meant); {moved} checkpoints renamed to their jobs' new keys",
                 self.path.display(),
                 rows.len()
             );
@@ -1329,7 +1332,7 @@ async fn changed_defaults(
     campaign_id: i64,
     jobs: &[Job],
 ) -> Vec<String> {
-    let defaults: [(&str, bool, &str); 3] = [
+    let defaults: [(&str, bool, &str); 4] = [
         (
             "%\"grips\":\"sliding\"%",
             jobs.iter()
@@ -1353,6 +1356,17 @@ async fn changed_defaults(
              24, and the file now means stopping there (observe.stop_at_grip = 1 ξ): add \
              stop_at_grip = 0 under the scene's [observe] ([scene.observe] in the campaign file) \
              to resume them",
+        ),
+        (
+            // t_end follows in the sorted form; only SVK scenes hold the key.
+            "%\"svk_j_barrier\":0.0,%",
+            jobs.iter().all(|j| {
+                j.scene.material != pfrac_solver::material::MaterialKind::SaintVenantKirchhoff
+                    || j.scene.svk_j_barrier > 0.0
+            }),
+            "its stored SVK jobs ran the bare law, as every SVK run did before session 25, and the \
+             file now means SVK with its compression barrier below J = 0.6: add svk_j_barrier = 0 \
+             to the file's scene to resume them",
         ),
     ];
     let mut hints = Vec::new();
