@@ -380,3 +380,142 @@ fn scancelled_slurm_task_is_resubmitted_resumes_and_completes() {
     );
     assert_same_results(&d.join("local.db"), &d.join("slurm.db"), 2);
 }
+
+#[test]
+fn a_submission_made_before_an_upgrade_re_keyed_its_jobs_is_still_collected() {
+    // An upgrade that re-keys stored jobs (`Store::upgrade_scenes`: a key a newer pfrac writes
+    // out, read as what old scenes meant) can come while a submission is out. Its manifest, and
+    // so its workers' result files, keep the keys of then, while the store's jobs now have new
+    // ones. Make that state from a real submission: run the campaign on Slurm with
+    // `stop_at_grip = 0` written out (keys K), then turn store and spool into what a pfrac of
+    // session 23 would have left: the key stripped from the stored and manifest scenes, jobs,
+    // manifest tasks and result files keyed by the old form's hash, the upgrade pending.
+    // `collect` upgrades the store (K again) and must still find every result, rerunning nothing.
+    let Some(conf) = slurm() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let camp = campaign(d, "slurm-rekey", &[2.0], &[1, 2]);
+    let text = std::fs::read_to_string(&camp)
+        .unwrap()
+        .replace("[scene.observe]\n", "[scene.observe]\nstop_at_grip = 0\n");
+    std::fs::write(&camp, text).unwrap();
+    let cs = camp.display().to_string();
+    ok(
+        pf(&conf, &["sweep", "run", &cs, "--db", "local.db"], d),
+        "local run",
+    );
+    let out = ok(
+        pf(
+            &conf,
+            &["sweep", "submit", &cs, "--db", "slurm.db", "--slurm"],
+            d,
+        ),
+        "submit",
+    );
+    assert!(out.contains("submitted 2 jobs"), "{out}");
+    let spool = d.join("slurm.db.results").join("slurm-rekey");
+    let results = || {
+        std::fs::read_dir(&spool)
+            .map(|r| {
+                r.filter_map(|e| e.ok())
+                    .filter(|e| e.file_name().to_string_lossy().ends_with(".result.json"))
+                    .count()
+            })
+            .unwrap_or(0)
+    };
+    let t0 = Instant::now();
+    while results() < 2 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(300),
+            "no results in {}",
+            spool.display()
+        );
+        std::thread::sleep(Duration::from_millis(300));
+    }
+
+    let old_form = |json: &str| {
+        let old = json.replace("\"stop_at_grip\":0.0,", "");
+        assert!(!old.contains("stop_at_grip"), "{old}");
+        let key = pfrac_sweep::JobKey::of_canonical(&old, pfrac_solver::SOLVER_VERSION).0;
+        (old, key)
+    };
+    let mut renamed = 0;
+    for e in std::fs::read_dir(&spool).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        if !(name.starts_with("array-") && name.ends_with(".json")) {
+            continue;
+        }
+        let mut m: Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+        for t in m["tasks"].as_array_mut().unwrap() {
+            let (new_key, json) = (
+                t["key"].as_str().unwrap().to_string(),
+                t["scene_json"].as_str().unwrap().to_string(),
+            );
+            let (old, key) = old_form(&json);
+            assert_ne!(key, new_key);
+            t["key"] = Value::from(key.clone());
+            t["scene_json"] = Value::from(old);
+            let res = spool.join(format!("{new_key}.result.json"));
+            let mut r: Value =
+                serde_json::from_str(&std::fs::read_to_string(&res).unwrap()).unwrap();
+            r["key"] = Value::from(key.clone());
+            std::fs::write(spool.join(format!("{key}.result.json")), r.to_string()).unwrap();
+            std::fs::remove_file(&res).unwrap();
+            std::fs::rename(
+                spool.join(format!("{new_key}.tip.csv")),
+                spool.join(format!("{key}.tip.csv")),
+            )
+            .unwrap();
+            renamed += 1;
+        }
+        std::fs::write(&p, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    }
+    assert_eq!(renamed, 2);
+    let db = d.join("slurm.db");
+    let rows: Vec<(i64, String)> = sql(&db, |c| {
+        Box::pin(async move {
+            sqlx::query("SELECT id, scene_json FROM jobs")
+                .fetch_all(&mut *c)
+                .await
+                .unwrap()
+                .iter()
+                .map(|r| (r.get(0), r.get(1)))
+                .collect()
+        })
+    });
+    assert_eq!(rows.len(), 2);
+    crate::common::sql_write(&db, move |c| {
+        Box::pin(async move {
+            for (id, json) in rows {
+                let (old, key) = old_form(&json);
+                sqlx::query("UPDATE jobs SET scene_json = ?, key = ? WHERE id = ?")
+                    .bind(old)
+                    .bind(key)
+                    .bind(id)
+                    .execute(&mut *c)
+                    .await
+                    .unwrap();
+            }
+            sqlx::query(
+                "INSERT OR REPLACE INTO meta (key, value) VALUES ('upgrade_scenes', 'test')",
+            )
+            .execute(&mut *c)
+            .await
+            .unwrap();
+        })
+    });
+
+    collect_until_done(&conf, &camp, &db, 2, Duration::from_secs(60));
+    assert_same_results(&d.join("local.db"), &db, 2);
+    let submissions = sql(&db, |c| {
+        Box::pin(async move {
+            sqlx::query("SELECT COUNT(*) FROM slurm_tasks")
+                .fetch_one(c)
+                .await
+                .unwrap()
+                .get::<i64, _>(0)
+        })
+    });
+    assert_eq!(submissions, 2, "nothing was submitted again");
+}

@@ -373,6 +373,24 @@ pub struct Submittable {
     pub scene_json: String,
 }
 
+/// The keys tasks were submitted under, read from their manifests once each.
+#[derive(Default)]
+struct SubmittedKeys(HashMap<PathBuf, HashMap<u32, String>>);
+
+impl SubmittedKeys {
+    /// The key task `t` was submitted under; `None` where its manifest cannot be read.
+    fn key(&mut self, t: &ActiveTask) -> Option<String> {
+        let tasks = self.0.entry(t.manifest.clone()).or_insert_with(|| {
+            std::fs::read_to_string(&t.manifest)
+                .ok()
+                .and_then(|text| serde_json::from_str::<Manifest>(&text).ok())
+                .map(|m| m.tasks.into_iter().map(|x| (x.index, x.key)).collect())
+                .unwrap_or_default()
+        });
+        tasks.get(&t.array_index).cloned()
+    }
+}
+
 /// A submission of a job not yet settled by `collect`.
 #[derive(Clone, Debug)]
 pub struct ActiveTask {
@@ -383,6 +401,8 @@ pub struct ActiveTask {
     pub slurm_job_id: String,
     pub array_index: u32,
     pub state: String,
+    /// The manifest its worker reads.
+    pub manifest: PathBuf,
 }
 
 impl ActiveTask {
@@ -484,8 +504,8 @@ impl Store {
     /// The submissions `collect` has not settled yet.
     pub async fn active_tasks(&self, campaign_id: i64) -> Result<Vec<ActiveTask>, StoreError> {
         let rows = sqlx::query(
-            "SELECT t.id, t.job_id, j.key, j.params_json, t.slurm_job_id, t.array_index, t.state \
-             FROM slurm_tasks t JOIN jobs j ON j.id = t.job_id \
+            "SELECT t.id, t.job_id, j.key, j.params_json, t.slurm_job_id, t.array_index, t.state, \
+             t.manifest FROM slurm_tasks t JOIN jobs j ON j.id = t.job_id \
              WHERE j.campaign_id = ? AND t.active = 1 ORDER BY j.ordinal",
         )
         .bind(campaign_id)
@@ -502,6 +522,7 @@ impl Store {
                 slurm_job_id: r.get(4),
                 array_index: r.get::<i64, _>(5) as u32,
                 state: r.get(6),
+                manifest: PathBuf::from(r.get::<String, _>(7)),
             })
             .collect())
     }
@@ -631,6 +652,7 @@ impl Store {
         finals: &HashMap<(String, u32), (String, String)>,
     ) -> Result<Collected, StoreError> {
         let mut c = Collected::default();
+        let mut manifests = SubmittedKeys::default();
         for (job_id, key) in self.unfinished(campaign_id).await? {
             if let Ok((w, tips)) = read_complete_result(results_dir, &key) {
                 if self.ingest(job_id, &w, &tips).await? {
@@ -648,8 +670,28 @@ impl Store {
                 c.live += 1;
                 continue;
             }
-            // It ended (or is gone). A result written since the first pass still counts.
-            let why_file = match read_complete_result(results_dir, &t.key) {
+            // It ended (or is gone). A result written since the first pass still counts, under
+            // the store's key or under the one it was submitted with, if an upgrade re-keyed the
+            // job since ([`crate::Store::upgrade_scenes`]; the worker writes what its manifest says).
+            let submitted = manifests.key(&t).filter(|k| *k != t.key);
+            let found = match (read_complete_result(results_dir, &t.key), &submitted) {
+                (Err(Incomplete::Missing), Some(k)) => read_complete_result(results_dir, k),
+                (r, _) => r,
+            };
+            if let Some(k) = &submitted {
+                // A rerun goes out under the store's key: its checkpoint goes with it.
+                let (from, to) = (
+                    checkpoint_path(results_dir, k),
+                    checkpoint_path(results_dir, &t.key),
+                );
+                if found.is_err() && from.exists() && !to.exists() {
+                    std::fs::rename(&from, &to).map_err(|e| StoreError::Io {
+                        path: from.clone(),
+                        why: format!("renaming the checkpoint to its job's new key: {e}"),
+                    })?;
+                }
+            }
+            let why_file = match found {
                 Ok((w, tips)) => {
                     if self.ingest(t.job_id, &w, &tips).await? {
                         c.ingested += 1;
