@@ -7,7 +7,7 @@
 //! without one (from `squeue --json`, then `sacct` or the jobcomp/filetxt record), so that they
 //! can be submitted again.
 
-use crate::store::{insert_result, Store, StoreError};
+use crate::store::{insert_result, rekey_checkpoint, Store, StoreError};
 use pfrac_solver::RunResult;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -678,18 +678,12 @@ impl Store {
                 (Err(Incomplete::Missing), Some(k)) => read_complete_result(results_dir, k),
                 (r, _) => r,
             };
-            if let Some(k) = &submitted {
+            if let (Some(k), Err(_)) = (&submitted, &found) {
                 // A rerun goes out under the store's key: its checkpoint goes with it.
-                let (from, to) = (
-                    checkpoint_path(results_dir, k),
-                    checkpoint_path(results_dir, &t.key),
-                );
-                if found.is_err() && from.exists() && !to.exists() {
-                    std::fs::rename(&from, &to).map_err(|e| StoreError::Io {
-                        path: from.clone(),
-                        why: format!("renaming the checkpoint to its job's new key: {e}"),
-                    })?;
-                }
+                rekey_checkpoint(
+                    &checkpoint_path(results_dir, k),
+                    &checkpoint_path(results_dir, &t.key),
+                )?;
             }
             let why_file = match found {
                 Ok((w, tips)) => {

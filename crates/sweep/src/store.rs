@@ -470,15 +470,12 @@ impl Store {
             let old_key: String = r.get(3);
             let new = Scene::upgrade_canonical(&old);
             let key = JobKey::of_canonical(&new, &version);
-            let (from, to) = (
-                ck.join(format!("{old_key}.pfck")),
-                ck.join(format!("{}.pfck", key.0)),
-            );
-            if key.0 != old_key && from.exists() && !to.exists() {
-                std::fs::rename(&from, &to).map_err(|e| StoreError::Io {
-                    path: from.clone(),
-                    why: format!("renaming the checkpoint to its job's new key: {e}"),
-                })?;
+            if key.0 != old_key
+                && rekey_checkpoint(
+                    &ck.join(format!("{old_key}.pfck")),
+                    &ck.join(format!("{}.pfck", key.0)),
+                )?
+            {
                 moved += 1;
             }
             sqlx::query("UPDATE jobs SET scene_json = ?, key = ? WHERE id = ?")
@@ -1322,6 +1319,19 @@ async fn check_existing(path: &Path) -> Result<(), StoreError> {
         },
         Ok(None) | Err(_) => Err(foreign("pfrac's application_id but no meta table".into())),
     }
+}
+
+/// Moves a re-keyed job's checkpoint `from` its old key's name `to` its new one, unless there is
+/// none or the new name is taken; whether it moved.
+pub(crate) fn rekey_checkpoint(from: &Path, to: &Path) -> Result<bool, StoreError> {
+    if !from.exists() || to.exists() {
+        return Ok(false);
+    }
+    std::fs::rename(from, to).map_err(|e| StoreError::Io {
+        path: from.to_path_buf(),
+        why: format!("renaming the checkpoint to its job's new key: {e}"),
+    })?;
+    Ok(true)
 }
 
 /// What a campaign file written before a default changed needs to resume its stored jobs: for
