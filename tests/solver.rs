@@ -63,6 +63,26 @@ fn largest_tangent_eigenvalue<M: Material>(m: &M, h: Mat2) -> f64 {
     lam2.sqrt()
 }
 
+/// The stress is the energy's gradient at H, and the tangent's largest |eigenvalue| is within
+/// `scale` × the law's stiffening estimate (what sizes Δt and the mass scaling); that eigenvalue.
+fn gradient_and_estimated_tangent<M: Material>(
+    m: &M,
+    h: Mat2,
+    scale: f64,
+) -> Result<f64, TestCaseError> {
+    let fd = fd_gradient(|x| m.energy(x), h);
+    prop_assert!((fd - m.stress(h)).norm() < 1e-5 * (1.0 + m.stress(h).norm()));
+    let lam = largest_tangent_eigenvalue(m, h);
+    let est = m.stiffening(h);
+    prop_assert!(
+        lam <= scale * est * (1.0 + 1e-6) + 1e-6,
+        "{}: |C| {lam} at J = {}, estimate {scale}·{est}",
+        M::NAME,
+        (h + Mat2::IDENTITY).det()
+    );
+    Ok(lam)
+}
+
 fn assert_stress_is_gradient<M: Material>(m: M, h: Mat2) {
     let fd = fd_gradient(|x| m.energy(x), h);
     let p = m.stress(h);
@@ -104,10 +124,7 @@ proptest! {
         let h = Mat2::new(a, b, c, d);
         let j = (h + Mat2::IDENTITY).det();
         prop_assume!((j - m.j_ext).abs() > 1e-3);
-        let fd = fd_gradient(|x| m.energy(x), h);
-        prop_assert!((fd - m.stress(h)).norm() < 1e-5 * (1.0 + m.stress(h).norm()));
-        let lam = largest_tangent_eigenvalue(&m, h);
-        prop_assert!(lam <= 8.0 * m.stiffening(h) * (1.0 + 1e-6) + 1e-6, "|C| {lam} at J = {j}, estimate 8·{}", m.stiffening(h));
+        let lam = gradient_and_estimated_tangent(&m, h, 8.0)?;
         if j < m.j_ext {
             prop_assert!(lam <= 9.0 + 1e-6, "|C| {lam} at J = {j}");
         }
@@ -124,10 +141,7 @@ proptest! {
         let h = Mat2::new(a, b, c, d);
         let j = (h + Mat2::IDENTITY).det();
         prop_assume!((j - SVK_J_BARRIER).abs() > 1e-3);
-        let fd = fd_gradient(|x| m.energy(x), h);
-        prop_assert!((fd - m.stress(h)).norm() < 1e-5 * (1.0 + m.stress(h).norm()));
-        let lam = largest_tangent_eigenvalue(&m, h);
-        prop_assert!(lam <= 6.0 * m.stiffening(h) * (1.0 + 1e-6) + 1e-6, "|C| {lam} at J = {j}, estimate 6·{}", m.stiffening(h));
+        gradient_and_estimated_tangent(&m, h, 6.0)?;
     }
 
     #[test]
