@@ -396,7 +396,7 @@ impl Material for SaintVenantKirchhoff {
             let d = 0.5 * (m.xx - m.yy);
             0.5 * m.trace() + (d * d + m.xy * m.xy).sqrt()
         };
-        let d = (self.j_b - f.det()).max(0.0);
+        let d = self.j_b - f.det();
         let barrier = if d > 0.0 {
             SVK_K_BARRIER * (c.trace() + d)
         } else {
@@ -423,7 +423,7 @@ impl Material for SaintVenantKirchhoff {
             let d = 0.5 * (m.xx - m.yy);
             0.5 * m.trace() + (d * d + m.xy * m.xy).sqrt()
         };
-        let d = (V::splat(self.j_b) - f.det()).pos_part();
+        let d = V::splat(self.j_b) - f.det();
         let on = d.gt(V::ZERO);
         let barrier = on.select(SVK_K_BARRIER * (c.trace() + d), V::ZERO);
         ((6.0 * lmax(c) + lmax(s) + barrier) / 6.0).map(|x| x.max(1.0))

@@ -97,8 +97,8 @@ pub struct Scene {
     pub g_floor: f64,
     /// SVK's compression barrier: below J = det F = this, ½k(J_b − J)² (k = 4μ) is added to the
     /// law, since SVK's own compressive stress falls to zero at J = 0 and a crushed cell inverts
-    /// at no cost (Table S1 1b diverged so, session 24). 0 = off, the bare law; range 0 or
-    /// (0, 0.9]. Only SVK reads it, and only an SVK scene's identity holds it.
+    /// at no cost (Table S1 1b diverged so, session 24). 0 = off, the bare law; range
+    /// [0, 0.9]. Only SVK reads it, and only an SVK scene's identity holds it.
     pub svk_j_barrier: f64,
     /// Drag rate γ (c_s/ξ) on nearly massless nodes: force −γ r m v, r = max(0, 1 − (m/A)/g_thr)².
     /// Off by default (0); SPEC §9's cure was γ = 20 with g_floor = 1e-4.
@@ -529,11 +529,11 @@ impl Scene {
         if !(self.g_floor > 0.0 && self.g_floor <= 0.1) {
             return Err(out_of_range("g_floor", self.g_floor, "0 < g_floor ≤ 0.1"));
         }
-        if !(self.svk_j_barrier == 0.0 || (self.svk_j_barrier > 0.0 && self.svk_j_barrier <= 0.9)) {
+        if !(0.0..=0.9).contains(&self.svk_j_barrier) {
             return Err(out_of_range(
                 "svk_j_barrier",
                 self.svk_j_barrier,
-                "0 (off) or 0 < svk_j_barrier ≤ 0.9 (a J = det F)",
+                "0 ≤ svk_j_barrier ≤ 0.9 (a J = det F; 0 = off)",
             ));
         }
         if !(self.drag_gamma >= 0.0 && self.drag_gamma <= 1e4) {
