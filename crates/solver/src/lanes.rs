@@ -1,11 +1,21 @@
 //! Lanes: [`LANES`] f64 values processed together, for the stepping loop that runs along a column
-//! of cells (y is contiguous). Plain arrays with `#[inline(always)]` element-wise operations: LLVM
-//! turns them into vector instructions (one ymm under AVX2 and AVX-512VL, two xmm on the
-//! baseline), and since no operation is fused or reassociated, every lane gives exactly the bits
-//! the scalar code of the same expression gives, whatever the instruction set.
+//! of cells (y is contiguous). On x86_64 each [`V`] is one AVX register and each operation one
+//! instruction ([`avx`]); elsewhere plain arrays that LLVM vectorises ([`portable`]). No operation
+//! is fused or reassociated, so every lane gives exactly the bits the scalar code of the same
+//! expression gives, whatever the instruction set. What does not depend on the representation
+//! (scalar operands, per-lane helpers, [`M2`]) is here.
 
 use crate::material::Mat2;
-use std::ops::{Add, Div, Mul, Neg, Sub};
+use std::ops::{Add, Div, Mul, Sub};
+
+#[cfg(target_arch = "x86_64")]
+mod avx;
+#[cfg(target_arch = "x86_64")]
+pub use avx::{Mask, V};
+#[cfg(not(target_arch = "x86_64"))]
+mod portable;
+#[cfg(not(target_arch = "x86_64"))]
+pub use portable::{Mask, V};
 
 /// Lanes per vector: four, one ymm register. With eight (a zmm, or two ymm), the cell kernel on
 /// this project's AVX2 host (16 ymm registers) spilled so much that a measuring step cost 1.70
@@ -14,30 +24,8 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 /// sums of the energies are grouped differently (≤ 1.3·10⁻¹⁵ relative in the runs compared).
 pub const LANES: usize = 4;
 
-/// [`LANES`] f64 lanes, aligned to their own size (one ymm) so that arrays of them and spill
-/// slots take no padding.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[repr(C, align(32))]
-pub struct V(pub [f64; LANES]);
-
-/// [`LANES`] lane conditions, as all-ones or all-zeros bit patterns (what vector compares give, so
-/// selects are bit operations and never go through bytes).
-#[derive(Clone, Copy, Debug)]
-pub struct Mask(pub [u64; LANES]);
-
-macro_rules! binop {
-    ($tr:ident, $f:ident, $op:tt) => {
-        impl $tr for V {
-            type Output = V;
-            #[inline(always)]
-            fn $f(self, o: V) -> V {
-                let mut r = [0.0; LANES];
-                for l in 0..LANES {
-                    r[l] = self.0[l] $op o.0[l];
-                }
-                V(r)
-            }
-        }
+macro_rules! scalar_operand {
+    ($tr:ident, $f:ident) => {
         impl $tr<f64> for V {
             type Output = V;
             #[inline(always)]
@@ -54,234 +42,86 @@ macro_rules! binop {
         }
     };
 }
-binop!(Add, add, +);
-binop!(Sub, sub, -);
-binop!(Mul, mul, *);
-binop!(Div, div, /);
-
-impl Neg for V {
-    type Output = V;
-    #[inline(always)]
-    fn neg(self) -> V {
-        self.map(|x| -x)
-    }
-}
-
-macro_rules! cmp {
-    ($f:ident, $op:tt) => {
-        #[inline(always)]
-        pub fn $f(self, o: V) -> Mask {
-            let mut r = [0u64; LANES];
-            for l in 0..LANES {
-                r[l] = if self.0[l] $op o.0[l] { !0 } else { 0 };
-            }
-            Mask(r)
-        }
-    };
-}
+scalar_operand!(Add, add);
+scalar_operand!(Sub, sub);
+scalar_operand!(Mul, mul);
+scalar_operand!(Div, div);
 
 impl V {
-    pub const ZERO: V = V([0.0; LANES]);
-
+    /// Lane l.
     #[inline(always)]
-    pub fn splat(x: f64) -> V {
-        V([x; LANES])
+    pub fn lane(self, l: usize) -> f64 {
+        self.to_array()[l]
     }
+    /// `f` on every lane, through memory (for set-up and tests, not the loop).
     #[inline(always)]
     pub fn map(self, f: impl Fn(f64) -> f64) -> V {
-        let mut r = [0.0; LANES];
-        for l in 0..LANES {
-            r[l] = f(self.0[l]);
-        }
-        V(r)
+        V::from_array(self.to_array().map(f))
     }
     /// Lanes 0, 1, … as values (row offsets).
     #[inline(always)]
     pub fn iota() -> V {
-        let mut r = [0.0; LANES];
-        for (l, x) in r.iter_mut().enumerate() {
-            *x = l as f64;
-        }
-        V(r)
-    }
-    /// Loads s[at..at + 8].
-    #[inline(always)]
-    pub fn load(s: &[f64], at: usize) -> V {
-        V(s[at..at + LANES].try_into().unwrap())
+        V::from_array(std::array::from_fn(|l| l as f64))
     }
     /// Loads the first `n` of s[at..], the rest of the lanes set to `pad`.
     #[inline(always)]
     pub fn load_partial(s: &[f64], at: usize, n: usize, pad: f64) -> V {
         let mut r = [pad; LANES];
         r[..n].copy_from_slice(&s[at..at + n]);
-        V(r)
-    }
-    #[inline(always)]
-    pub fn store(self, s: &mut [f64], at: usize) {
-        s[at..at + LANES].copy_from_slice(&self.0);
+        V::from_array(r)
     }
     #[inline(always)]
     pub fn store_partial(self, s: &mut [f64], at: usize, n: usize) {
-        s[at..at + n].copy_from_slice(&self.0[..n]);
-    }
-    /// Lane-wise minimum as `if a < b { a } else { b }` (a NaN in `o` is kept out, one in `self`
-    /// is passed on only if `o` is NaN too).
-    #[inline(always)]
-    pub fn min(self, o: V) -> V {
-        let mut r = [0.0; LANES];
-        for l in 0..LANES {
-            r[l] = if self.0[l] < o.0[l] {
-                self.0[l]
-            } else {
-                o.0[l]
-            };
-        }
-        V(r)
-    }
-    #[inline(always)]
-    pub fn max(self, o: V) -> V {
-        let mut r = [0.0; LANES];
-        for l in 0..LANES {
-            r[l] = if self.0[l] > o.0[l] {
-                self.0[l]
-            } else {
-                o.0[l]
-            };
-        }
-        V(r)
-    }
-    /// max(0, x) with f64::max's semantics (a NaN gives 0).
-    #[inline(always)]
-    pub fn pos_part(self) -> V {
-        self.map(|x| x.max(0.0))
-    }
-    /// x.clamp(0, 1) with f64::clamp's semantics (NaN stays NaN).
-    #[inline(always)]
-    pub fn clamp01(self) -> V {
-        self.map(|x| x.clamp(0.0, 1.0))
-    }
-    #[inline(always)]
-    pub fn sqrt(self) -> V {
-        self.map(f64::sqrt)
+        s[at..at + n].copy_from_slice(&self.to_array()[..n]);
     }
     /// Sum of the lanes in lane order (fixed, so reductions are reproducible).
     #[inline(always)]
     pub fn hsum(self) -> f64 {
-        let mut s = 0.0;
-        for l in 0..LANES {
-            s += self.0[l];
-        }
-        s
+        self.to_array().iter().fold(0.0, |s, &x| s + x)
     }
     /// Smallest lane (lanes that are NaN are skipped), +∞ if none.
     #[inline(always)]
     pub fn hmin(self) -> f64 {
-        let mut s = f64::INFINITY;
-        for l in 0..LANES {
-            if self.0[l] < s {
-                s = self.0[l];
-            }
-        }
-        s
+        let a = self.to_array();
+        a.iter()
+            .fold(f64::INFINITY, |s, &x| if x < s { x } else { s })
     }
     #[inline(always)]
     pub fn hmax(self) -> f64 {
-        let mut s = f64::NEG_INFINITY;
-        for l in 0..LANES {
-            if self.0[l] > s {
-                s = self.0[l];
-            }
-        }
-        s
+        let a = self.to_array();
+        a.iter()
+            .fold(f64::NEG_INFINITY, |s, &x| if x > s { x } else { s })
     }
-    /// Lanes that are finite.
-    #[inline(always)]
-    pub fn is_finite(self) -> Mask {
-        let mut r = [0u64; LANES];
-        for l in 0..LANES {
-            // Finite ⟺ the exponent bits are not all ones.
-            r[l] = if self.0[l].to_bits() & 0x7ff0_0000_0000_0000 != 0x7ff0_0000_0000_0000 {
-                !0
-            } else {
-                0
-            };
-        }
-        Mask(r)
+}
+
+impl std::fmt::Debug for V {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "V({:?})", self.to_array())
     }
-    cmp!(lt, <);
-    cmp!(le, <=);
-    cmp!(gt, >);
-    cmp!(ge, >=);
-    cmp!(eq, ==);
+}
+
+impl PartialEq for V {
+    fn eq(&self, o: &V) -> bool {
+        self.to_array() == o.to_array()
+    }
 }
 
 impl Mask {
     /// Lanes l < n.
     #[inline(always)]
     pub fn first(n: usize) -> Mask {
-        let mut r = [0u64; LANES];
-        for (l, x) in r.iter_mut().enumerate() {
-            *x = if l < n { !0 } else { 0 };
-        }
-        Mask(r)
-    }
-    #[inline(always)]
-    pub fn splat(b: bool) -> Mask {
-        Mask([if b { !0 } else { 0 }; LANES])
+        Mask::from_bits(std::array::from_fn(|l| if l < n { !0 } else { 0 }))
     }
     /// Lane l's condition.
     #[inline(always)]
     pub fn lane(&self, l: usize) -> bool {
-        self.0[l] != 0
+        self.to_bits()[l] != 0
     }
-    /// `if self { a } else { b }`, lane by lane.
-    #[inline(always)]
-    pub fn select(self, a: V, b: V) -> V {
-        let mut r = [0.0; LANES];
-        for l in 0..LANES {
-            r[l] = f64::from_bits((a.0[l].to_bits() & self.0[l]) | (b.0[l].to_bits() & !self.0[l]));
-        }
-        V(r)
-    }
-    #[inline(always)]
-    pub fn and(self, o: Mask) -> Mask {
-        let mut r = [0u64; LANES];
-        for l in 0..LANES {
-            r[l] = self.0[l] & o.0[l];
-        }
-        Mask(r)
-    }
-    #[inline(always)]
-    pub fn or(self, o: Mask) -> Mask {
-        let mut r = [0u64; LANES];
-        for l in 0..LANES {
-            r[l] = self.0[l] | o.0[l];
-        }
-        Mask(r)
-    }
-    #[inline(always)]
-    pub fn not(self) -> Mask {
-        let mut r = [0u64; LANES];
-        for l in 0..LANES {
-            r[l] = !self.0[l];
-        }
-        Mask(r)
-    }
-    #[inline(always)]
-    pub fn any(self) -> bool {
-        let mut a = 0;
-        for l in 0..LANES {
-            a |= self.0[l];
-        }
-        a != 0
-    }
-    #[inline(always)]
-    pub fn all(self) -> bool {
-        let mut a = !0;
-        for l in 0..LANES {
-            a &= self.0[l];
-        }
-        a != 0
+}
+
+impl std::fmt::Debug for Mask {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Mask({:?})", self.to_bits().map(|b| b != 0))
     }
 }
 
@@ -311,20 +151,23 @@ impl M2 {
     /// Lane l as a [`Mat2`].
     #[inline(always)]
     pub fn lane(&self, l: usize) -> Mat2 {
-        Mat2::new(self.xx.0[l], self.xy.0[l], self.yx.0[l], self.yy.0[l])
+        Mat2::new(
+            self.xx.lane(l),
+            self.xy.lane(l),
+            self.yx.lane(l),
+            self.yy.lane(l),
+        )
     }
     /// Builds lanes from a function of each lane's [`Mat2`] (the scalar fallback of a law).
     #[inline(always)]
-    pub fn from_lanes(mut f: impl FnMut(usize) -> Mat2) -> M2 {
-        let mut r = M2::new(V::ZERO, V::ZERO, V::ZERO, V::ZERO);
-        for l in 0..LANES {
-            let m = f(l);
-            r.xx.0[l] = m.xx;
-            r.xy.0[l] = m.xy;
-            r.yx.0[l] = m.yx;
-            r.yy.0[l] = m.yy;
-        }
-        r
+    pub fn from_lanes(f: impl FnMut(usize) -> Mat2) -> M2 {
+        let m: [Mat2; LANES] = std::array::from_fn(f);
+        M2::new(
+            V::from_array(m.map(|m| m.xx)),
+            V::from_array(m.map(|m| m.xy)),
+            V::from_array(m.map(|m| m.yx)),
+            V::from_array(m.map(|m| m.yy)),
+        )
     }
     #[inline(always)]
     pub fn trace(self) -> V {
@@ -439,15 +282,93 @@ mod tests {
         let s = m.stiffening_lanes(h);
         for l in 0..LANES {
             let (es, ps) = m.energy_stress(hs[l]);
-            assert_eq!(e.0[l].to_bits(), es.to_bits(), "{} e lane {l}", M::NAME);
+            assert_eq!(e.lane(l).to_bits(), es.to_bits(), "{} e lane {l}", M::NAME);
             assert_eq!(p.lane(l), ps, "{} P lane {l}", M::NAME);
             assert_eq!(
-                s.0[l],
+                s.lane(l),
                 m.stiffening(hs[l]),
                 "{} stiffening lane {l}",
                 M::NAME
             );
         }
+    }
+
+    /// Every lane operation against the scalar expression it stands for, on the values where
+    /// instructions and Rust's operators could part: ±0, ±∞, NaN, a subnormal.
+    #[test]
+    fn lane_operations_give_the_bits_of_the_scalar_expressions() {
+        let specials = [
+            0.0,
+            -0.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            f64::MIN_POSITIVE / 4.0,
+            -2.5,
+            0.75,
+            1.5,
+            1.0,
+        ];
+        let bits = |a: [f64; LANES]| a.map(f64::to_bits);
+        for (i, &x0) in specials.iter().enumerate() {
+            for (k, &y0) in specials.iter().enumerate() {
+                // Lanes hold rotations of the list, so every pair meets in some lane.
+                let xs: [f64; LANES] = std::array::from_fn(|l| specials[(i + l) % specials.len()]);
+                let ys: [f64; LANES] =
+                    std::array::from_fn(|l| specials[(k + 3 * l) % specials.len()]);
+                assert_eq!(xs[0].to_bits(), x0.to_bits());
+                assert_eq!(ys[0].to_bits(), y0.to_bits());
+                let (x, y) = (V::from_array(xs), V::from_array(ys));
+                let each = |f: &dyn Fn(f64, f64) -> f64| -> [f64; LANES] {
+                    std::array::from_fn(|l| f(xs[l], ys[l]))
+                };
+                assert_eq!(bits((x + y).to_array()), bits(each(&|a, b| a + b)));
+                assert_eq!(bits((x - y).to_array()), bits(each(&|a, b| a - b)));
+                assert_eq!(bits((x * y).to_array()), bits(each(&|a, b| a * b)));
+                assert_eq!(bits((x / y).to_array()), bits(each(&|a, b| a / b)));
+                assert_eq!(bits((-x).to_array()), bits(each(&|a, _| -a)));
+                assert_eq!(bits(x.sqrt().to_array()), bits(each(&|a, _| a.sqrt())));
+                let min = each(&|a, b| if a < b { a } else { b });
+                let max = each(&|a, b| if a > b { a } else { b });
+                assert_eq!(bits(x.min(y).to_array()), bits(min));
+                assert_eq!(bits(x.max(y).to_array()), bits(max));
+                assert_eq!(
+                    bits(x.pos_part().to_array()),
+                    bits(each(&|a, _| a.max(0.0)))
+                );
+                let clamp = each(&|a, _| a.clamp(0.0, 1.0));
+                assert_eq!(bits(x.clamp01().to_array()), bits(clamp));
+                let flag = flag_of;
+                let test = |f: &dyn Fn(f64, f64) -> bool| -> [bool; LANES] {
+                    std::array::from_fn(|l| f(xs[l], ys[l]))
+                };
+                assert_eq!(flag(x.lt(y)), test(&|a, b| a < b));
+                assert_eq!(flag(x.le(y)), test(&|a, b| a <= b));
+                assert_eq!(flag(x.gt(y)), test(&|a, b| a > b));
+                assert_eq!(flag(x.ge(y)), test(&|a, b| a >= b));
+                assert_eq!(flag(x.eq(y)), test(&|a, b| a == b));
+                assert_eq!(flag(x.is_finite()), test(&|a, _| a.is_finite()));
+                let m = x.lt(y);
+                let pick = each(&|a, b| if a < b { a } else { b * 2.0 });
+                assert_eq!(bits(m.select(x, y * 2.0).to_array()), bits(pick));
+                assert_eq!(flag(m.not()), test(&|a, b| !(a < b)));
+                assert_eq!(flag(m.and(x.gt(V::ZERO))), test(&|a, b| a < b && a > 0.0));
+                assert_eq!(flag(m.or(x.gt(V::ZERO))), test(&|a, b| a < b || a > 0.0));
+                assert_eq!(m.any(), test(&|a, b| a < b).iter().any(|&t| t));
+                assert_eq!(m.all(), test(&|a, b| a < b).iter().all(|&t| t));
+                assert_eq!(
+                    x.hsum().to_bits(),
+                    xs.iter().fold(0.0, |s, &a| s + a).to_bits()
+                );
+            }
+        }
+        assert!(Mask::splat(true).all() && !Mask::splat(false).any());
+        assert_eq!(flag_of(Mask::first(2)), std::array::from_fn(|l| l < 2));
+        assert_eq!(bits(V::ZERO.to_array()), [0; LANES]);
+    }
+
+    fn flag_of(m: Mask) -> [bool; LANES] {
+        std::array::from_fn(|l| m.lane(l))
     }
 
     #[test]

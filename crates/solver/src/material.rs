@@ -146,22 +146,18 @@ pub trait Material: Copy + Send + Sync + 'static {
     /// scalar law lane by lane.
     #[inline(always)]
     fn energy_stress_lanes(&self, h: M2) -> (V, M2) {
-        let mut e = V::ZERO;
+        let mut e = [0.0; lanes::LANES];
         let p = M2::from_lanes(|l| {
             let (el, pl) = self.energy_stress(h.lane(l));
-            e.0[l] = el;
+            e[l] = el;
             pl
         });
-        (e, p)
+        (V::from_array(e), p)
     }
     /// [`Material::stiffening`] on [`lanes::LANES`] lanes.
     #[inline(always)]
     fn stiffening_lanes(&self, h: M2) -> V {
-        let mut s = V::ZERO;
-        for l in 0..lanes::LANES {
-            s.0[l] = self.stiffening(h.lane(l));
-        }
-        s
+        V::from_array(std::array::from_fn(|l| self.stiffening(h.lane(l))))
     }
     /// The nonlinear part of the energy, e_nl = e − e_le.
     #[inline]
@@ -300,7 +296,8 @@ impl Material for NeoHookean {
     fn stiffening_lanes(&self, h: M2) -> V {
         let f = h.plus_identity();
         let j = f.det();
-        let ij = 1.0 / j.map(|x| x.max(self.j_ext));
+        // V::max is f64::max here: j_ext > 0, and a NaN J gives j_ext either way.
+        let ij = 1.0 / j.max(V::splat(self.j_ext));
         let r = ij * ij;
         let curv = j.ge(V::splat(self.j_ext)).select(3.0 * r * r, V::ZERO);
         (1.0 + curv * f.ddot(f) + r * ij) / 8.0
@@ -426,7 +423,7 @@ impl Material for SaintVenantKirchhoff {
         let d = V::splat(self.j_b) - f.det();
         let on = d.gt(V::ZERO);
         let barrier = on.select(SVK_K_BARRIER * (c.trace() + d), V::ZERO);
-        ((6.0 * lmax(c) + lmax(s) + barrier) / 6.0).map(|x| x.max(1.0))
+        ((6.0 * lmax(c) + lmax(s) + barrier) / 6.0).max(V::splat(1.0))
     }
 }
 

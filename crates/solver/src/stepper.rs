@@ -680,8 +680,9 @@ impl CellAcc {
         energy[0] += self.elastic.hsum();
         energy[1] += self.surface.hsum();
         let (mut m, mut row) = (f64::INFINITY, 0.0);
+        let (mj, mr) = (self.min_j.to_array(), self.min_j_row.to_array());
         for l in 0..LANES {
-            let (v, r) = (self.min_j.0[l], self.min_j_row.0[l]);
+            let (v, r) = (mj[l], mr[l]);
             if v < m || (v == m && r < row) {
                 m = v;
                 row = r;
@@ -803,9 +804,11 @@ trait Columns {
     unsafe fn cell_column<M: Material, const MEASURE: bool>(job: ColumnJob<'_, M>);
 }
 
-/// The baseline's [`Columns`].
+/// The baseline's [`Columns`] where there are no ISA modules (not x86_64).
+#[cfg(not(target_arch = "x86_64"))]
 struct Plain;
 
+#[cfg(not(target_arch = "x86_64"))]
 impl Columns for Plain {
     #[inline(never)]
     unsafe fn cell_column<M: Material, const MEASURE: bool>(job: ColumnJob<'_, M>) {
@@ -1085,10 +1088,10 @@ fn measure_block<const P1: bool>(
                     st.failure = Some(Failure::NonFinite { cell: (c, r + l) });
                     break 'lanes;
                 }
-                if on[q].lane(l) && phq[q].0[l] >= 0.5 && jq[q].0[l] <= 0.0 {
+                if on[q].lane(l) && phq[q].lane(l) >= 0.5 && jq[q].lane(l) <= 0.0 {
                     st.failure = Some(Failure::NonPositiveJacobian {
                         cell: (c, r + l),
-                        j: jq[q].0[l],
+                        j: jq[q].lane(l),
                     });
                     break 'lanes;
                 }
@@ -1405,8 +1408,9 @@ fn node_block<const FULL: bool>(
         new
     };
     if nphi.lt(V::splat(PHI_ACTIVE)).and(valid).any() {
+        let np = nphi.to_array();
         for l in 0..n {
-            if nphi.0[l] < PHI_ACTIVE {
+            if np[l] < PHI_ACTIVE {
                 acc.band = (acc.band.0.min(j + l), acc.band.1.max(j + l + 1));
             }
         }
@@ -1553,8 +1557,15 @@ pub enum Isa {
 }
 
 impl Isa {
-    /// The best the CPU has; `PFRAC_ISA=avx512|avx2|baseline` forces one (for benchmarks).
+    /// The best the CPU has; `PFRAC_ISA=avx512|avx2|baseline` forces one (for benchmarks). On
+    /// x86_64 the baseline is AVX (without AVX2 or FMA): the lanes are AVX registers, so a CPU
+    /// without AVX (none made since 2011) is refused here, before any lane is used.
     pub fn detect() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        assert!(
+            is_x86_feature_detected!("avx"),
+            "pfrac's stepping loop needs a CPU with AVX on x86_64"
+        );
         let best = Isa::best();
         match std::env::var("PFRAC_ISA").as_deref() {
             Ok("baseline") => Isa::Baseline,
@@ -1585,7 +1596,7 @@ macro_rules! dispatch {
             match $isa {
                 Isa::Avx512 => unsafe { isa_avx512::$f::<$m>($($a),*) },
                 Isa::Avx2 => unsafe { isa_avx2::$f::<$m>($($a),*) },
-                Isa::Baseline => $f::<$m>($($a),*),
+                Isa::Baseline => unsafe { isa_avx::$f::<$m>($($a),*) },
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
@@ -1804,7 +1815,8 @@ struct MainPass<'a, M> {
     skip_quiet: bool,
 }
 
-/// [`main_chunk_with`] on the baseline instruction set.
+/// [`main_chunk_with`] on the baseline instruction set (not x86_64).
+#[cfg(not(target_arch = "x86_64"))]
 fn main_chunk<M: Material>(pass: &MainPass<'_, M>, kc: usize, ch: &mut MainChunk<'_>) {
     main_chunk_with::<M, Plain>(pass, kc, ch)
 }
@@ -1997,6 +2009,8 @@ macro_rules! isa_module {
 
 isa_module!(isa_avx512, "avx512f,avx512dq,avx512vl,avx2,fma");
 isa_module!(isa_avx2, "avx2,fma");
+// The x86_64 baseline: the lanes are AVX registers ([`crate::lanes`]), so it needs AVX.
+isa_module!(isa_avx, "avx");
 
 /// The stepper: the double buffer, the stored D_q for sub-steps, and the scratch.
 pub struct Stepper<M: Material> {
@@ -2135,8 +2149,8 @@ impl<M: Material> Stepper<M> {
                             wl[l] = 2.0 * w;
                         }
                     }
-                    k.on[par][q] = Mask(on);
-                    k.wq[par][q] = V(wl);
+                    k.on[par][q] = Mask::from_bits(on);
+                    k.wq[par][q] = V::from_array(wl);
                 }
             }
         }
