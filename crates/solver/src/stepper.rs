@@ -1199,9 +1199,16 @@ fn node_column(
         vmax2: V::ZERO,
         band: (usize::MAX, 0),
     };
+    let col = i * ny..(i + 1) * ny;
     let col = NodeCol {
         k,
-        cur,
+        cur: [
+            &cur.ux[col.clone()],
+            &cur.uy[col.clone()],
+            &cur.px[col.clone()],
+            &cur.py[col.clone()],
+            &cur.phi[col],
+        ],
         i,
         ny,
         right_edge: i + 1 == grid.nx,
@@ -1209,11 +1216,10 @@ fn node_column(
         right,
         area,
         edge_y,
-        l0,
         sponge,
         quiet,
     };
-    let mut outs = [oux, ouy, opx, opy, ophi, omass];
+    let mut outs = [oux, ouy, opx, opy, ophi, omass].map(|f| &mut f[l0..l0 + ny]);
     // Full blocks without masks; the last, partial one with them.
     let mut j = 0;
     while j + LANES <= ny {
@@ -1271,7 +1277,9 @@ fn fastest_node(
 /// What [`node_block`] reads for one node column.
 struct NodeCol<'a> {
     k: &'a Consts,
-    cur: &'a Fields,
+    /// Node column i of u_x, u_y, p_x, p_y and φ, each of length ny (the outputs are sliced to
+    /// the column too, so a full block's bounds checks are the loop's own condition).
+    cur: [&'a [f64]; 5],
     i: usize,
     ny: usize,
     right_edge: bool,
@@ -1279,7 +1287,6 @@ struct NodeCol<'a> {
     right: &'a Corners,
     area: &'a [f64],
     edge_y: &'a [f64],
-    l0: usize,
     sponge: f64,
     quiet: &'a Quiet,
 }
@@ -1303,27 +1310,27 @@ fn node_block<const FULL: bool>(
     out: &mut [&mut [f64]; 6],
     acc: &mut NodeAcc,
 ) {
-    let (k, cur, ny) = (c.k, c.cur, c.ny);
+    let (k, ny) = (c.k, c.ny);
     let p = &k.p;
     let dt_kick = 0.5 * (p.dt + p.dt_prev);
     let dtp = p.dt / p.n_sub as f64;
     let n = if FULL { LANES } else { ny - j };
     let valid = Mask::first(n);
     let keep = |v: V| if FULL { v } else { valid.select(v, V::ZERO) };
-    let a = c.i * ny + j;
     let ld = |f: &[f64], pad: f64| {
         if FULL {
-            V::load(f, a)
+            V::load(f, j)
         } else {
-            V::load_partial(f, a, n, pad)
+            V::load_partial(f, j, n, pad)
         }
     };
+    let [cux, cuy, cpx, cpy, cphi] = c.cur;
     let (ux, uy, px0, py0, phi) = (
-        ld(&cur.ux, 0.0),
-        ld(&cur.uy, 0.0),
-        ld(&cur.px, 0.0),
-        ld(&cur.py, 0.0),
-        ld(&cur.phi, 1.0),
+        ld(cux, 0.0),
+        ld(cuy, 0.0),
+        ld(cpx, 0.0),
+        ld(cpy, 0.0),
+        ld(cphi, 1.0),
     );
     let (left, right) = (c.left, c.right);
     let ar = V::load(c.area, j);
@@ -1415,7 +1422,6 @@ fn node_block<const FULL: bool>(
             }
         }
     }
-    let o = c.l0 + j;
     let [oux, ouy, opx, opy, ophi, omass] = out;
     for (f, v) in [
         (&mut **oux, nux),
@@ -1426,9 +1432,9 @@ fn node_block<const FULL: bool>(
         (&mut **omass, m),
     ] {
         if FULL {
-            v.store(f, o);
+            v.store(f, j);
         } else {
-            v.store_partial(f, o, n);
+            v.store_partial(f, j, n);
         }
     }
 }
