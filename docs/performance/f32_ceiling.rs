@@ -10,9 +10,13 @@
 //! ratios) and the f32 kernels' errors against f64, for the law in pfrac's form (in F = I + H)
 //! and written in H (no O(1) terms that cancel). Stand-alone on purpose: the lane types are
 //! what it swaps, so it cannot use the solver's. Session 22's figures: docs/performance.md.
+//! Since session 26 the column itself carries `target_feature`, as pfrac's kernel does, so the
+//! file needs no `target-cpu` (the intrinsics inline only into a caller that has AVX; with
+//! neither, each is a call and the f64x4 kernel ran at 1.6 Mcell/s). pfrac's `lanes::V` is now
+//! the intrinsics type on x86_64; `PV` keeps the arrays it replaced.
 //!
 //! ```sh
-//! rustc --edition 2021 -C opt-level=3 -C codegen-units=1 -C target-cpu=native \
+//! rustc --edition 2021 -C opt-level=3 -C codegen-units=1 \
 //!     docs/performance/f32_ceiling.rs -o /tmp/f32_ceiling && taskset -c 0 /tmp/f32_ceiling
 //! ```
 #![allow(clippy::all)]
@@ -167,7 +171,8 @@ fn edges<L: Lane>(u: &[f64], a: usize, b: usize) -> [L; 4] {
 
 /// One cell column c of an intact region; outputs 4 corner arrays for fx, fy, ms each.
 #[inline(never)]
-fn column<L: Lane, const HF: bool>(k: &K, ux: &[f64], uy: &[f64], ny: usize, c: usize, out: &mut [Vec<f64>; 12], stiffest: &mut L) -> f64 {
+#[target_feature(enable = "avx2,fma")]
+unsafe fn column<L: Lane, const HF: bool>(k: &K, ux: &[f64], uy: &[f64], ny: usize, c: usize, out: &mut [Vec<f64>; 12], stiffest: &mut L) -> f64 {
     let (a, b) = (c * ny, (c + 1) * ny);
     let wq = L::splat(k.w);
     let mut esum = L::splat(0.0);
@@ -211,7 +216,7 @@ unsafe fn sweep<L: Lane, const HF: bool>(k: &K, ux: &[f64], uy: &[f64], nx: usiz
     let mut st = L::splat(0.0);
     let mut e = 0.0;
     for c in 0..nx - 1 {
-        e += column::<L, HF>(k, ux, uy, ny, c, out, &mut st);
+        e += unsafe { column::<L, HF>(k, ux, uy, ny, c, out, &mut st) };
     }
     e
 }
