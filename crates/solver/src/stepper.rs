@@ -1565,7 +1565,7 @@ pub enum Isa {
 impl Isa {
     /// The best the CPU has; `PFRAC_ISA=avx512|avx2|baseline` forces one (for benchmarks). On
     /// x86_64 the baseline is AVX (without AVX2 or FMA): the lanes are AVX registers, so a CPU
-    /// without AVX (none made since 2011) is refused here, before any lane is used.
+    /// without AVX (some Pentium, Celeron and Atom parts) is refused here, before any lane is used.
     pub fn detect() -> Isa {
         #[cfg(target_arch = "x86_64")]
         assert!(
