@@ -257,7 +257,7 @@ fn slurm_campaign_round_trip_equals_local_run() {
     let count = |pat: &str, end: &[&str]| -> usize {
         st.split(pat)
             .nth(1)
-            .and_then(|r| end.iter().fold(Some(r), |r, e| r?.split(e).next()))
+            .and_then(|r| end.iter().try_fold(r, |r, e| r.split(e).next()))
             .and_then(|n| n.trim().parse().ok())
             .unwrap_or(0)
     };

@@ -32,6 +32,7 @@ fn fd_gradient(e: impl Fn(Mat2) -> f64, h: Mat2) -> Mat2 {
 
 /// The largest |eigenvalue| of the symmetrised tangent ∂P/∂H (central differences of P; power
 /// iteration on its square).
+#[allow(clippy::needless_range_loop)] // the power iteration reads as the matrix formula
 fn largest_tangent_eigenvalue<M: Material>(m: &M, h: Mat2) -> f64 {
     let comps = |x: Mat2| [x.xx, x.xy, x.yx, x.yy];
     let mut c = [[0.0; 4]; 4];

@@ -770,8 +770,11 @@ mod tests {
         assert_eq!(c.outcome, Outcome::Inconclusive, "{}", c.reason);
     }
 
+    /// A segment from one (x, y) to another, in ξ.
+    type Segment = ((f64, f64), (f64, f64));
+
     /// A φ field of broken segments (φ = 0 within `w` of each segment), on a 60 × 20 ξ² grid.
-    fn field(segments: &[((f64, f64), (f64, f64))], w: f64) -> (Grid, Vec<f64>) {
+    fn field(segments: &[Segment], w: f64) -> (Grid, Vec<f64>) {
         let grid = Grid::new(241, 81, 0.25);
         let mut phi = vec![1.0; grid.nodes()];
         for i in 0..grid.nx {

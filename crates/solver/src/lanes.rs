@@ -208,24 +208,6 @@ impl M2 {
         M2::new(self.xx, s, s, self.yy)
     }
     #[inline(always)]
-    pub fn add(self, o: M2) -> M2 {
-        M2::new(
-            self.xx + o.xx,
-            self.xy + o.xy,
-            self.yx + o.yx,
-            self.yy + o.yy,
-        )
-    }
-    #[inline(always)]
-    pub fn sub(self, o: M2) -> M2 {
-        M2::new(
-            self.xx - o.xx,
-            self.xy - o.xy,
-            self.yx - o.yx,
-            self.yy - o.yy,
-        )
-    }
-    #[inline(always)]
     pub fn scale(self, s: V) -> M2 {
         M2::new(self.xx * s, self.xy * s, self.yx * s, self.yy * s)
     }
@@ -241,6 +223,32 @@ impl M2 {
             m.select(a.xy, b.xy),
             m.select(a.yx, b.yx),
             m.select(a.yy, b.yy),
+        )
+    }
+}
+
+impl Add for M2 {
+    type Output = M2;
+    #[inline(always)]
+    fn add(self, o: M2) -> M2 {
+        M2::new(
+            self.xx + o.xx,
+            self.xy + o.xy,
+            self.yx + o.yx,
+            self.yy + o.yy,
+        )
+    }
+}
+
+impl Sub for M2 {
+    type Output = M2;
+    #[inline(always)]
+    fn sub(self, o: M2) -> M2 {
+        M2::new(
+            self.xx - o.xx,
+            self.xy - o.xy,
+            self.yx - o.yx,
+            self.yy - o.yy,
         )
     }
 }
@@ -296,6 +304,7 @@ mod tests {
     /// Every lane operation against the scalar expression it stands for, on the values where
     /// instructions and Rust's operators could part: ±0, ±∞, NaN, a subnormal.
     #[test]
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // !(a < b) is the NaN-aware complement
     fn lane_operations_give_the_bits_of_the_scalar_expressions() {
         let specials = [
             0.0,
@@ -351,7 +360,7 @@ mod tests {
                 let m = x.lt(y);
                 let pick = each(&|a, b| if a < b { a } else { b * 2.0 });
                 assert_eq!(bits(m.select(x, y * 2.0).to_array()), bits(pick));
-                assert_eq!(flag(m.not()), test(&|a, b| !(a < b)));
+                assert_eq!(flag(!m), test(&|a, b| !(a < b)));
                 assert_eq!(flag(m.and(x.gt(V::ZERO))), test(&|a, b| a < b && a > 0.0));
                 assert_eq!(flag(m.or(x.gt(V::ZERO))), test(&|a, b| a < b || a > 0.0));
                 assert_eq!(m.any(), test(&|a, b| a < b).iter().any(|&t| t));

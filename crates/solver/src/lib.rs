@@ -2,6 +2,9 @@
 //! Bouchbinder, PRL 121, 134301 (2018)) — materials, scene, discretisation, stepping, observers.
 //! No async, no SQL, no CLI.
 
+// Index loops over corners, Gauss points and lanes mirror the formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
 pub mod analysis;
 pub mod budget;
 pub mod checkpoint;

@@ -290,7 +290,7 @@ impl Material for NeoHookean {
         let j = f.det();
         let (fj, dfj) = self.inv_j2_lanes(j);
         let e = 0.5 * (f.ddot(f) + fj - 3.0);
-        (e, f.add(f.cofactor().scale(0.5 * dfj)))
+        (e, f + f.cofactor().scale(0.5 * dfj))
     }
     #[inline(always)]
     fn stiffening_lanes(&self, h: M2) -> V {
@@ -410,7 +410,7 @@ impl Material for SaintVenantKirchhoff {
         let on = d.gt(V::ZERO);
         let k = SVK_K_BARRIER;
         let eb = en + 0.5 * k * d * d;
-        let pb = p.sub(f.cofactor().scale(k * d));
+        let pb = p - f.cofactor().scale(k * d);
         (on.select(eb, en), M2::select(on, pb, p))
     }
     #[inline(always)]
@@ -495,7 +495,7 @@ impl Material for TruncatedNeoHookean {
         let ci = -1.5 * a * a - 1.5 * s - 0.5 * a * a * a + 4.5 * a * s;
         let ch = 2.0 * (-1.5 * a + 2.25 * a * a + 0.75 * s);
         let ple = lanes::linear_stress(h);
-        let raw = M2::new(ple.xx + ci, ple.xy, ple.yx, ple.yy + ci).add(h.transpose().scale(ch));
+        let raw = M2::new(ple.xx + ci, ple.xy, ple.yx, ple.yy + ci) + h.transpose().scale(ch);
         let reg: Mask = h.ddot(raw).lt(V::ZERO);
         (e, M2::select(reg, ple, raw))
     }

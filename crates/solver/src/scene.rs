@@ -386,6 +386,8 @@ impl Scene {
 
     /// Checks every key against its allowed range (the stability check of a fixed dt is in
     /// [`crate::setup::Setup::new`], which knows the limit).
+    // The negated comparisons are deliberate: NaN fails every one of them, so it is refused.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn validate(&self) -> Result<(), SceneError> {
         let fin = |key: &'static str, v: f64| {
             if v.is_finite() {
@@ -433,7 +435,7 @@ impl Scene {
             ));
         }
         for (k, v) in [("lx", self.lx), ("ly", self.ly)] {
-            if !(v >= 8.0 && v <= 10_000.0) {
+            if !(8.0..=10_000.0).contains(&v) {
                 return Err(out_of_range(k, v, "8 ≤ box side ≤ 10000 (in ξ)"));
             }
             if v / self.h < 16.0 {
@@ -730,8 +732,10 @@ mod tests {
         assert_eq!(Scene::upgrade_canonical(&old), bare.canonical_json());
         assert_eq!(Scene::from_canonical_json(&old).unwrap(), bare);
         for kind in MaterialKind::ALL {
-            let mut s = Scene::default();
-            s.material = kind;
+            let mut s = Scene {
+                material: kind,
+                ..Scene::default()
+            };
             let json = s.canonical_json();
             let svk = kind == MaterialKind::SaintVenantKirchhoff;
             assert_eq!(
@@ -770,11 +774,9 @@ mod tests {
     #[test]
     fn sets_override_and_number_spellings_agree() {
         let a = Scene::from_toml_with_sets("", &["material=svk".into()]).unwrap();
-        assert_eq!(
-            a.to_toml()
-                .contains("material = \"saint-venant-kirchhoff\""),
-            true
-        );
+        assert!(a
+            .to_toml()
+            .contains("material = \"saint-venant-kirchhoff\""));
         let a = Scene::from_toml_with_sets("", &["t_end=3e2".into()]).unwrap();
         let b = Scene::from_toml_with_sets("t_end = 300\n", &[]).unwrap();
         assert_eq!(a.canonical_json(), b.canonical_json());

@@ -179,7 +179,7 @@ pub fn step_params(scene: &Scene, setup: &Setup) -> StepParams {
 
 fn due(s: Schedule, step: u64, t: f64, dt: f64) -> bool {
     match s {
-        Schedule::Steps(n) => n > 0 && step % n == 0,
+        Schedule::Steps(n) => n > 0 && step.is_multiple_of(n),
         Schedule::Time(every) => every > 0.0 && (t / every).floor() != ((t - dt) / every).floor(),
     }
 }
@@ -504,7 +504,7 @@ impl<M: Material> Simulation<M> {
         // the last one whatever the adaptive Δt does next), so that even a run shorter than
         // tip_every steps has measured its cells; a NaN or an inverted cell persists, so a
         // blow-up is still caught within tip_every steps.
-        let tip_step = (self.state.step + 1) % scene.observe.tip_every as u64 == 0;
+        let tip_step = (self.state.step + 1).is_multiple_of(scene.observe.tip_every as u64);
         let near_end = self.state.t + 1.6 * self.stepper.p.dt >= scene.t_end;
         self.stepper.measure = tip_step || near_end;
         let st = self.stepper.step(&mut self.state);
@@ -753,7 +753,7 @@ fn check_identity(
     let (their_scene, their_version) = read_identity(r)?;
     if their_version != SOLVER_VERSION {
         return Err(CheckpointError::OtherSolver(
-            their_version.into(),
+            their_version,
             SOLVER_VERSION.into(),
         ));
     }

@@ -1068,12 +1068,11 @@ fn measure_block<const P1: bool>(
         ca.min_j_intact = intact_q
             .select(j, V::splat(f64::INFINITY))
             .min(ca.min_j_intact);
-        nf[q] = e[q]
+        let finite = e[q]
             .is_finite()
             .and(pk[q].xx.is_finite())
-            .and(pk[q].yy.is_finite())
-            .not()
-            .and(on[q]);
+            .and(pk[q].yy.is_finite());
+        nf[q] = (!finite).and(on[q]);
         bad = bad.or(nf[q].or(intact_q.and(j.le(V::ZERO))));
     }
     ca.elastic = ca.elastic + valid.select(el, V::ZERO);
@@ -1246,6 +1245,7 @@ fn node_column(
 /// The fastest node of a chunk: the lowest row of column i (the first column with the chunk's
 /// largest |v|² `best`), found again from the stored momenta and masses with the same operations,
 /// so the same bits.
+#[allow(clippy::too_many_arguments)]
 fn fastest_node(
     cur: &Fields,
     ny: usize,
@@ -1831,6 +1831,8 @@ fn main_chunk<M: Material>(pass: &MainPass<'_, M>, kc: usize, ch: &mut MainChunk
 /// chunk's columns of the other buffer).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
+// Generic in the law only so that `dispatch!` calls it as it calls the others.
+#[allow(clippy::extra_unused_type_parameters)]
 fn sub_chunk<M: Material>(
     k: &Consts,
     grid: Grid,

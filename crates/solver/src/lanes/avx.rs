@@ -151,15 +151,19 @@ impl Mask {
         Mask(unsafe { _mm256_or_pd(self.0, o.0) })
     }
     #[inline(always)]
-    pub fn not(self) -> Mask {
-        Mask(unsafe { _mm256_xor_pd(self.0, Mask::splat(true).0) })
-    }
-    #[inline(always)]
     pub fn any(self) -> bool {
         unsafe { _mm256_movemask_pd(self.0) != 0 }
     }
     #[inline(always)]
     pub fn all(self) -> bool {
         unsafe { _mm256_movemask_pd(self.0) == (1 << LANES) - 1 }
+    }
+}
+
+impl std::ops::Not for Mask {
+    type Output = Mask;
+    #[inline(always)]
+    fn not(self) -> Mask {
+        Mask(unsafe { _mm256_xor_pd(self.0, Mask::splat(true).0) })
     }
 }

@@ -148,15 +148,19 @@ impl Mask {
         Mask(std::array::from_fn(|l| self.0[l] | o.0[l]))
     }
     #[inline(always)]
-    pub fn not(self) -> Mask {
-        Mask(self.0.map(|x| !x))
-    }
-    #[inline(always)]
     pub fn any(self) -> bool {
         self.0.iter().any(|&x| x != 0)
     }
     #[inline(always)]
     pub fn all(self) -> bool {
         self.0.iter().all(|&x| x != 0)
+    }
+}
+
+impl std::ops::Not for Mask {
+    type Output = Mask;
+    #[inline(always)]
+    fn not(self) -> Mask {
+        Mask(self.0.map(|x| !x))
     }
 }
