@@ -529,12 +529,28 @@ fn grad_parts(k: &Consts, f: &[V; 4]) -> ([V; 2], [V; 2]) {
     )
 }
 
-/// The sum at node row j..j+LANES of a node column over its four cells, in a fixed order: the cell
-/// column to its left (corners 1 and 3), then the one to its right (corners 0 and 2).
-#[inline(always)]
-fn gather(left: &Corners, right: &Corners, q: usize, j: usize) -> V {
-    (V::load(left.at(q, 1), j + 1) + V::load(left.at(q, 3), j))
-        + (V::load(right.at(q, 0), j + 1) + V::load(right.at(q, 2), j))
+/// The corner arrays a node column sums over its four cells: per quantity, corners 1 and 3 of the
+/// cell column to its left, then 0 and 2 of the one to its right. Sliced once per column, so
+/// that a block's loads check nothing beyond the column's own bound.
+struct Gather<'a> {
+    arrays: [[&'a [f64]; 4]; NQ],
+}
+
+impl<'a> Gather<'a> {
+    #[inline(always)]
+    fn new(left: &'a Corners, right: &'a Corners) -> Self {
+        Gather {
+            arrays: std::array::from_fn(|q| {
+                [left.at(q, 1), left.at(q, 3), right.at(q, 0), right.at(q, 2)]
+            }),
+        }
+    }
+    /// The sum of quantity q at node rows j..j+LANES, in that fixed order.
+    #[inline(always)]
+    fn sum(&self, q: usize, j: usize) -> V {
+        let [l1, l3, r0, r2] = self.arrays[q];
+        (V::load(l1, j + 1) + V::load(l3, j)) + (V::load(r0, j + 1) + V::load(r2, j))
+    }
 }
 
 /// H at the four Gauss points from the corner displacements.
@@ -1211,14 +1227,23 @@ fn node_column(
         i,
         ny,
         right_edge: i + 1 == grid.nx,
-        left,
-        right,
+        gather: Gather::new(left, right),
         area,
         edge_y,
         sponge,
         quiet,
     };
-    let mut outs = [oux, ouy, opx, opy, ophi, omass].map(|f| &mut f[l0..l0 + ny]);
+    // Sliced one by one, not by `map`: through `map` LLVM lost that every length is ny, and
+    // kept a bounds check at each of a block's six stores.
+    let col_out = l0..l0 + ny;
+    let mut outs = [
+        &mut oux[col_out.clone()],
+        &mut ouy[col_out.clone()],
+        &mut opx[col_out.clone()],
+        &mut opy[col_out.clone()],
+        &mut ophi[col_out.clone()],
+        &mut omass[col_out],
+    ];
     // Full blocks without masks; the last, partial one with them.
     let mut j = 0;
     while j + LANES <= ny {
@@ -1283,8 +1308,7 @@ struct NodeCol<'a> {
     i: usize,
     ny: usize,
     right_edge: bool,
-    left: &'a Corners,
-    right: &'a Corners,
+    gather: Gather<'a>,
     area: &'a [f64],
     edge_y: &'a [f64],
     sponge: f64,
@@ -1332,15 +1356,15 @@ fn node_block<const FULL: bool>(
         ld(cpy, 0.0),
         ld(cphi, 1.0),
     );
-    let (left, right) = (c.left, c.right);
+    let g = &c.gather;
     let ar = V::load(c.area, j);
-    let fx = gather(left, right, FX, j);
-    let fy = gather(left, right, FY, j);
-    let mut m = gather(left, right, MASS, j).max(p.g_floor * ar);
+    let fx = g.sum(FX, j);
+    let fy = g.sum(FY, j);
+    let mut m = g.sum(MASS, j).max(p.g_floor * ar);
     if p.mass_scaling {
         // Light cells that stiffen (a wide-open broken band) are not in the adaptive Δt;
         // their nodes get the mass that keeps ω Δt stable.
-        m = m.max(gather(left, right, MS, j) / p.s_allow);
+        m = m.max(g.sum(MS, j) / p.s_allow);
     }
     let im = 1.0 / m;
     // Momentum with the implicit drag on nearly massless nodes (SPEC §9, item 3).
@@ -1403,8 +1427,8 @@ fn node_block<const FULL: bool>(
     } else {
         let (new, d, h) = phi_update_lanes(
             phi,
-            gather(left, right, RES, j),
-            gather(left, right, POS, j),
+            g.sum(RES, j),
+            g.sum(POS, j),
             ar,
             dtp,
             p.chi,
@@ -1883,7 +1907,7 @@ fn sub_chunk<M: Material>(
         let (mut blo, mut bhi) = (V::splat(f64::INFINITY), V::splat(f64::NEG_INFINITY));
         if i + 1 < grid.nx && lo < hi {
             let area = if i == 0 { &areas.1 } else { &areas.0 };
-            let (left, right) = (&sc.left, &sc.right);
+            let g = Gather::new(&sc.left, &sc.right);
             let mut j = lo;
             while j < hi {
                 let n = (hi - j).min(LANES);
@@ -1896,8 +1920,8 @@ fn sub_chunk<M: Material>(
                 };
                 let (new, d, h) = phi_update_lanes(
                     ph,
-                    gather(left, right, RES, j),
-                    gather(left, right, POS, j),
+                    g.sum(RES, j),
+                    g.sum(POS, j),
                     V::load(area, j),
                     dtp,
                     p.chi,
