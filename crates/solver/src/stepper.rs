@@ -290,6 +290,8 @@ impl Quiet {
     }
 
     /// Flags for the node columns i0..i1 of a chunk and the cell columns i0 − 1..i1 it computes.
+    /// Inlined, so that it runs on the main pass's instruction set.
+    #[inline(always)]
     fn fill(&mut self, phi: &[f64], grid: Grid, i0: usize, i1: usize, on: bool) {
         self.on = on;
         if !on {
@@ -310,7 +312,12 @@ impl Quiet {
             let col = &phi[c as usize * ny..(c as usize + 1) * ny];
             let words = &mut self.ones[k * nw..(k + 1) * nw];
             for (b, rows) in col.chunks(LANES).enumerate() {
-                if !rows.iter().fold(true, |a, &x| a & (x == 1.0)) {
+                let ones = if rows.len() == LANES {
+                    V::load(rows, 0).eq(V::splat(1.0)).all()
+                } else {
+                    rows.iter().all(|&x| x == 1.0)
+                };
+                if !ones {
                     words[b / 64] &= !(1u64 << (b % 64));
                 }
             }
