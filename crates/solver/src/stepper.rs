@@ -354,6 +354,19 @@ impl Quiet {
         let top = |i: usize| b + 1 >= self.nw * 64 || self.node(i, b + 1);
         self.node(c, b) && self.node(c + 1, b) && top(c) && top(c + 1)
     }
+
+    /// [`Quiet::cell`] of cell blocks 64w..64w + 64 of cell column c, one per bit.
+    fn cell_word(&self, c: usize, w: usize) -> u64 {
+        if !self.on {
+            return 0;
+        }
+        let at = |i: usize, w: usize| self.node[(i as isize - self.c0 - 1) as usize * self.nw + w];
+        let both = |w: usize| at(c, w) & at(c + 1, w);
+        let x = both(w);
+        // Block b also needs node block b + 1: bit 0 of the next word, or quiet past the top.
+        let next = if w + 1 < self.nw { both(w + 1) & 1 } else { 1 };
+        x & ((x >> 1) | (next << 63))
+    }
 }
 
 /// What one column of cells gives its corners: one array per quantity and corner, offset by one
@@ -651,19 +664,30 @@ fn speed2_column(f: &Fields, ny: usize, i: usize, out: &mut [f64], rows: (usize,
 }
 
 /// The node rows of |v|² that cell column c reads: the corners of its blocks that compute D_q
-/// (those that are not quiet, and those in `band`, whose D_q is stored).
+/// (those that are not quiet, and those in `band`, whose D_q is stored). Found from the quiet
+/// flags 64 blocks at a time ([`Quiet::cell_word`]).
 fn v2_rows(quiet: &Quiet, c: usize, ncell: usize, band: (usize, usize)) -> (usize, usize) {
+    let nb = ncell.div_ceil(LANES);
     let (mut lo, mut hi) = (usize::MAX, 0);
-    let mut r = 0;
-    while r < ncell {
-        if !quiet.cell(c, r / LANES) || (r < band.1 && r + LANES > band.0) {
-            lo = lo.min(r);
-            hi = r + LANES + 1;
+    // The blocks b that overlap the band: LANES·b < band.1 and LANES·(b + 1) > band.0.
+    let (blo, bhi) = (band.0 / LANES, band.1.div_ceil(LANES).min(nb));
+    if blo < bhi {
+        (lo, hi) = (blo, bhi);
+    }
+    for w in 0..nb.div_ceil(64) {
+        let valid = if (w + 1) * 64 <= nb {
+            !0
+        } else {
+            (1u64 << (nb - w * 64)) - 1
+        };
+        let busy = !quiet.cell_word(c, w) & valid;
+        if busy != 0 {
+            lo = lo.min(w * 64 + busy.trailing_zeros() as usize);
+            hi = hi.max(w * 64 + 64 - busy.leading_zeros() as usize);
         }
-        r += LANES;
     }
     if lo < hi {
-        (lo, hi)
+        (lo * LANES, (hi - 1) * LANES + LANES + 1)
     } else {
         (0, 0)
     }
@@ -2484,6 +2508,72 @@ fn sync_halo(grid: Grid, cell_rows: &[(usize, usize)], src: &[f64], dst: &mut [f
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The word-level [`v2_rows`] against a walk over the blocks with [`Quiet::cell`], on φ fields
+    /// with scattered and banded damage, columns of every length modulo the lanes and the words.
+    #[test]
+    fn v2_rows_agrees_with_the_block_walk() {
+        let walk = |q: &Quiet, c: usize, ncell: usize, band: (usize, usize)| {
+            let (mut lo, mut hi) = (usize::MAX, 0);
+            for r in (0..ncell).step_by(LANES) {
+                if !q.cell(c, r / LANES) || (r < band.1 && r + LANES > band.0) {
+                    lo = lo.min(r);
+                    hi = r + LANES + 1;
+                }
+            }
+            if lo < hi {
+                (lo, hi)
+            } else {
+                (0, 0)
+            }
+        };
+        let mut seed = 7u64;
+        let mut rnd = move |n: usize| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as usize % n
+        };
+        let mut checked = 0;
+        for ny in [5, 9, 64, 254, 256, 257, 258, 259, 260, 512, 513, 1001] {
+            let grid = Grid::new(12, ny, 0.25);
+            for trial in 0..12 {
+                let mut phi = vec![1.0; grid.nodes()];
+                for _ in 0..trial * 3 {
+                    phi[rnd(grid.nodes())] = 0.5;
+                }
+                if trial % 3 == 1 {
+                    let (a, b) = (rnd(ny), rnd(ny));
+                    for i in 0..grid.nx {
+                        for j in a.min(b)..a.max(b) {
+                            phi[i * ny + j] = 0.0;
+                        }
+                    }
+                }
+                for on in [true, false] {
+                    let mut q = Quiet::new();
+                    q.fill(&phi, grid, 4, 8, on);
+                    let ncell = ny - 1;
+                    for c in 3..8 {
+                        for band in [
+                            (0, 0),
+                            (rnd(ny), ny),
+                            (0, rnd(ny) + 1),
+                            (rnd(ny), rnd(ny) + 2),
+                        ] {
+                            assert_eq!(
+                                v2_rows(&q, c, ncell, band),
+                                walk(&q, c, ncell, band),
+                                "ny {ny}, trial {trial}, on {on}, c {c}, band {band:?}"
+                            );
+                            checked += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert_eq!(checked, 12 * 12 * 2 * 5 * 4);
+    }
 
     /// The semi-implicit increment Δφ_a = −Δt_φ χ R_a / (A_a + Δt_φ χ Σ_q w_q max(0, g″D_q) N_a).
     fn phi_increment(res: f64, pos: f64, area: f64, dtp: f64, chi: f64) -> f64 {
