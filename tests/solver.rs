@@ -117,16 +117,16 @@ proptest! {
         (a, b, c, d) in (-40.0..40.0f64, -40.0..40.0f64, -40.0..40.0f64, -40.0..40.0f64)
     ) {
         // Broken cells of a wide-open crack invert far (the e_c 0.2 run's tip log: det F down
-        // to −16000; docs/validation.md). Below j_ext the J⁻² term is continued by its tangent
-        // line, so the tangent ∂P/∂F stays bounded by 1 + ½|f′(j_ext)| = 9 and the step's
+        // to −16000; docs/validation.md). Below J_EXT the J⁻² term is continued by its tangent
+        // line, so the tangent ∂P/∂F stays bounded by 1 + ½|f′(J_EXT)| = 9 and the step's
         // stiffening estimate (which sizes Δt and the mass scaling) bounds it everywhere; the
         // stress is still the energy's gradient there.
         let m = NeoHookean::default();
         let h = Mat2::new(a, b, c, d);
         let j = (h + Mat2::IDENTITY).det();
-        prop_assume!((j - m.j_ext).abs() > 1e-3);
+        prop_assume!((j - NeoHookean::J_EXT).abs() > 1e-3);
         let lam = gradient_and_estimated_tangent(&m, h, 8.0)?;
-        if j < m.j_ext {
+        if j < NeoHookean::J_EXT {
             prop_assert!(lam <= 9.0 + 1e-6, "|C| {lam} at J = {j}");
         }
     }

@@ -282,7 +282,7 @@ mod tests {
             let t = l as f64 * 0.37 - 1.2;
             *h = Mat2::new(0.3 * t.sin(), -0.2 * t, 0.25 * t.cos(), 0.4 * t - 0.3);
         }
-        // A collapsing cell (J < j_ext) in one lane, an inverted one in another.
+        // A collapsing cell (J < J_EXT) in one lane, an inverted one in another.
         hs[1] = Mat2::new(-0.7, 0.0, 0.0, -0.2);
         hs[LANES - 1] = Mat2::new(-1.3, 0.1, 0.0, 0.1);
         let h = M2::from_lanes(|l| hs[l]);

@@ -204,35 +204,30 @@ impl Material for Linear {
 
 /// `neo-hookean`: e = ½μ[tr(FᵀF) + J⁻² − 3], P = μ(F − J⁻² F⁻ᵀ) (paper, after Knowles).
 ///
-/// Below J = `j_ext` the J⁻² term is continued by its tangent line, a C¹ safety net that keeps a
+/// Below J = `J_EXT` the J⁻² term is continued by its tangent line, a C¹ safety net that keeps a
 /// collapsing broken cell finite instead of exploding (SPEC §9). The line keeps the law's tangent
-/// bounded however far a cell is inverted (|∂P/∂F| ≤ 1 + ½|f′(j_ext)| = 9): the quadratic (C²)
+/// bounded however far a cell is inverted (|∂P/∂F| ≤ 1 + ½|f′(J_EXT)| = 9): the quadratic (C²)
 /// continuation used before session 9 grew it as 48|F|² + 48|J|, so inverted broken cells
 /// (J ≈ −2 … −15, tangents 150–450× intact) were as stiff as intact ones at g ≈ 0.001–0.01 and
 /// flung their floor-mass nodes (the e_c 0.2 blow-up, docs/validation.md). In intact material J
 /// stays near 1 and the extension is never reached; the stepper reports J ≤ 0 as a failure where
 /// the material carries stiffness.
-#[derive(Clone, Copy, Debug)]
-pub struct NeoHookean {
-    pub j_ext: f64,
-}
-
-impl Default for NeoHookean {
-    fn default() -> Self {
-        NeoHookean { j_ext: 0.5 }
-    }
-}
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NeoHookean;
 
 impl NeoHookean {
-    /// f(J) = J⁻² and f′(J), continued below `j_ext` by its tangent line.
+    /// Where the J⁻² term leaves for its tangent line. A constant (no scene sets it), so the
+    /// line's coefficients fold at compile time.
+    pub const J_EXT: f64 = 0.5;
+    /// f(J) = J⁻² and f′(J), continued below `J_EXT` by its tangent line.
     #[inline]
     fn inv_j2(&self, j: f64) -> (f64, f64) {
-        if j >= self.j_ext {
+        if j >= Self::J_EXT {
             let ij = 1.0 / j;
             let r = ij * ij;
             (r, -2.0 * r * ij)
         } else {
-            let j0 = self.j_ext;
+            let j0 = Self::J_EXT;
             let r0 = 1.0 / (j0 * j0);
             let f1 = -2.0 * r0 / j0;
             (r0 + f1 * (j - j0), f1)
@@ -244,7 +239,7 @@ impl NeoHookean {
         let ij = 1.0 / j;
         let r = ij * ij;
         let above = (r, -2.0 * r * ij);
-        let j0 = self.j_ext;
+        let j0 = Self::J_EXT;
         let r0 = 1.0 / (j0 * j0);
         let f1 = -2.0 * r0 / j0;
         let below = (r0 + f1 * (j - j0), V::splat(f1));
@@ -268,20 +263,20 @@ impl Material for NeoHookean {
         let f = h + Mat2::IDENTITY;
         let j = f.det();
         let (fj, dfj) = self.inv_j2(j);
-        // ∂J/∂F = cof F; so P = F + ½ f′(J) cof F  (= F − J⁻² F⁻ᵀ above j_ext).
+        // ∂J/∂F = cof F; so P = F + ½ f′(J) cof F  (= F − J⁻² F⁻ᵀ above J_EXT).
         let e = 0.5 * (f.ddot(f) + fj - 3.0);
         (e, f + f.cofactor() * (0.5 * dfj))
     }
     /// Hessian of ½|F|² + ½f(J) is bounded by 1 + ½f″(J)|F|² + ½|f′(J)| (∂²J/∂F² has
-    /// eigenvalues ±1); at F = I this is 8. On the tangent line below `j_ext`, f″ = 0 and
-    /// f′ = f′(j_ext).
+    /// eigenvalues ±1); at F = I this is 8. On the tangent line below `J_EXT`, f″ = 0 and
+    /// f′ = f′(J_EXT).
     #[inline]
     fn stiffening(&self, h: Mat2) -> f64 {
         let f = h + Mat2::IDENTITY;
         let j = f.det();
-        let ij = 1.0 / j.max(self.j_ext);
+        let ij = 1.0 / j.max(Self::J_EXT);
         let r = ij * ij;
-        let curv = if j >= self.j_ext { 3.0 * r * r } else { 0.0 };
+        let curv = if j >= Self::J_EXT { 3.0 * r * r } else { 0.0 };
         (1.0 + curv * f.ddot(f) + r * ij) / 8.0
     }
     #[inline(always)]
@@ -296,10 +291,10 @@ impl Material for NeoHookean {
     fn stiffening_lanes(&self, h: M2) -> V {
         let f = h.plus_identity();
         let j = f.det();
-        // V::max is f64::max here: j_ext > 0, and a NaN J gives j_ext either way.
-        let ij = 1.0 / j.max(V::splat(self.j_ext));
+        // V::max is f64::max here: J_EXT > 0, and a NaN J gives J_EXT either way.
+        let ij = 1.0 / j.max(V::splat(Self::J_EXT));
         let r = ij * ij;
-        let curv = j.ge(V::splat(self.j_ext)).select(3.0 * r * r, V::ZERO);
+        let curv = j.ge(V::splat(Self::J_EXT)).select(3.0 * r * r, V::ZERO);
         (1.0 + curv * f.ddot(f) + r * ij) / 8.0
     }
 }
@@ -310,7 +305,7 @@ impl Material for NeoHookean {
 /// −0.77μ) and falls to zero at J = 0, and e(F) = e(−F), so an inverted cell costs nothing more
 /// than an upright one. Below J = [`SVK_J_BARRIER`] it is therefore stiffened by a barrier
 /// ½k(J_b − J)², k = [`SVK_K_BARRIER`] (C¹ at J_b; the uniaxial tangent 2(3J² − 1) + k stays
-/// positive for every J < J_b), the counterpart of NH's continuation below `j_ext` **[ours]**:
+/// positive for every J < J_b), the counterpart of NH's continuation below `J_EXT` **[ours]**:
 /// a squeezed-shut side branch crushed its cells through J = 0 without it (docs/validation.md,
 /// Table S1 1b). It acts only where J < J_b, far outside the strains of an intact running crack;
 /// the scene's `svk_j_barrier` sets J_b (0 = off, the bare law).
