@@ -98,7 +98,7 @@ proptest! {
     #[test]
     fn every_law_stress_is_energy_gradient(h in mat2()) {
         assert_stress_is_gradient(Linear, h);
-        assert_stress_is_gradient(NeoHookean::default(), h);
+        assert_stress_is_gradient(NeoHookean, h);
         assert_stress_is_gradient(SaintVenantKirchhoff::default(), h);
         assert_stress_is_gradient(SaintVenantKirchhoff::with_barrier(0.0), h);
         // TNH: the unregularised stress is the gradient of Eq. 2; the regulariser only acts
@@ -121,7 +121,7 @@ proptest! {
         // line, so the tangent ∂P/∂F stays bounded by 1 + ½|f′(J_EXT)| = 9 and the step's
         // stiffening estimate (which sizes Δt and the mass scaling) bounds it everywhere; the
         // stress is still the energy's gradient there.
-        let m = NeoHookean::default();
+        let m = NeoHookean;
         let h = Mat2::new(a, b, c, d);
         let j = (h + Mat2::IDENTITY).det();
         prop_assume!((j - NeoHookean::J_EXT).abs() > 1e-3);
@@ -159,7 +159,7 @@ proptest! {
     #[test]
     fn truncated_neo_hookean_agrees_with_neo_hookean_to_fourth_order(h in mat2()) {
         // |e_NH − e_TNH| = O(|H|⁵): a fourth-order mismatch c|H|⁴ would break the bound at small H.
-        let d = |x: Mat2| NeoHookean::default().energy(x) - TruncatedNeoHookean.energy(x);
+        let d = |x: Mat2| NeoHookean.energy(x) - TruncatedNeoHookean.energy(x);
         for s in [0.1, 0.01] {
             let x = h * s;
             prop_assert!(d(x).abs() <= 10.0 * x.norm().powi(5) + 1e-15, "{:e} at |H| = {}", d(x), x.norm());
@@ -176,7 +176,7 @@ fn neo_hookean_quadratic_part_is_linear_elasticity() {
         Mat2::new(0.0, 1.0, 1.0, 0.0),
     ] {
         let s = 1e-4;
-        let nh = NeoHookean::default().energy(dir * s) / (s * s);
+        let nh = NeoHookean.energy(dir * s) / (s * s);
         let le = linear_energy(dir * s) / (s * s);
         assert!((nh - le).abs() < 1e-3, "{nh} vs {le}");
     }

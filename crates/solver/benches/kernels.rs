@@ -44,7 +44,7 @@ fn step<M: Material>(b: divan::Bencher, m: M, n: usize, frozen: bool) {
 /// One full step (cells + nodes + the φ sub-steps on the active band); counts cells.
 #[divan::bench(args = [250, 500])]
 fn step_neo_hookean(b: divan::Bencher, n: usize) {
-    step(b, NeoHookean::default(), n, false);
+    step(b, NeoHookean, n, false);
 }
 
 #[divan::bench(args = [250, 500])]
@@ -60,13 +60,13 @@ fn step_saint_venant_kirchhoff(b: divan::Bencher, n: usize) {
 /// The main pass alone: φ frozen, so no D_q, no residual and no sub-steps.
 #[divan::bench(args = [250, 500])]
 fn mechanics_neo_hookean(b: divan::Bencher, n: usize) {
-    step(b, NeoHookean::default(), n, true);
+    step(b, NeoHookean, n, true);
 }
 
 /// The tip finder on a running crack (the driver calls it every `tip_every` steps).
 #[divan::bench(args = [250, 500])]
 fn tip(b: divan::Bencher, n: usize) {
-    let sim = running(NeoHookean::default(), n);
+    let sim = running(NeoHookean, n);
     let (grid, phi) = (sim.state.grid, sim.state.f.phi.clone());
     b.bench_local(|| find_tip(&grid, &phi));
 }

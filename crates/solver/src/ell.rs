@@ -327,7 +327,7 @@ mod tests {
         let grid = Grid::new(161, 81, 0.25);
         let small = bump(grid, 20.0, 0.05, 3.0);
         let large = bump(grid, 20.0, 1.2, 3.0);
-        let nh = NeoHookean::default();
+        let nh = NeoHookean;
         let a_small = nonlinear_areas(&nh, &grid, &small, (20.0, 0.0), &[0.5], P8)[0];
         let a_large = nonlinear_areas(&nh, &grid, &large, (20.0, 0.0), &[0.5], P8)[0];
         assert_eq!(a_small, Some(0.0));
@@ -351,7 +351,7 @@ mod tests {
             }
         }
         let a = nonlinear_areas(
-            &NeoHookean::default(),
+            &NeoHookean,
             &grid,
             &f,
             (20.0, 0.0),

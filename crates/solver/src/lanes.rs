@@ -383,7 +383,7 @@ mod tests {
     #[test]
     fn lane_laws_give_the_bits_of_the_scalar_laws() {
         check(Linear);
-        check(NeoHookean::default());
+        check(NeoHookean);
         check(SaintVenantKirchhoff::default());
         check(SaintVenantKirchhoff::with_barrier(0.0));
         check(TruncatedNeoHookean);

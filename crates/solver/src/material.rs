@@ -592,7 +592,7 @@ macro_rules! with_material {
                 $body
             }
             $crate::material::MaterialKind::NeoHookean => {
-                let $m = $crate::material::NeoHookean::default();
+                let $m = $crate::material::NeoHookean;
                 $body
             }
             $crate::material::MaterialKind::SaintVenantKirchhoff => {

@@ -813,16 +813,11 @@ mod tests {
         let (sliding, clamped) = (scene("sliding"), scene("clamped"));
         let sliding_again = || scene("sliding");
         let setup = Setup::new(&sliding).unwrap();
-        let mut sim = Simulation::new(
-            NeoHookean::default(),
-            sliding.clone(),
-            setup.clone(),
-            Vec::new(),
-        );
+        let mut sim = Simulation::new(NeoHookean, sliding.clone(), setup.clone(), Vec::new());
         sim.step();
         let bytes = sim.checkpoint();
-        assert!(Simulation::restore(NeoHookean::default(), sliding, setup.clone(), &bytes).is_ok());
-        let e = Simulation::restore(NeoHookean::default(), clamped, setup, &bytes)
+        assert!(Simulation::restore(NeoHookean, sliding, setup.clone(), &bytes).is_ok());
+        let e = Simulation::restore(NeoHookean, clamped, setup, &bytes)
             .err()
             .expect("another scene is refused");
         assert_eq!(

@@ -2635,14 +2635,7 @@ mod tests {
         let sets = ["w_over_gamma0=3.0", "lx=24.0", "ly=80.0", "t_end=1000.0"].map(String::from);
         let scene = Scene::from_toml_with_sets("", &sets).unwrap();
         let setup = Setup::new(&scene).unwrap();
-        let sim = || {
-            Simulation::new(
-                NeoHookean::default(),
-                scene.clone(),
-                setup.clone(),
-                Vec::new(),
-            )
-        };
+        let sim = || Simulation::new(NeoHookean, scene.clone(), setup.clone(), Vec::new());
         let (mut a, mut b) = (sim(), sim());
         b.stepper.skip_quiet = false;
         let (mut quiet, mut all) = (0, 0);
