@@ -411,10 +411,14 @@ impl Material for SaintVenantKirchhoff {
     #[inline(always)]
     fn stiffening_lanes(&self, h: M2) -> V {
         let (f, c, _, s) = Self::kinematics_lanes(h);
-        let lmax = |m: M2| {
+        // A function, not a closure: LLVM left the closure out of line, outside the ISA
+        // module's target features, where every lane operation became a call (SVK ran at 0.65
+        // of its speed).
+        #[inline(always)]
+        fn lmax(m: M2) -> V {
             let d = 0.5 * (m.xx - m.yy);
             0.5 * m.trace() + (d * d + m.xy * m.xy).sqrt()
-        };
+        }
         let d = V::splat(self.j_b) - f.det();
         let on = d.gt(V::ZERO);
         let barrier = on.select(SVK_K_BARRIER * (c.trace() + d), V::ZERO);
