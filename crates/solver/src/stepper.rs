@@ -355,7 +355,9 @@ impl Quiet {
         self.node(c, b) && self.node(c + 1, b) && top(c) && top(c + 1)
     }
 
-    /// [`Quiet::cell`] of cell blocks 64w..64w + 64 of cell column c, one per bit.
+    /// [`Quiet::cell`] of cell blocks 64w..64w + 64 of cell column c, one per bit: the same rule
+    /// on words, for scans. (The cell kernel keeps [`Quiet::cell`]: `cell` through this word ran
+    /// 1.3% slower in paired runs. The v2_rows test pins the two to each other.)
     fn cell_word(&self, c: usize, w: usize) -> u64 {
         if !self.on {
             return 0;
