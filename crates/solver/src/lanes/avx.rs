@@ -5,7 +5,9 @@
 //! Written with intrinsics because LLVM turned the portable arrays' per-lane loops partly into
 //! scalar code (a lane or two done alone with `vmulsd`, bit-op selects): 0.85 of this speed on
 //! the cell kernel alone (docs/performance.md, "Session 26"). Outside those modules each
-//! operation is a call: correct on any CPU with AVX, and slow, which only tests and set-up see.
+//! operation is a call: correct on any CPU with AVX, and slow. That includes lane arithmetic in
+//! a closure LLVM leaves out of line (SVK's stiffening ran at 0.65 of its speed that way, session
+//! 27): use `#[inline(always)]` fns there. `.ci/lane-calls.sh` fails CI on such calls.
 //! The solver refuses a CPU without AVX ([`crate::stepper::Isa::detect`]).
 
 use super::LANES;
