@@ -8,13 +8,15 @@
 use crate::material::Mat2;
 use std::ops::{Add, Div, Mul, Sub};
 
-#[cfg(target_arch = "x86_64")]
+// `--cfg pfrac_portable_lanes` builds the portable lanes on x86_64 too, so that CI compiles and
+// tests the path other architectures take (.ci/portable-lanes.sh); the ISA modules then run them.
+#[cfg(all(target_arch = "x86_64", not(pfrac_portable_lanes)))]
 mod avx;
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(target_arch = "x86_64", not(pfrac_portable_lanes)))]
 pub use avx::{Mask, V};
-#[cfg(not(target_arch = "x86_64"))]
+#[cfg(any(not(target_arch = "x86_64"), pfrac_portable_lanes))]
 mod portable;
-#[cfg(not(target_arch = "x86_64"))]
+#[cfg(any(not(target_arch = "x86_64"), pfrac_portable_lanes))]
 pub use portable::{Mask, V};
 
 /// Lanes per vector: four, one ymm register. With eight (a zmm, or two ymm), the cell kernel on
