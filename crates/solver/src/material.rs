@@ -159,6 +159,17 @@ pub trait Material: Copy + Send + Sync + 'static {
     fn stiffening_lanes(&self, h: M2) -> V {
         V::from_array(std::array::from_fn(|l| self.stiffening(h.lane(l))))
     }
+    /// Whether the law has [`Material::expanded_lanes`], the expanded quadrature of quiet cells
+    /// ([`crate::stepper::Quadrature::Expanded`]).
+    const EXPANDED: bool = false;
+    /// The expanded quadrature of an intact cell: from F₀ (F at the centre), the bilinear mode
+    /// d̂ = (d̂_x, d̂_y) (∂²u/∂x∂y), a² = h²/12 and the variance bound τ: P̂ = ∂Ẽ/∂F₀ and Q̂ =
+    /// ∂Ẽ/∂d̂ of the cell's energy per area Ẽ, the stiffening at F₀ ([`Material::stiffening`]
+    /// there), and the lanes where the expansion holds. Asked only of laws with `EXPANDED`.
+    #[inline(always)]
+    fn expanded_lanes(&self, _f0: M2, _dx: V, _dy: V, _a2: f64, _tau: f64) -> (M2, V, V, V, Mask) {
+        unreachable!("{} has no expanded quadrature", Self::NAME)
+    }
     /// The nonlinear part of the energy, e_nl = e − e_le.
     #[inline]
     fn energy_nonlinear(&self, h: Mat2) -> f64 {
@@ -286,6 +297,44 @@ impl Material for NeoHookean {
         let (fj, dfj) = self.inv_j2_lanes(j);
         let e = 0.5 * (f.ddot(f) + fj - 3.0);
         (e, f + f.cofactor().scale(0.5 * dfj))
+    }
+    const EXPANDED: bool = true;
+    /// Ẽ = ½|F₀|² + a²|d̂|² + ½f(J₀) + ¼f″(J₀)a²S − 3/2: ½|F|² integrates exactly,
+    /// Σ_q w |F_q|² = h²(|F₀|² + 2a²|d̂|²); J is affine over a Q1 cell, J_q = J₀ + X_q J_x +
+    /// Y_q J_y with J_x = cof F₀ : ∂F/∂X = F_xx d̂_y − F_yx d̂_x and J_y = F_yy d̂_x − F_xy d̂_y,
+    /// so Σ_q w f(J_q) = h²[f(J₀) + ½f″(J₀)a²S] + O(f⁗a⁴S²), S = J_x² + J_y², the odd terms
+    /// cancelling at the symmetric points. Holds where every J_q stays above `J_EXT` (f smooth
+    /// there), (J₀ − J_EXT)² ≥ 2a²S, and where a²S ≤ τ. The stiffening is
+    /// [`Material::stiffening`]'s above `J_EXT` at F₀, the cell's mean H.
+    #[inline(always)]
+    fn expanded_lanes(&self, f: M2, dx: V, dy: V, a2: f64, tau: f64) -> (M2, V, V, V, Mask) {
+        let j0 = f.det();
+        let jx = f.xx * dy - f.yx * dx;
+        let jy = f.yy * dx - f.xy * dy;
+        let s = jx * jx + jy * jy;
+        let de = j0 - Self::J_EXT;
+        let ok = de
+            .gt(V::ZERO)
+            .and((de * de).ge((2.0 * a2) * s))
+            .and((a2 * s).le(V::splat(tau)));
+        let ij = 1.0 / j0;
+        let ij2 = ij * ij;
+        let ij3 = ij2 * ij;
+        let ij4 = ij2 * ij2;
+        let ij5 = ij4 * ij;
+        // ½f′ + ¼f‴a²S and twice ¼f″a², f = J⁻².
+        let c1 = -ij3 - (6.0 * a2) * (ij5 * s);
+        let t = (3.0 * a2) * ij4;
+        let p = M2::new(
+            f.xx + c1 * f.yy + t * (jx * dy),
+            f.xy - c1 * f.yx - t * (jy * dy),
+            f.yx - c1 * f.xy - t * (jx * dx),
+            f.yy + c1 * f.xx + t * (jy * dx),
+        );
+        let qx = (2.0 * a2) * dx + t * (jy * f.yy - jx * f.yx);
+        let qy = (2.0 * a2) * dy + t * (jx * f.xx - jy * f.xy);
+        let stiff = (1.0 + 3.0 * ij4 * f.ddot(f) + ij3) / 8.0;
+        (p, qx, qy, stiff, ok)
     }
     #[inline(always)]
     fn stiffening_lanes(&self, h: M2) -> V {

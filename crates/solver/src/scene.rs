@@ -5,7 +5,7 @@
 use crate::classify::ClassifyConfig;
 use crate::material::MaterialKind;
 use crate::observe::ObserveConfig;
-use crate::stepper::{Element, Grips};
+use crate::stepper::{Element, Grips, Quadrature};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use thiserror::Error;
@@ -135,6 +135,14 @@ pub struct Scene {
     /// of the canonical form at its default, so stores made before the key existed still resume.
     #[serde(skip_serializing_if = "Element::is_q1")]
     pub element: Element,
+    /// How a cell's energy is integrated: "gauss" (2×2 Gauss points in every cell, the default)
+    /// or "expanded" (neo-Hookean on Q1 only): in the quiet cells, where φ = 1 and J varies
+    /// across the cell by less than √τ = 10⁻³ (the far field), the same Gauss sum expanded about
+    /// the cell's centre, one evaluation of the law per cell instead of four; ≈ 1.14× faster per
+    /// step at 1000², the dropped terms ≲ 10⁻¹¹ of the energy per area (docs/performance.md,
+    /// "Session 28"). Left out of the canonical form at its default.
+    #[serde(skip_serializing_if = "Quadrature::is_gauss")]
+    pub quadrature: Quadrature,
     /// The top and bottom edges: "clamped" (u_x = 0 there as well as u_y = ±ε₀L_y/2, fixed
     /// grips; the default) or "sliding" (zero shear traction, as SPEC §4 is written). With sliding
     /// grips and a traction-free left edge no cross-section can carry a net force along x, so the
@@ -196,6 +204,7 @@ impl Default for Scene {
             mass_mix: 0.0,
             mass_scaling: true,
             element: Element::Q1,
+            quadrature: Quadrature::Gauss,
             grips: Grips::Clamped,
             relax_time: 0.0,
             treadmill: true,
@@ -581,6 +590,19 @@ impl Scene {
                 "0 with element = \"p1-alternating\" (the mixing stencil is Q1's)",
             ));
         }
+        if self.quadrature == Quadrature::Expanded
+            && (self.material != MaterialKind::NeoHookean || self.element != Element::Q1)
+        {
+            return Err(out_of_range(
+                "quadrature",
+                "\"expanded\"",
+                format!(
+                    "\"gauss\" here: the expansion exists for material = \"neo-hookean\" on element = \"q1\" (this scene: {} on {:?})",
+                    self.material.name(),
+                    self.element
+                ),
+            ));
+        }
         if !(self.sponge_rate > 0.0 && self.sponge_rate <= 10.0) {
             return Err(out_of_range(
                 "sponge_rate",
@@ -626,6 +648,26 @@ mod tests {
         let s = Scene::default();
         let back = Scene::from_toml_with_sets(&s.to_toml(), &[]).unwrap();
         assert_eq!(s, back);
+    }
+
+    #[test]
+    fn the_default_quadrature_stays_out_of_the_canonical_form_and_expanded_is_nh_only() {
+        let gauss = Scene::from_toml_with_sets("", &[]).unwrap();
+        assert!(!gauss.canonical_json().contains("quadrature"));
+        let exp = Scene::from_toml_with_sets("quadrature = \"expanded\"\n", &[]).unwrap();
+        assert!(exp.canonical_json().contains("\"quadrature\":\"expanded\""));
+        for other in ["linear", "saint-venant-kirchhoff", "truncated-neo-hookean"] {
+            let sets = [
+                format!("material=\"{other}\""),
+                "quadrature=\"expanded\"".into(),
+            ];
+            match Scene::from_toml_with_sets("", &sets) {
+                Err(SceneError::OutOfRange { key, .. }) => assert_eq!(key, "quadrature"),
+                r => panic!("{other} with the expansion: {r:?}"),
+            }
+        }
+        let p1 = "element = \"p1-alternating\"\nquadrature = \"expanded\"\n";
+        assert!(Scene::from_toml_with_sets(p1, &[]).is_err());
     }
 
     #[test]

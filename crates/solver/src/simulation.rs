@@ -174,6 +174,7 @@ pub fn step_params(scene: &Scene, setup: &Setup) -> StepParams {
         mass_mix: scene.mass_mix,
         element: scene.element,
         grips: scene.grips,
+        quadrature: scene.quadrature,
     }
 }
 

@@ -99,6 +99,42 @@ pub enum Grips {
     Clamped,
 }
 
+/// How a cell's energy is integrated (the scene's `quadrature`).
+///
+/// `Gauss`: the 2×2 Gauss points in every cell. `Expanded` **[ours]**: in the quiet cells (φ = 1
+/// at all four corners) of a law that has the expansion ([`Material::EXPANDED`]: neo-Hookean),
+/// the same 2×2 Gauss sum written about the cell's centre, one evaluation of the law per cell
+/// instead of four ([`quiet_expanded`]). Over a Q1 cell J is affine, J_q = J₀ + X_q J_x +
+/// Y_q J_y, and ½|F|² is quadratic, so the sum is h²[e(F₀) + a²|d̂|² + ¼f″(J₀)a²S] up to the
+/// terms of fourth order in the variation of J across the cell, at most f⁗(J₀)a⁴S²/16 per area,
+/// with a²S = a²(J_x² + J_y²) its variance over the points (a = h/2√3, f = J⁻², d̂ = ∂²u/∂x∂y).
+/// A block takes it only where
+/// a²S ≤ [`EXPANSION_TAU`] in every lane, and J₀ is far enough above NH's `J_EXT`
+/// ((J₀ − J_EXT)² ≥ 2a²S); the other blocks, the measuring steps' cells and blocks whose D_q
+/// is stored take the Gauss points. The far field passes; cells near the tip, whose J varies
+/// faster, mostly do not.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Quadrature {
+    #[default]
+    Gauss,
+    Expanded,
+}
+
+impl Quadrature {
+    pub fn is_gauss(&self) -> bool {
+        *self == Quadrature::Gauss
+    }
+}
+
+/// The largest variance of J over a cell's Gauss points, a²|∇J|², that [`Quadrature::Expanded`]
+/// expands: the dropped fourth-order terms are then ≤ 7.5 J₀⁻⁶ τ² ≈ 10⁻¹¹ per area (NH,
+/// J₀ ≈ 1), against e ≈ 0.1 in the loaded far field, and the corner forces, their derivatives,
+/// are off by O(τ^{3/2}) (≈ 10⁻⁸ of them: `tests::expanded_quadrature_is_the_gauss_sum_to_fourth_order`).
+/// With 10⁻⁴ instead, a 60 × 30 run's tip moved 1.3·10⁻³ ξ off the Gauss run's by t = 40; with
+/// 10⁻⁶, 2·10⁻⁷ ξ (docs/performance.md, "Session 28").
+pub const EXPANSION_TAU: f64 = 1e-6;
+
 /// The per-run constants of a step.
 #[derive(Clone, Copy, Debug)]
 pub struct StepParams {
@@ -132,6 +168,7 @@ pub struct StepParams {
     pub mass_mix: f64,
     pub element: Element,
     pub grips: Grips,
+    pub quadrature: Quadrature,
 }
 
 impl StepParams {
@@ -429,6 +466,8 @@ struct Consts {
     /// The mass an intact cell gives each corner, Σ_q w_q N_a(x_q), as the general path computes
     /// it, by the same parity.
     m_intact: [[V; 4]; 2],
+    /// Quiet blocks by the expanded quadrature ([`quiet_expanded`]; Q1 only).
+    expanded: bool,
 }
 
 /// P1's values at the four points, the centroid of the triangle at corner q: ⅓ of f at its three
@@ -833,14 +872,93 @@ fn cell_blocks<M: Material, const MEASURE: bool, const P1: bool>(
     meas: &mut Option<(&mut CellAcc, &mut StepStats)>,
 ) {
     let ncell = cols.ny - 1;
+    let expand = M::EXPANDED && !MEASURE && !P1 && cols.k.expanded && !cols.k.p.freeze_phi;
     let mut r = 0;
     while r + LANES <= ncell {
+        if expand
+            && cols.quiet.cell(cols.c, r / LANES)
+            && !dst
+                .as_ref()
+                .is_some_and(|(_, (lo, hi))| r < *hi && r + LANES > *lo)
+            && quiet_expanded(cols, r, out, stiffest)
+        {
+            r += LANES;
+            continue;
+        }
         cell_block::<M, true, MEASURE, P1>(cols, r, out, dst, stiffest, meas);
         r += LANES;
     }
     if r < ncell {
         cell_block::<M, false, MEASURE, P1>(cols, r, out, dst, stiffest, meas);
     }
+}
+
+/// F₀ = I + H at a cell's centre and its bilinear mode d̂ = (u₀ − u₁ − u₂ + u₃)/h², from the
+/// corner displacements: what [`quiet_expanded`] expands about.
+#[inline(always)]
+fn centre_and_mode(k: &Consts, ux: &[V; 4], uy: &[V; 4]) -> (M2, V, V) {
+    let hh = 0.5 * k.ih;
+    let ih2 = k.ih * k.ih;
+    let bx = ((ux[1] - ux[0]) + (ux[3] - ux[2])) * hh;
+    let cx = ((ux[2] - ux[0]) + (ux[3] - ux[1])) * hh;
+    let by = ((uy[1] - uy[0]) + (uy[3] - uy[2])) * hh;
+    let cy = ((uy[2] - uy[0]) + (uy[3] - uy[1])) * hh;
+    let dx = ((ux[0] - ux[1]) - (ux[2] - ux[3])) * ih2;
+    let dy = ((uy[0] - uy[1]) - (uy[2] - uy[3])) * ih2;
+    (M2::new(bx + 1.0, cx, by, cy + 1.0), dx, dy)
+}
+
+/// The corner forces (x, then y; corners 0–3) of [`quiet_expanded`] from P̂ and Q̂:
+/// f_a = −h²(P̂ : ∂F₀/∂u_a + Q̂ ∂d̂/∂u_a), ∂F₀/∂u_a = (sx, sy)/2h, ∂d̂/∂u_a = γ_a/h², with
+/// sx = (−, +, −, +), sy = (−, −, +, +), γ = (+, −, −, +).
+#[inline(always)]
+fn expanded_forces(k: &Consts, p: &M2, qx: V, qy: V) -> [[V; 4]; 2] {
+    // h/2 = (h²/2)/h, from w = h²/4.
+    let hw = (2.0 * k.w) * k.ih;
+    let (ax, bx) = ((p.xx + p.xy) * hw, (p.xx - p.xy) * hw);
+    let (ay, by) = ((p.yx + p.yy) * hw, (p.yx - p.yy) * hw);
+    [
+        [ax - qx, qx - bx, bx + qx, -ax - qx],
+        [ay - qy, qy - by, by + qy, -ay - qy],
+    ]
+}
+
+/// Cell rows r..r+LANES of cell column c, a quiet full block, by the expanded quadrature: the
+/// 2×2 Gauss sum of the cell's energy written about its centre (exact for the quadratic part,
+/// to O(a⁴) for the rest: [`Material::expanded_lanes`]), so one evaluation of the law per cell
+/// instead of four. Stores what [`cell_block`] stores for a quiet block; false (nothing stored)
+/// where a lane's J leaves the law's smooth range, for [`cell_block`] to do.
+#[inline(always)]
+fn quiet_expanded<M: Material>(
+    cols: &CellCol<'_, M>,
+    r: usize,
+    out: &mut Corners,
+    stiffest: &mut V,
+) -> bool {
+    let CellCol {
+        mat, k, f, ny, c, ..
+    } = *cols;
+    let ux = corner_loads(&f.ux, ny, c, r, LANES, 0.0);
+    let uy = corner_loads(&f.uy, ny, c, r, LANES, 0.0);
+    let (f0, dx, dy) = centre_and_mode(k, &ux, &uy);
+    let (p, qx, qy, stiff, ok) = mat.expanded_lanes(f0, dx, dy, k.w / 3.0, EXPANSION_TAU);
+    if !ok.all() {
+        return false;
+    }
+    let [fx, fy] = expanded_forces(k, &p, qx, qy);
+    out.put4(FX, r, fx);
+    out.put4(FY, r, fy);
+    let mass = k.m_intact[0];
+    out.put4(MASS, r, mass);
+    if k.p.mass_scaling {
+        let [m0, m1, m2, m3] = mass;
+        out.put4(MS, r, [m0 * stiff, m1 * stiff, m2 * stiff, m3 * stiff]);
+    }
+    // Intact: Σ_q g = 4, loaded unless drag_g_thr > 1.
+    if 4.0 >= 4.0 * k.p.drag_g_thr {
+        *stiffest = stiff.max(*stiffest);
+    }
+    true
 }
 
 /// [`cell_column`] compiled for one instruction set and kept out of line: the main pass calls it
@@ -2199,6 +2317,7 @@ impl<M: Material> Stepper<M> {
             wq: [[V::splat(w); 4]; 2],
             on: [[Mask::splat(true); 4]; 2],
             m_intact: [[V::ZERO; 4]; 2],
+            expanded: self.p.quadrature == Quadrature::Expanded && !p1,
         };
         if p1 {
             // Cell row r + l of a block that starts at a row of parity `par`: / (triangles at
@@ -2582,11 +2701,143 @@ mod tests {
         -dtp * chi * res / (area + dtp * chi * pos)
     }
 
-    /// One unclamped φ sub-step at the centre node of a uniform patch with φ = φ0 and a wide-open D;
-    /// `diag` replaces the row-sum weight by the diagonal Σ_q w g″D N_a² (4/9 of it here).
-    fn centre_update(phi0: f64, d: f64, s: f64, diag: bool) -> f64 {
-        let grid = Grid::new(9, 9, 0.25);
-        let p = StepParams {
+    /// The corner forces of one NH cell with corner displacements `u` (corners 0–3 as in
+    /// [`corner_loads`]), from the four Gauss points with the scalar law (`expanded` false) or
+    /// by [`Quadrature::Expanded`]'s kernel on lanes; and whether the expansion held.
+    fn cell_forces(u: [[f64; 2]; 4], expanded: bool) -> ([[f64; 2]; 4], bool) {
+        use crate::material::{Mat2, NeoHookean};
+        let h = 0.25;
+        let st = Stepper::new(NeoHookean, params(0.01), Grid::new(9, 9, h));
+        let k = st.consts();
+        if expanded {
+            let ux = u.map(|c| V::splat(c[0]));
+            let uy = u.map(|c| V::splat(c[1]));
+            let (f0, dx, dy) = centre_and_mode(&k, &ux, &uy);
+            let (p, qx, qy, _, ok) =
+                NeoHookean.expanded_lanes(f0, dx, dy, k.w / 3.0, EXPANSION_TAU);
+            let [fx, fy] = expanded_forces(&k, &p, qx, qy);
+            return (
+                std::array::from_fn(|a| [fx[a].lane(0), fy[a].lane(0)]),
+                ok.all(),
+            );
+        }
+        // ∇N_a at (x, y) of the cell [0, h]²: N₀ = (1 − ξ)(1 − η), N₁ = ξ(1 − η), N₂ = (1 − ξ)η,
+        // N₃ = ξη.
+        let a = h / (2.0 * 3f64.sqrt());
+        let mut f = [[0.0; 2]; 4];
+        for (x, y) in [(-a, -a), (a, -a), (-a, a), (a, a)] {
+            let (xi, eta) = (0.5 + x / h, 0.5 + y / h);
+            let grad = [
+                [-(1.0 - eta) / h, -(1.0 - xi) / h],
+                [(1.0 - eta) / h, -xi / h],
+                [-eta / h, (1.0 - xi) / h],
+                [eta / h, xi / h],
+            ];
+            let d = |i: usize, j: usize| (0..4).map(|c| u[c][i] * grad[c][j]).sum::<f64>();
+            let pk = NeoHookean.stress(Mat2::new(d(0, 0), d(0, 1), d(1, 0), d(1, 1)));
+            for (c, g) in grad.iter().enumerate() {
+                f[c][0] -= 0.25 * h * h * (pk.xx * g[0] + pk.xy * g[1]);
+                f[c][1] -= 0.25 * h * h * (pk.yx * g[0] + pk.yy * g[1]);
+            }
+        }
+        (f, true)
+    }
+
+    /// [`Quadrature::Expanded`] against the Gauss points on single NH cells: equal to rounding
+    /// under a uniform strain (the expansion's terms vanish), off by the dropped fourth-order
+    /// energy terms otherwise, so the force error grows as the cube of the bilinear mode, and
+    /// refused where J varies across the cell by more than √τ.
+    #[test]
+    fn expanded_quadrature_is_the_gauss_sum_to_fourth_order() {
+        let h = 0.25;
+        let corners = [(0.0, 0.0), (h, 0.0), (0.0, h), (h, h)];
+        for (h0, mode) in [
+            ([0.07, 0.16, 0.07, -0.26], [0.6, -0.8]),
+            ([-0.11, 0.12, 0.07, 0.06], [-0.3, 0.9]),
+            ([0.25, -0.05, 0.02, 0.18], [1.0, 0.2]),
+        ] {
+            let u = |hg: f64| -> [[f64; 2]; 4] {
+                std::array::from_fn(|c| {
+                    let (x, y) = (corners[c].0 - 0.5 * h, corners[c].1 - 0.5 * h);
+                    let s = [1.0, -1.0, -1.0, 1.0][c] * hg * h;
+                    [
+                        h0[0] * x + h0[1] * y + s * mode[0],
+                        h0[2] * x + h0[3] * y + s * mode[1],
+                    ]
+                })
+            };
+            let err = |hg: f64| {
+                let ((g, _), (e, ok)) = (cell_forces(u(hg), false), cell_forces(u(hg), true));
+                let scale = g.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+                let d = (0..4)
+                    .flat_map(|c| (0..2).map(move |i| (c, i)))
+                    .fold(0.0f64, |m, (c, i)| m.max((g[c][i] - e[c][i]).abs()));
+                (d / scale, ok)
+            };
+            let (e0, ok0) = err(0.0);
+            assert!(ok0 && e0 < 1e-13, "uniform strain {h0:?}: {e0:e}");
+            let (e1, ok1) = err(2e-4);
+            let (e2, ok2) = err(4e-4);
+            assert!(ok1 && ok2, "{h0:?}: the expansion holds at these modes");
+            assert!(e2 < 1e-8, "{h0:?}: {e2:e}");
+            let order = (e2 / e1).log2();
+            assert!(
+                (2.6..3.4).contains(&order),
+                "{h0:?}: error ∝ mode^{order} ({e1:e}, {e2:e})"
+            );
+            let (_, ok_far) = err(0.05);
+            assert!(
+                !ok_far,
+                "{h0:?}: a mode this strong is left to the Gauss points"
+            );
+        }
+    }
+
+    /// The stepper takes [`Quadrature::Expanded`] in the quiet blocks, and one step from the
+    /// same state moves the momenta off the Gauss step's by no more than the dropped terms.
+    #[test]
+    fn expanded_quadrature_steps_the_quiet_blocks_as_the_gauss_points_do() {
+        use crate::material::NeoHookean;
+        use crate::simulation::Simulation;
+        use crate::{Scene, Setup};
+        let sets = ["w_over_gamma0=3.0", "lx=24.0", "ly=40.0", "t_end=1000.0"].map(String::from);
+        let scene = Scene::from_toml_with_sets("", &sets).unwrap();
+        let setup = Setup::new(&scene).unwrap();
+        let sim = || Simulation::new(NeoHookean, scene.clone(), setup.clone(), Vec::new());
+        let (mut a, mut b) = (sim(), sim());
+        while a.state.t < 10.0 {
+            a.step();
+            b.step();
+        }
+        b.stepper.p.quadrature = Quadrature::Expanded;
+        a.step();
+        b.step();
+        let (q, n) = a.stepper.quiet_blocks();
+        assert!(4 * q > n, "a good part is quiet: {q} of {n}");
+        let big = a
+            .state
+            .f
+            .px
+            .iter()
+            .chain(&a.state.f.py)
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let diff = |x: &[f64], y: &[f64]| {
+            x.iter()
+                .zip(y)
+                .fold(0.0f64, |m, (u, v)| m.max((u - v).abs()))
+        };
+        let d = diff(&a.state.f.px, &b.state.f.px).max(diff(&a.state.f.py, &b.state.f.py));
+        assert!(d > 0.0, "the expanded path was taken");
+        assert!(d < 1e-7 * big, "{d:e} of {big:e}");
+        assert_eq!(
+            a.state.f.phi, b.state.f.phi,
+            "φ is untouched: quiet cells give it nothing"
+        );
+    }
+
+    /// The step parameters of the small unit-test patches, Δt = s.
+    fn params(s: f64) -> StepParams {
+        StepParams {
             e_c: 0.1,
             kappa: 0.2,
             chi: 1.0,
@@ -2607,8 +2858,15 @@ mod tests {
             mass_mix: 0.0,
             element: Element::Q1,
             grips: Grips::Sliding,
-        };
-        let st = Stepper::new(Linear, p, grid);
+            quadrature: Quadrature::Gauss,
+        }
+    }
+
+    /// One unclamped φ sub-step at the centre node of a uniform patch with φ = φ0 and a wide-open D;
+    /// `diag` replaces the row-sum weight by the diagonal Σ_q w g″D N_a² (4/9 of it here).
+    fn centre_update(phi0: f64, d: f64, s: f64, diag: bool) -> f64 {
+        let grid = Grid::new(9, 9, 0.25);
+        let st = Stepper::new(Linear, params(s), grid);
         let k = st.consts();
         let ny = grid.ny;
         let phi = vec![phi0; grid.nodes()];
@@ -2626,7 +2884,7 @@ mod tests {
         if diag {
             pos *= 4.0 / 9.0;
         }
-        phi0 + phi_increment(res, pos, grid.area(4, 4), s, p.chi)
+        phi0 + phi_increment(res, pos, grid.area(4, 4), s, st.p.chi)
     }
 
     #[test]
