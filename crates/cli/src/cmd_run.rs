@@ -39,9 +39,10 @@ use std::process::ExitCode;
 ///   mass_mix        α: a step from the lumped towards the consistent mass (an experiment)      [0]
 ///   element         "q1" or "p1-alternating" (triangles, diagonals alternating by row:
 ///                   the grid-orientation check of docs/validation.md)                       ["q1"]
-///   quadrature      "gauss" (2×2 Gauss points in every cell) or "expanded" (neo-hookean on q1:
-///                   the quiet far field's cells by the Gauss sum expanded about their centre,
-///                   one law evaluation per cell: ≈ 1.13× per step at 1000², docs/convergence.md) ["gauss"]
+///   quadrature      "gauss" (2×2 Gauss points in every cell) or "expanded" (acts for
+///                   neo-hookean on q1, other laws keep the Gauss points: the quiet far field's
+///                   cells by the Gauss sum expanded about their centre, one law evaluation per
+///                   cell: ≈ 1.13× per step at 1000², docs/convergence.md)              ["gauss"]
 ///   grips           "clamped" (u_x = 0 on the top and bottom edges too: the strip holds all
 ///                   of W) or "sliding" (zero shear traction there, SPEC §4 as written: the
 ///                   strip holds ≈ 0.77 W, docs/validation.md, session 17)              ["clamped"]

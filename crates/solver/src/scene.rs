@@ -136,7 +136,8 @@ pub struct Scene {
     #[serde(skip_serializing_if = "Element::is_q1")]
     pub element: Element,
     /// How a cell's energy is integrated: "gauss" (2×2 Gauss points in every cell, the default)
-    /// or "expanded" (neo-Hookean on Q1 only): in the quiet cells, where φ = 1 and J varies
+    /// or "expanded" (acts for neo-Hookean on Q1; the other laws and P1 take the Gauss points
+    /// and keep the Gauss scene's identity): in the quiet cells, where φ = 1 and J varies
     /// across the cell by less than √τ = 10⁻³ (the far field), the same Gauss sum expanded about
     /// the cell's centre, one evaluation of the law per cell instead of four; ≈ 1.14× faster per
     /// step at 1000², the dropped terms ≲ 10⁻¹¹ of the energy per area (docs/performance.md,
@@ -332,7 +333,21 @@ impl Scene {
                 m.remove("svk_j_barrier");
             }
         }
+        if !self.expands() {
+            // The Gauss points run either way: one scene, one identity.
+            if let Some(m) = v.as_object_mut() {
+                m.remove("quadrature");
+            }
+        }
         serde_json::to_string(&v).expect("json")
+    }
+
+    /// Whether `quadrature = "expanded"` acts: NH on Q1 (the other laws have no expansion and
+    /// take the Gauss points, as P1 does).
+    pub fn expands(&self) -> bool {
+        self.quadrature == Quadrature::Expanded
+            && self.material == MaterialKind::NeoHookean
+            && self.element == Element::Q1
     }
 
     /// The constitutive law with its parameters, as the stepping loop evaluates it.
@@ -590,19 +605,6 @@ impl Scene {
                 "0 with element = \"p1-alternating\" (the mixing stencil is Q1's)",
             ));
         }
-        if self.quadrature == Quadrature::Expanded
-            && (self.material != MaterialKind::NeoHookean || self.element != Element::Q1)
-        {
-            return Err(out_of_range(
-                "quadrature",
-                "\"expanded\"",
-                format!(
-                    "\"gauss\" here: the expansion exists for material = \"neo-hookean\" on element = \"q1\" (this scene: {} on {:?})",
-                    self.material.name(),
-                    self.element
-                ),
-            ));
-        }
         if !(self.sponge_rate > 0.0 && self.sponge_rate <= 10.0) {
             return Err(out_of_range(
                 "sponge_rate",
@@ -651,23 +653,27 @@ mod tests {
     }
 
     #[test]
-    fn the_default_quadrature_stays_out_of_the_canonical_form_and_expanded_is_nh_only() {
+    fn the_default_quadrature_stays_out_of_the_canonical_form_and_expanded_acts_for_nh_only() {
         let gauss = Scene::from_toml_with_sets("", &[]).unwrap();
         assert!(!gauss.canonical_json().contains("quadrature"));
         let exp = Scene::from_toml_with_sets("quadrature = \"expanded\"\n", &[]).unwrap();
         assert!(exp.canonical_json().contains("\"quadrature\":\"expanded\""));
+        assert!(exp.expands());
+        // Where it does not act, the scene is the Gauss one, identity and all.
         for other in ["linear", "saint-venant-kirchhoff", "truncated-neo-hookean"] {
-            let sets = [
-                format!("material=\"{other}\""),
-                "quadrature=\"expanded\"".into(),
-            ];
-            match Scene::from_toml_with_sets("", &sets) {
-                Err(SceneError::OutOfRange { key, .. }) => assert_eq!(key, "quadrature"),
-                r => panic!("{other} with the expansion: {r:?}"),
-            }
+            let law = format!("material=\"{other}\"");
+            let g = Scene::from_toml_with_sets("", std::slice::from_ref(&law)).unwrap();
+            let sets = [law, "quadrature=\"expanded\"".into()];
+            let e = Scene::from_toml_with_sets("", &sets).unwrap();
+            assert!(!e.expands());
+            assert_eq!(e.canonical_json(), g.canonical_json(), "{other}");
         }
-        let p1 = "element = \"p1-alternating\"\nquadrature = \"expanded\"\n";
-        assert!(Scene::from_toml_with_sets(p1, &[]).is_err());
+        let p1 = "element = \"p1-alternating\"\n";
+        let g = Scene::from_toml_with_sets(p1, &[]).unwrap();
+        let e =
+            Scene::from_toml_with_sets(&format!("{p1}quadrature = \"expanded\"\n"), &[]).unwrap();
+        assert!(!e.expands());
+        assert_eq!(e.canonical_json(), g.canonical_json());
     }
 
     #[test]

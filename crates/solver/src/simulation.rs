@@ -9,7 +9,7 @@ use crate::result::{Observables, RunResult, Status, RESULT_SCHEMA_VERSION};
 use crate::scene::{Scene, SceneError};
 use crate::setup::Setup;
 use crate::state::State;
-use crate::stepper::{Failure, StepParams, Stepper};
+use crate::stepper::{Failure, Quadrature, StepParams, Stepper};
 use crate::tip::find_tip;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -174,7 +174,11 @@ pub fn step_params(scene: &Scene, setup: &Setup) -> StepParams {
         mass_mix: scene.mass_mix,
         element: scene.element,
         grips: scene.grips,
-        quadrature: scene.quadrature,
+        quadrature: if scene.expands() {
+            Quadrature::Expanded
+        } else {
+            Quadrature::Gauss
+        },
     }
 }
 
