@@ -966,6 +966,7 @@ fn bench_prints_one_line_per_case_and_never_times_a_stopped_run() {
             (Some(1), Some(33))
         );
         assert_eq!((l["ny"].as_u64(), l["steps"].as_u64()), (Some(33), Some(5)));
+        assert_eq!(l["quadrature"], "gauss", "the default");
         let (s, rate) = (
             l["seconds"].as_f64().unwrap(),
             l["mcells_per_s"].as_f64().unwrap(),
@@ -975,6 +976,18 @@ fn bench_prints_one_line_per_case_and_never_times_a_stopped_run() {
             "{l}"
         );
     }
+    // The expansion is named where it acts, and only there.
+    let out = bench(&["--set", "quadrature=expanded"]);
+    assert!(out.status.success(), "{}", crate::common::text(&out.stderr));
+    let q: Vec<String> = crate::common::text(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["quadrature"].to_string())
+        .collect();
+    assert_eq!(
+        q,
+        ["\"expanded\"", "\"gauss\""],
+        "NH expands, linear does not"
+    );
     // t_end inside the timed steps: refused, with when and why.
     let out = bench(&["--set", "t_end=1.2"]);
     let err = crate::common::text(&out.stderr);

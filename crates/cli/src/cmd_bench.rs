@@ -154,6 +154,8 @@ pub fn main(a: BenchArgs) -> anyhow::Result<ExitCode> {
                         "dt": sim.stepper.p.dt,
                         "tip_x": sim.tips.last().map(|s| s.x_tip),
                         "isa": format!("{:?}", sim.stepper.isa()),
+                        // "expanded" only where it acts (NH on Q1: `quadrature`).
+                        "quadrature": sim.stepper.p.quadrature,
                         // Simulated time and crack advance per wall second over the timed steps.
                         "sim_time_per_s": (sim.state.t - t_sim0) / wall,
                         "wall_s_per_xi": advance.filter(|d| *d > 0.0).map(|d| wall / d),
