@@ -119,6 +119,45 @@ pub fn linear_stress(h: Mat2) -> Mat2 {
     Mat2::new(2.0 * (e.xx + t), 2.0 * e.xy, 2.0 * e.yx, 2.0 * (e.yy + t))
 }
 
+/// A Q1 cell about its centre, on lanes: F₀ = F there, the bilinear mode d̂ = ∂²u/∂x∂y (x and
+/// y parts), and J over the cell, which is affine there: J = J₀ + X J_x + Y J_y (X, Y from the
+/// centre), J_x = cof F₀ : ∂F/∂X = F_xx d̂_y − F_yx d̂_x, J_y = F_yy d̂_x − F_xy d̂_y.
+#[derive(Clone, Copy)]
+pub struct Centre {
+    pub f0: M2,
+    pub dx: V,
+    pub dy: V,
+    pub j0: V,
+    pub jx: V,
+    pub jy: V,
+}
+
+impl Centre {
+    #[inline(always)]
+    pub fn new(f0: M2, dx: V, dy: V) -> Centre {
+        Centre {
+            f0,
+            dx,
+            dy,
+            j0: f0.det(),
+            jx: f0.xx * dy - f0.yx * dx,
+            jy: f0.yy * dx - f0.xy * dy,
+        }
+    }
+}
+
+/// What [`Material::expanded_lanes`] gives for a cell: P̂ = ∂Ẽ/∂F₀, Q̂ = ∂Ẽ/∂d̂ (x, y), the
+/// energy per area Ẽ, the stiffening, and the lanes where the expansion holds.
+#[derive(Clone, Copy)]
+pub struct Expanded {
+    pub p: M2,
+    pub qx: V,
+    pub qy: V,
+    pub energy: V,
+    pub stiff: V,
+    pub ok: Mask,
+}
+
 /// A constitutive law. Implementors are tiny `Copy` values; all functions are pointwise.
 pub trait Material: Copy + Send + Sync + 'static {
     /// The stable kebab-case name, as written in scene files and the store.
@@ -162,12 +201,12 @@ pub trait Material: Copy + Send + Sync + 'static {
     /// Whether the law has [`Material::expanded_lanes`], the expanded quadrature of quiet cells
     /// ([`crate::stepper::Quadrature::Expanded`]).
     const EXPANDED: bool = false;
-    /// The expanded quadrature of an intact cell: from F₀ (F at the centre), the bilinear mode
-    /// d̂ = (d̂_x, d̂_y) (∂²u/∂x∂y), a² = h²/12 and the variance bound τ: P̂ = ∂Ẽ/∂F₀ and Q̂ =
-    /// ∂Ẽ/∂d̂ of the cell's energy per area Ẽ, the stiffening at F₀ ([`Material::stiffening`]
-    /// there), and the lanes where the expansion holds. Asked only of laws with `EXPANDED`.
+    /// The expanded quadrature of an intact cell about its centre `c` (a² = h²/12, τ the bound
+    /// on a²|∇J|²): the stress P̂ = ∂Ẽ/∂F₀ and Q̂ = ∂Ẽ/∂d̂ of the cell's 2×2 Gauss energy per
+    /// area Ẽ, Ẽ itself, the stiffening at F₀ ([`Material::stiffening`] there), and the lanes
+    /// where the expansion holds. Asked only of laws with `EXPANDED`.
     #[inline(always)]
-    fn expanded_lanes(&self, _f0: M2, _dx: V, _dy: V, _a2: f64, _tau: f64) -> (M2, V, V, V, Mask) {
+    fn expanded_lanes(&self, _c: &Centre, _a2: f64, _tau: f64) -> Expanded {
         unreachable!("{} has no expanded quadrature", Self::NAME)
     }
     /// The nonlinear part of the energy, e_nl = e − e_le.
@@ -299,18 +338,21 @@ impl Material for NeoHookean {
         (e, f + f.cofactor().scale(0.5 * dfj))
     }
     const EXPANDED: bool = true;
-    /// Ẽ = ½|F₀|² + a²|d̂|² + ½f(J₀) + ¼f″(J₀)a²S − 3/2: ½|F|² integrates exactly,
-    /// Σ_q w |F_q|² = h²(|F₀|² + 2a²|d̂|²); J is affine over a Q1 cell, J_q = J₀ + X_q J_x +
-    /// Y_q J_y with J_x = cof F₀ : ∂F/∂X = F_xx d̂_y − F_yx d̂_x and J_y = F_yy d̂_x − F_xy d̂_y,
-    /// so Σ_q w f(J_q) = h²[f(J₀) + ½f″(J₀)a²S] + O(f⁗a⁴S²), S = J_x² + J_y², the odd terms
-    /// cancelling at the symmetric points. Holds where every J_q stays above `J_EXT` (f smooth
-    /// there), (J₀ − J_EXT)² ≥ 2a²S, and where a²S ≤ τ. The stiffening is
-    /// [`Material::stiffening`]'s above `J_EXT` at F₀, the cell's mean H.
+    /// Ẽ = ½|F₀|² + a²|d̂|² + ½f(J₀) + ¼f″(J₀)a²S − 3/2 (f = J⁻², S = J_x² + J_y²): ½|F|²
+    /// integrates exactly, Σ_q w |F_q|² = h²(|F₀|² + 2a²|d̂|²), and Σ_q w f(J_q) =
+    /// h²[f(J₀) + ½f″(J₀)a²S] + O(f⁗a⁴S²), the odd terms cancelling at the symmetric points.
+    /// Holds where every J_q stays above `J_EXT` (f smooth there), (J₀ − J_EXT)² ≥ 2a²S, and
+    /// where a²S ≤ τ. The stiffening is [`Material::stiffening`]'s above `J_EXT` at F₀.
     #[inline(always)]
-    fn expanded_lanes(&self, f: M2, dx: V, dy: V, a2: f64, tau: f64) -> (M2, V, V, V, Mask) {
-        let j0 = f.det();
-        let jx = f.xx * dy - f.yx * dx;
-        let jy = f.yy * dx - f.xy * dy;
+    fn expanded_lanes(&self, c: &Centre, a2: f64, tau: f64) -> Expanded {
+        let Centre {
+            f0: f,
+            dx,
+            dy,
+            j0,
+            jx,
+            jy,
+        } = *c;
         let s = jx * jx + jy * jy;
         let de = j0 - Self::J_EXT;
         let ok = de
@@ -322,7 +364,7 @@ impl Material for NeoHookean {
         let ij3 = ij2 * ij;
         let ij4 = ij2 * ij2;
         let ij5 = ij4 * ij;
-        // ½f′ + ¼f‴a²S and twice ¼f″a², f = J⁻².
+        // ½f′ + ¼f‴a²S and twice ¼f″a².
         let c1 = -ij3 - (6.0 * a2) * (ij5 * s);
         let t = (3.0 * a2) * ij4;
         let p = M2::new(
@@ -333,8 +375,17 @@ impl Material for NeoHookean {
         );
         let qx = (2.0 * a2) * dx + t * (jy * f.yy - jx * f.yx);
         let qy = (2.0 * a2) * dy + t * (jx * f.xx - jy * f.xy);
-        let stiff = (1.0 + 3.0 * ij4 * f.ddot(f) + ij3) / 8.0;
-        (p, qx, qy, stiff, ok)
+        let f2 = f.ddot(f);
+        let energy = 0.5 * (f2 + ij2 - 3.0) + a2 * (dx * dx + dy * dy) + (1.5 * a2) * (ij4 * s);
+        let stiff = (1.0 + 3.0 * ij4 * f2 + ij3) / 8.0;
+        Expanded {
+            p,
+            qx,
+            qy,
+            energy,
+            stiff,
+            ok,
+        }
     }
     #[inline(always)]
     fn stiffening_lanes(&self, h: M2) -> V {

@@ -26,7 +26,7 @@ use crate::grid::Grid;
 use crate::lanes::{Mask, LANES, M2, V};
 #[cfg(test)]
 use crate::material::Linear;
-use crate::material::Material;
+use crate::material::{Centre, Material};
 #[cfg(test)]
 use crate::phasefield::d2g;
 use crate::state::{Fields, State};
@@ -108,10 +108,10 @@ pub enum Grips {
 /// Y_q J_y, and ½|F|² is quadratic, so the sum is h²[e(F₀) + a²|d̂|² + ¼f″(J₀)a²S] up to the
 /// terms of fourth order in the variation of J across the cell, at most f⁗(J₀)a⁴S²/16 per area,
 /// with a²S = a²(J_x² + J_y²) its variance over the points (a = h/2√3, f = J⁻², d̂ = ∂²u/∂x∂y).
-/// A block takes it only where
-/// a²S ≤ [`EXPANSION_TAU`] in every lane, and J₀ is far enough above NH's `J_EXT`
-/// ((J₀ − J_EXT)² ≥ 2a²S); the other blocks, the measuring steps' cells and blocks whose D_q
-/// is stored take the Gauss points. The far field passes; cells near the tip, whose J varies
+/// A block takes it only where a²S ≤ [`EXPANSION_TAU`] in every lane and J₀ is far enough
+/// above NH's `J_EXT` ((J₀ − J_EXT)² ≥ 2a²S); the other blocks, and blocks whose D_q is stored,
+/// take the Gauss points. On measuring steps the expanded cells measure the expanded energy
+/// and the least J of their points. The far field passes; cells near the tip, whose J varies
 /// faster, mostly do not.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -762,6 +762,14 @@ impl CellAcc {
             min_j_intact: V::splat(f64::INFINITY),
         }
     }
+    /// The least J of cell rows r..r+LANES (lanes that are not cells: +∞) into the column's
+    /// minimum and its row.
+    #[inline(always)]
+    fn note_min_j(&mut self, r: usize, cellmin: V) {
+        let better = cellmin.lt(self.min_j);
+        self.min_j = better.select(cellmin, self.min_j);
+        self.min_j_row = better.select(V::splat(r as f64) + V::iota(), self.min_j_row);
+    }
     /// Folds the column into the chunk's stats (lowest row first among equal minima, so the
     /// first cell in row order wins as a sequential scan would have it).
     fn finish(self, c: usize, st: &mut StepStats, energy: &mut [f64; 2]) {
@@ -872,7 +880,7 @@ fn cell_blocks<M: Material, const MEASURE: bool, const P1: bool>(
     meas: &mut Option<(&mut CellAcc, &mut StepStats)>,
 ) {
     let ncell = cols.ny - 1;
-    let expand = M::EXPANDED && !MEASURE && !P1 && cols.k.expanded && !cols.k.p.freeze_phi;
+    let expand = M::EXPANDED && !P1 && cols.k.expanded && !cols.k.p.freeze_phi;
     let mut r = 0;
     while r + LANES <= ncell {
         if expand
@@ -880,7 +888,7 @@ fn cell_blocks<M: Material, const MEASURE: bool, const P1: bool>(
             && !dst
                 .as_ref()
                 .is_some_and(|(_, (lo, hi))| r < *hi && r + LANES > *lo)
-            && quiet_expanded(cols, r, out, stiffest)
+            && quiet_expanded::<M, MEASURE>(cols, r, out, stiffest, meas)
         {
             r += LANES;
             continue;
@@ -893,10 +901,10 @@ fn cell_blocks<M: Material, const MEASURE: bool, const P1: bool>(
     }
 }
 
-/// F₀ = I + H at a cell's centre and its bilinear mode d̂ = (u₀ − u₁ − u₂ + u₃)/h², from the
-/// corner displacements: what [`quiet_expanded`] expands about.
+/// A cell's centre (F₀, its bilinear mode d̂ = (u₀ − u₁ − u₂ + u₃)/h², J over the cell) from
+/// the corner displacements: what [`quiet_expanded`] expands about.
 #[inline(always)]
-fn centre_and_mode(k: &Consts, ux: &[V; 4], uy: &[V; 4]) -> (M2, V, V) {
+fn centre_of(k: &Consts, ux: &[V; 4], uy: &[V; 4]) -> Centre {
     let hh = 0.5 * k.ih;
     let ih2 = k.ih * k.ih;
     let bx = ((ux[1] - ux[0]) + (ux[3] - ux[2])) * hh;
@@ -905,7 +913,15 @@ fn centre_and_mode(k: &Consts, ux: &[V; 4], uy: &[V; 4]) -> (M2, V, V) {
     let cy = ((uy[2] - uy[0]) + (uy[3] - uy[1])) * hh;
     let dx = ((ux[0] - ux[1]) - (ux[2] - ux[3])) * ih2;
     let dy = ((uy[0] - uy[1]) - (uy[2] - uy[3])) * ih2;
-    (M2::new(bx + 1.0, cx, by, cy + 1.0), dx, dy)
+    Centre::new(M2::new(bx + 1.0, cx, by, cy + 1.0), dx, dy)
+}
+
+/// The least J of a cell's four Gauss points (X, Y = ±a, a² = `a2`): J is affine over the cell,
+/// so J₀ − a(|J_x| + |J_y|).
+#[inline(always)]
+fn least_j(c: &Centre, a2: f64) -> V {
+    let (jx, jy) = (c.jx, c.jy);
+    c.j0 - a2.sqrt() * (jx.max(-jx) + jy.max(-jy))
 }
 
 /// The corner forces (x, then y; corners 0–3) of [`quiet_expanded`] from P̂ and Q̂:
@@ -926,30 +942,37 @@ fn expanded_forces(k: &Consts, p: &M2, qx: V, qy: V) -> [[V; 4]; 2] {
 /// Cell rows r..r+LANES of cell column c, a quiet full block, by the expanded quadrature: the
 /// 2×2 Gauss sum of the cell's energy written about its centre (exact for the quadratic part,
 /// to O(a⁴) for the rest: [`Material::expanded_lanes`]), so one evaluation of the law per cell
-/// instead of four. Stores what [`cell_block`] stores for a quiet block; false (nothing stored)
-/// where a lane's J leaves the law's smooth range, for [`cell_block`] to do.
+/// instead of four. Stores what [`cell_block`] stores for a quiet block and, on measuring steps,
+/// measures what [`measure_block`] does for an intact one: the expanded energy, and the least J
+/// of the Gauss points, J₀ − a(|J_x| + |J_y|) (J is affine over the cell). A block the expansion
+/// holds in cannot fail [`measure_block`]'s checks (every J_q ≥ `J_EXT` and finite), so none
+/// are made. False (nothing stored or measured) where a lane leaves the expansion's range, for
+/// [`cell_block`] to do.
 #[inline(always)]
-fn quiet_expanded<M: Material>(
+fn quiet_expanded<M: Material, const MEASURE: bool>(
     cols: &CellCol<'_, M>,
     r: usize,
     out: &mut Corners,
     stiffest: &mut V,
+    meas: &mut Option<(&mut CellAcc, &mut StepStats)>,
 ) -> bool {
     let CellCol {
         mat, k, f, ny, c, ..
     } = *cols;
     let ux = corner_loads(&f.ux, ny, c, r, LANES, 0.0);
     let uy = corner_loads(&f.uy, ny, c, r, LANES, 0.0);
-    let (f0, dx, dy) = centre_and_mode(k, &ux, &uy);
-    let (p, qx, qy, stiff, ok) = mat.expanded_lanes(f0, dx, dy, k.w / 3.0, EXPANSION_TAU);
-    if !ok.all() {
+    let centre = centre_of(k, &ux, &uy);
+    let a2 = k.w / 3.0;
+    let x = mat.expanded_lanes(&centre, a2, EXPANSION_TAU);
+    if !x.ok.all() {
         return false;
     }
-    let [fx, fy] = expanded_forces(k, &p, qx, qy);
+    let [fx, fy] = expanded_forces(k, &x.p, x.qx, x.qy);
     out.put4(FX, r, fx);
     out.put4(FY, r, fy);
     let mass = k.m_intact[0];
     out.put4(MASS, r, mass);
+    let stiff = x.stiff;
     if k.p.mass_scaling {
         let [m0, m1, m2, m3] = mass;
         out.put4(MS, r, [m0 * stiff, m1 * stiff, m2 * stiff, m3 * stiff]);
@@ -957,6 +980,13 @@ fn quiet_expanded<M: Material>(
     // Intact: Σ_q g = 4, loaded unless drag_g_thr > 1.
     if 4.0 >= 4.0 * k.p.drag_g_thr {
         *stiffest = stiff.max(*stiffest);
+    }
+    if let (true, Some((ca, _))) = (MEASURE, meas.as_mut()) {
+        // h² = 4w.
+        ca.elastic = ca.elastic + (4.0 * k.w) * x.energy;
+        let cellmin = least_j(&centre, a2);
+        ca.min_j_intact = cellmin.min(ca.min_j_intact);
+        ca.note_min_j(r, cellmin);
     }
     true
 }
@@ -1243,10 +1273,7 @@ fn measure_block<const P1: bool>(
         bad = bad.or(nf[q].or(intact_q.and(j.le(V::ZERO))));
     }
     ca.elastic = ca.elastic + valid.select(el, V::ZERO);
-    let cellmin = valid.select(cellmin, V::splat(f64::INFINITY));
-    let better = cellmin.lt(ca.min_j);
-    ca.min_j = better.select(cellmin, ca.min_j);
-    ca.min_j_row = better.select(V::splat(r as f64) + V::iota(), ca.min_j_row);
+    ca.note_min_j(r, valid.select(cellmin, V::splat(f64::INFINITY)));
     if bad.and(valid).any() && st.failure.is_none() {
         'lanes: for l in 0..n {
             for q in 0..4 {
@@ -2701,40 +2728,69 @@ mod tests {
         -dtp * chi * res / (area + dtp * chi * pos)
     }
 
+    /// ∇N_a at (x, y) of the cell [0, h]²: N₀ = (1 − ξ)(1 − η), N₁ = ξ(1 − η), N₂ = (1 − ξ)η,
+    /// N₃ = ξη; and H there from the corner displacements `u`.
+    fn shape_grads(h: f64, x: f64, y: f64) -> [[f64; 2]; 4] {
+        let (xi, eta) = (0.5 + x / h, 0.5 + y / h);
+        [
+            [-(1.0 - eta) / h, -(1.0 - xi) / h],
+            [(1.0 - eta) / h, -xi / h],
+            [-eta / h, (1.0 - xi) / h],
+            [eta / h, xi / h],
+        ]
+    }
+
+    fn h_at(u: &[[f64; 2]; 4], grad: &[[f64; 2]; 4]) -> crate::material::Mat2 {
+        let d = |i: usize, j: usize| (0..4).map(|c| u[c][i] * grad[c][j]).sum::<f64>();
+        crate::material::Mat2::new(d(0, 0), d(0, 1), d(1, 0), d(1, 1))
+    }
+
+    /// The 2×2 Gauss points of a cell of side h, about its centre.
+    fn gauss_points(h: f64) -> [(f64, f64); 4] {
+        let a = h / (2.0 * 3f64.sqrt());
+        [(-a, -a), (a, -a), (-a, a), (a, a)]
+    }
+
+    /// J = det(I + H) at the Gauss points.
+    fn gauss_j(u: &[[f64; 2]; 4], h: f64) -> [f64; 4] {
+        gauss_points(h).map(|(x, y)| {
+            let hq = h_at(u, &shape_grads(h, x, y));
+            (1.0 + hq.xx) * (1.0 + hq.yy) - hq.xy * hq.yx
+        })
+    }
+
     /// The corner forces of one NH cell with corner displacements `u` (corners 0–3 as in
     /// [`corner_loads`]), from the four Gauss points with the scalar law (`expanded` false) or
-    /// by [`Quadrature::Expanded`]'s kernel on lanes; and whether the expansion held.
+    /// by [`Quadrature::Expanded`]'s kernel on lanes; and whether the expansion held. The
+    /// expanded call also checks [`least_j`] against the points' J.
     fn cell_forces(u: [[f64; 2]; 4], expanded: bool) -> ([[f64; 2]; 4], bool) {
-        use crate::material::{Mat2, NeoHookean};
+        use crate::material::NeoHookean;
         let h = 0.25;
         let st = Stepper::new(NeoHookean, params(0.01), Grid::new(9, 9, h));
         let k = st.consts();
         if expanded {
             let ux = u.map(|c| V::splat(c[0]));
             let uy = u.map(|c| V::splat(c[1]));
-            let (f0, dx, dy) = centre_and_mode(&k, &ux, &uy);
-            let (p, qx, qy, _, ok) =
-                NeoHookean.expanded_lanes(f0, dx, dy, k.w / 3.0, EXPANSION_TAU);
-            let [fx, fy] = expanded_forces(&k, &p, qx, qy);
+            let centre = centre_of(&k, &ux, &uy);
+            let x = NeoHookean.expanded_lanes(&centre, k.w / 3.0, EXPANSION_TAU);
+            // The least J of the points, as the measuring steps take it, against the points'.
+            let jq = gauss_j(&u, h);
+            let least = jq.iter().fold(f64::INFINITY, |m, &j| m.min(j));
+            let lj = least_j(&centre, k.w / 3.0).lane(0);
+            assert!(
+                (lj - least).abs() < 1e-14,
+                "least J {lj} against {least} ({jq:?})"
+            );
+            let [fx, fy] = expanded_forces(&k, &x.p, x.qx, x.qy);
             return (
                 std::array::from_fn(|a| [fx[a].lane(0), fy[a].lane(0)]),
-                ok.all(),
+                x.ok.all(),
             );
         }
-        // ∇N_a at (x, y) of the cell [0, h]²: N₀ = (1 − ξ)(1 − η), N₁ = ξ(1 − η), N₂ = (1 − ξ)η,
-        // N₃ = ξη.
-        let a = h / (2.0 * 3f64.sqrt());
         let mut f = [[0.0; 2]; 4];
-        for (x, y) in [(-a, -a), (a, -a), (-a, a), (a, a)] {
-            let (xi, eta) = (0.5 + x / h, 0.5 + y / h);
-            let grad = [
-                [-(1.0 - eta) / h, -(1.0 - xi) / h],
-                [(1.0 - eta) / h, -xi / h],
-                [-eta / h, (1.0 - xi) / h],
-                [eta / h, xi / h],
-            ];
-            let d = |i: usize, j: usize| (0..4).map(|c| u[c][i] * grad[c][j]).sum::<f64>();
-            let pk = NeoHookean.stress(Mat2::new(d(0, 0), d(0, 1), d(1, 0), d(1, 1)));
+        for (x, y) in gauss_points(h) {
+            let grad = shape_grads(h, x, y);
+            let pk = NeoHookean.stress(h_at(&u, &grad));
             for (c, g) in grad.iter().enumerate() {
                 f[c][0] -= 0.25 * h * h * (pk.xx * g[0] + pk.xy * g[1]);
                 f[c][1] -= 0.25 * h * h * (pk.yx * g[0] + pk.yy * g[1]);
@@ -2832,6 +2888,25 @@ mod tests {
         assert_eq!(
             a.state.f.phi, b.state.f.phi,
             "φ is untouched: quiet cells give it nothing"
+        );
+        // The measuring steps measure the expanded cells' energy and least J as the Gauss
+        // points do (the states themselves now differ by the step above).
+        let n = a.tips.len();
+        while a.tips.len() < n + 2 {
+            a.step();
+            b.step();
+        }
+        let (ta, tb) = (a.tips.last().unwrap(), b.tips.last().unwrap());
+        // (Δt follows the stiffening, which the expansion takes at F₀ in its own rounding.)
+        assert!((ta.t - tb.t).abs() < 1e-9 * ta.t, "{ta:?} {tb:?}");
+        assert!(
+            (ta.elastic - tb.elastic).abs() < 1e-9 * ta.elastic,
+            "{ta:?} {tb:?}"
+        );
+        assert!((ta.min_j - tb.min_j).abs() < 1e-9, "{ta:?} {tb:?}");
+        assert!(
+            (ta.total - tb.total).abs() < 1e-9 * ta.total,
+            "{ta:?} {tb:?}"
         );
     }
 
