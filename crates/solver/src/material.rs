@@ -283,6 +283,14 @@ impl NeoHookean {
             (r0 + f1 * (j - j0), f1)
         }
     }
+    /// [`Material::stiffening`] on lanes from 1/J (J clamped to `J_EXT` from below) and |F|²;
+    /// `above`: J ≥ `J_EXT`, where the J⁻² term has its curvature.
+    #[inline(always)]
+    fn stiffening_from(ij: V, f2: V, above: Mask) -> V {
+        let r = ij * ij;
+        let curv = above.select(3.0 * r * r, V::ZERO);
+        (1.0 + curv * f2 + r * ij) / 8.0
+    }
     /// [`NeoHookean::inv_j2`] on lanes: both branches, then a select.
     #[inline(always)]
     fn inv_j2_lanes(&self, j: V) -> (V, V) {
@@ -377,7 +385,7 @@ impl Material for NeoHookean {
         let qy = (2.0 * a2) * dy + t * (jx * f.xx - jy * f.xy);
         let f2 = f.ddot(f);
         let energy = 0.5 * (f2 + ij2 - 3.0) + a2 * (dx * dx + dy * dy) + (1.5 * a2) * (ij4 * s);
-        let stiff = (1.0 + 3.0 * ij4 * f2 + ij3) / 8.0;
+        let stiff = Self::stiffening_from(ij, f2, Mask::splat(true));
         Expanded {
             p,
             qx,
@@ -393,9 +401,7 @@ impl Material for NeoHookean {
         let j = f.det();
         // V::max is f64::max here: J_EXT > 0, and a NaN J gives J_EXT either way.
         let ij = 1.0 / j.max(V::splat(Self::J_EXT));
-        let r = ij * ij;
-        let curv = j.ge(V::splat(Self::J_EXT)).select(3.0 * r * r, V::ZERO);
-        (1.0 + curv * f.ddot(f) + r * ij) / 8.0
+        Self::stiffening_from(ij, f.ddot(f), j.ge(V::splat(Self::J_EXT)))
     }
 }
 
