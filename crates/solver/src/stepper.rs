@@ -2849,18 +2849,32 @@ mod tests {
         }
     }
 
+    /// Two identical NH runs (W/Γ0 3, a 24 × `ly` ξ² box), to step side by side.
+    fn two_nh_runs(
+        ly: f64,
+    ) -> (
+        crate::simulation::Simulation<crate::material::NeoHookean>,
+        crate::simulation::Simulation<crate::material::NeoHookean>,
+    ) {
+        use crate::material::NeoHookean;
+        use crate::simulation::Simulation;
+        use crate::{Scene, Setup};
+        let sets = ["w_over_gamma0=3.0", "lx=24.0", "t_end=1000.0"]
+            .map(String::from)
+            .into_iter()
+            .chain([format!("ly={ly}")])
+            .collect::<Vec<_>>();
+        let scene = Scene::from_toml_with_sets("", &sets).unwrap();
+        let setup = Setup::new(&scene).unwrap();
+        let sim = || Simulation::new(NeoHookean, scene.clone(), setup.clone(), Vec::new());
+        (sim(), sim())
+    }
+
     /// The stepper takes [`Quadrature::Expanded`] in the quiet blocks, and one step from the
     /// same state moves the momenta off the Gauss step's by no more than the dropped terms.
     #[test]
     fn expanded_quadrature_steps_the_quiet_blocks_as_the_gauss_points_do() {
-        use crate::material::NeoHookean;
-        use crate::simulation::Simulation;
-        use crate::{Scene, Setup};
-        let sets = ["w_over_gamma0=3.0", "lx=24.0", "ly=40.0", "t_end=1000.0"].map(String::from);
-        let scene = Scene::from_toml_with_sets("", &sets).unwrap();
-        let setup = Setup::new(&scene).unwrap();
-        let sim = || Simulation::new(NeoHookean, scene.clone(), setup.clone(), Vec::new());
-        let (mut a, mut b) = (sim(), sim());
+        let (mut a, mut b) = two_nh_runs(40.0);
         while a.state.t < 10.0 {
             a.step();
             b.step();
@@ -2964,14 +2978,7 @@ mod tests {
 
     #[test]
     fn skipping_the_quiet_blocks_changes_no_bit() {
-        use crate::material::NeoHookean;
-        use crate::simulation::Simulation;
-        use crate::{Scene, Setup};
-        let sets = ["w_over_gamma0=3.0", "lx=24.0", "ly=80.0", "t_end=1000.0"].map(String::from);
-        let scene = Scene::from_toml_with_sets("", &sets).unwrap();
-        let setup = Setup::new(&scene).unwrap();
-        let sim = || Simulation::new(NeoHookean, scene.clone(), setup.clone(), Vec::new());
-        let (mut a, mut b) = (sim(), sim());
+        let (mut a, mut b) = two_nh_runs(80.0);
         b.stepper.skip_quiet = false;
         let (mut quiet, mut all) = (0, 0);
         while a.state.t < 40.0 {
