@@ -466,8 +466,6 @@ struct Consts {
     /// The mass an intact cell gives each corner, Σ_q w_q N_a(x_q), as the general path computes
     /// it, by the same parity.
     m_intact: [[V; 4]; 2],
-    /// Quiet blocks by the expanded quadrature ([`quiet_expanded`]; Q1 only).
-    expanded: bool,
 }
 
 /// P1's values at the four points, the centroid of the triangle at corner q: ⅓ of f at its three
@@ -880,14 +878,13 @@ fn cell_blocks<M: Material, const MEASURE: bool, const P1: bool>(
     meas: &mut Option<(&mut CellAcc, &mut StepStats)>,
 ) {
     let ncell = cols.ny - 1;
-    let expand = M::EXPANDED && !P1 && cols.k.expanded && !cols.k.p.freeze_phi;
+    let expand =
+        M::EXPANDED && !P1 && cols.k.p.quadrature == Quadrature::Expanded && !cols.k.p.freeze_phi;
     let mut r = 0;
     while r + LANES <= ncell {
         if expand
             && cols.quiet.cell(cols.c, r / LANES)
-            && !dst
-                .as_ref()
-                .is_some_and(|(_, (lo, hi))| r < *hi && r + LANES > *lo)
+            && !wants_d(dst, r)
             && quiet_expanded::<M, MEASURE>(cols, r, out, stiffest, meas)
         {
             r += LANES;
@@ -898,6 +895,35 @@ fn cell_blocks<M: Material, const MEASURE: bool, const P1: bool>(
     }
     if r < ncell {
         cell_block::<M, false, MEASURE, P1>(cols, r, out, dst, stiffest, meas);
+    }
+}
+
+/// Whether the block of cell rows r..r+LANES stores its D_q (it overlaps `dst`'s band).
+#[inline(always)]
+fn wants_d(dst: &Option<(&mut [f64], (usize, usize))>, r: usize) -> bool {
+    dst.as_ref()
+        .is_some_and(|(_, (lo, hi))| r < *hi && r + LANES > *lo)
+}
+
+/// What a block gives its corners besides its forces and φ terms: its lumped mass and, with
+/// mass scaling, the mass times its stiffening. `keep` zeroes the lanes that are not cells.
+#[inline(always)]
+fn put_mass(
+    k: &Consts,
+    out: &mut Corners,
+    r: usize,
+    mass: [V; 4],
+    stiff: V,
+    keep: impl Fn(V) -> V,
+) {
+    out.put4(MASS, r, mass.map(&keep));
+    if k.p.mass_scaling {
+        let [m0, m1, m2, m3] = mass;
+        out.put4(
+            MS,
+            r,
+            [m0 * stiff, m1 * stiff, m2 * stiff, m3 * stiff].map(&keep),
+        );
     }
 }
 
@@ -970,16 +996,11 @@ fn quiet_expanded<M: Material, const MEASURE: bool>(
     let [fx, fy] = expanded_forces(k, &x.p, x.qx, x.qy);
     out.put4(FX, r, fx);
     out.put4(FY, r, fy);
-    let mass = k.m_intact[0];
-    out.put4(MASS, r, mass);
-    let stiff = x.stiff;
-    if k.p.mass_scaling {
-        let [m0, m1, m2, m3] = mass;
-        out.put4(MS, r, [m0 * stiff, m1 * stiff, m2 * stiff, m3 * stiff]);
-    }
-    // Intact: Σ_q g = 4, loaded unless drag_g_thr > 1.
+    put_mass(k, out, r, k.m_intact[0], x.stiff, |v| v);
+    // cell_block's rule for Σ_q g = 4 in every lane, as a branch: its mask and select per block
+    // made the expanded step 0.94–1.00× (six paired runs).
     if 4.0 >= 4.0 * k.p.drag_g_thr {
-        *stiffest = stiff.max(*stiffest);
+        *stiffest = x.stiff.max(*stiffest);
     }
     if let (true, Some((ca, _))) = (MEASURE, meas.as_mut()) {
         // h² = 4w.
@@ -1066,9 +1087,7 @@ fn cell_block<M: Material, const FULL: bool, const MEASURE: bool, const P1: bool
     let valid = Mask::first(n);
     // A quiet block is intact and nobody reads its φ residual: D_q only if stored.
     let calm = phi_on && quiet.cell(c, r / LANES);
-    let want_d = dst
-        .as_ref()
-        .is_some_and(|(_, (lo, hi))| r < *hi && r + LANES > *lo);
+    let want_d = wants_d(dst, r);
     let pts = points(mat, k, f, ny, c, r, n, calm);
     let Points {
         hq,
@@ -1177,20 +1196,7 @@ fn cell_block<M: Material, const FULL: bool, const MEASURE: bool, const P1: bool
     // Forces are −∂U/∂u: scatter_grad gave +Σ S·∇N.
     out.put4(FX, r, [-fx[0], -fx[1], -fx[2], -fx[3]].map(keep));
     out.put4(FY, r, [-fy[0], -fy[1], -fy[2], -fy[3]].map(keep));
-    out.put4(MASS, r, mass.map(keep));
-    if p.mass_scaling {
-        out.put4(
-            MS,
-            r,
-            [
-                mass[0] * stiff,
-                mass[1] * stiff,
-                mass[2] * stiff,
-                mass[3] * stiff,
-            ]
-            .map(keep),
-        );
-    }
+    put_mass(k, out, r, mass, stiff, keep);
     if phi_on && !calm {
         out.put4(RES, r, res.map(keep));
         out.put4(POS, r, pos.map(keep));
@@ -2344,7 +2350,6 @@ impl<M: Material> Stepper<M> {
             wq: [[V::splat(w); 4]; 2],
             on: [[Mask::splat(true); 4]; 2],
             m_intact: [[V::ZERO; 4]; 2],
-            expanded: self.p.quadrature == Quadrature::Expanded && !p1,
         };
         if p1 {
             // Cell row r + l of a block that starts at a row of parity `par`: / (triangles at
