@@ -13,7 +13,7 @@ fi
 hits=$(objdump -d --no-show-raw-insn -C "$bin" |
   awk '/^[0-9a-f]+ <.*>:$/ {fn = $0}
        /call.*core::core_arch::/ && fn ~ /pfrac_solver::/ &&
-         fn !~ /stepper::Stepper<M>::step>:$/ && fn !~ /stepper::CellAcc::(new|finish)>:$/ {print fn}' |
+         fn !~ /stepper::(.*::)?Stepper<M>::step>:$/ && fn !~ /stepper::(.*::)?CellAcc::(new|finish)>:$/ {print fn}' |
   sort | uniq -c)
 if [ -n "$hits" ]; then
   echo "lane-calls: SIMD intrinsics called as functions from solver code:"

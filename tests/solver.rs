@@ -2,6 +2,7 @@
 //! energy conservation and convergence order of the elastodynamic scheme, determinism across
 //! thread counts, the failure modes of SPEC §9, and the propagation threshold in a small box.
 
+use pfrac_solver::discretisation::Element;
 use pfrac_solver::grid::Grid;
 use pfrac_solver::material::{
     linear_energy, linear_stress, Linear, Mat2, Material, MaterialKind, NeoHookean,
@@ -9,7 +10,7 @@ use pfrac_solver::material::{
 };
 use pfrac_solver::simulation::step_params;
 use pfrac_solver::state::State;
-use pfrac_solver::stepper::{Element, Stepper};
+use pfrac_solver::stepper::Stepper;
 use pfrac_solver::{run, RunOptions, Scene, Setup, Status};
 use proptest::prelude::*;
 

@@ -83,7 +83,7 @@ impl Setup {
             .max(1.0)
             .sqrt();
         // Q1 cells, 2×2 quadrature, lumped mass: ω_max ≤ 2√(c_d² + c_s²)/h with c_d = 2, c_s = 1
-        // (P1: its own bound, [`crate::stepper::Element::omega2_bound`]). A mass mixed towards the
+        // (P1: its own bound, [`crate::discretisation::Element::omega2_bound`]). A mass mixed towards the
         // consistent one lightens the checkerboard by 1 + 8α/9.
         let wave_factor = (0.25 * scene.element.omega2_bound()).sqrt()
             * (1.0 + 8.0 * scene.mass_mix / 9.0).sqrt();

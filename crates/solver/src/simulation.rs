@@ -3,13 +3,14 @@
 //! recorded failure instead of a panic.
 
 use crate::checkpoint::CheckpointError;
+use crate::discretisation::Quadrature;
 use crate::material::Material;
 use crate::observe::{Observer, Schedule, TipSample, View};
 use crate::result::{Observables, RunResult, Status, RESULT_SCHEMA_VERSION};
 use crate::scene::{Scene, SceneError};
 use crate::setup::Setup;
 use crate::state::State;
-use crate::stepper::{Failure, Quadrature, StepParams, Stepper};
+use crate::stepper::{Failure, StepParams, Stepper};
 use crate::tip::find_tip;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;

@@ -1346,7 +1346,7 @@ async fn changed_defaults(
         (
             "%\"grips\":\"sliding\"%",
             jobs.iter()
-                .all(|j| j.scene.grips == pfrac_solver::stepper::Grips::Clamped),
+                .all(|j| j.scene.grips == pfrac_solver::discretisation::Grips::Clamped),
             "its stored jobs ran with sliding grips, the default before session 18, and the file now \
              means clamped ones: add grips = \"sliding\" to the file's scene to resume them",
         ),

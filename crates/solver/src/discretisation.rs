@@ -1,0 +1,90 @@
+//! The scene's choice of discretisation: the element, what the grips hold, and the quadrature.
+
+use serde::{Deserialize, Serialize};
+
+/// The finite element on the node grid (the scene's `element`).
+///
+/// P1 runs through the same cell kernel: a triangle with its right angle at corner q has the
+/// gradient Q1's kernel gives at "Gauss point" q when the 1D weights are (n0, n1) = (0, 1) (∂ₓ
+/// along the cell edge through q, ∂ᵧ along the other), so P1 is Q1's four points with those
+/// weights, the two triangles of the cell's diagonal weighted h²/2 each and the other two 0, and
+/// values at the triangle's centroid (⅓ of each of its corners) instead of Q1's tensor weights.
+/// The inactive points cost as much as active ones (P1 takes about Q1's time per step, for half
+/// the points): this is a check, not a fast path. Left as Q1's on P1: the lumped node areas A_a of the φ
+/// update and the mass floor on the left and right edge columns (P1's alternate 4/3 and 2/3 of
+/// Q1's h²/2 there), and the band-energy and ℓ observers ([`crate::grid`]'s Q1 geometry).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Element {
+    #[default]
+    Q1,
+    /// Diagonal / (corners 0–3; the triangles at corners 1 and 2) in even cell rows, \ (1–2;
+    /// triangles at 0 and 3) in odd ones: mirror-symmetric about every node row, and unchanged by
+    /// the treadmill's shift of whole columns.
+    P1Alternating,
+}
+
+impl Element {
+    pub fn is_q1(&self) -> bool {
+        *self == Element::Q1
+    }
+    /// The bound on ω_max² h² of linear elasticity (c_s = 1, c_d = 2) with the lumped mass: Q1's
+    /// 4(c_d² + c_s²) = 20 (its exact value is 16); P1-alternating's is 21.71 (power iteration
+    /// on a periodic 8 × 8 patch), bounded by 22.
+    pub fn omega2_bound(&self) -> f64 {
+        match self {
+            Element::Q1 => 20.0,
+            Element::P1Alternating => 22.0,
+        }
+    }
+    /// The largest eigenvalue of the lumped Laplacian, times h²: Q1's 9-point one 4, P1's
+    /// 5-point one 8.
+    pub fn laplacian_bound(&self) -> f64 {
+        match self {
+            Element::Q1 => 4.0,
+            Element::P1Alternating => 8.0,
+        }
+    }
+}
+
+/// What the top and bottom edges hold besides u_y = ±ε₀L_y/2 (SPEC §4).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Grips {
+    /// Zero shear traction (SPEC §4 as written): u_x is free on the grips, and the strip holds
+    /// only ≈ 3/4 of W (docs/validation.md).
+    Sliding,
+    /// u_x = 0 on the grips too: fixed grips, under which the pre-strained state
+    /// u = (0, ε₀y) is in equilibrium with the traction-free left edge, so that W = L_y·e(H₀) is
+    /// the energy a crack finds per unit advance (docs/validation.md). The default.
+    #[default]
+    Clamped,
+}
+
+/// How a cell's energy is integrated (the scene's `quadrature`).
+///
+/// `Gauss`: the 2×2 Gauss points in every cell. `Expanded` **[ours]**: in the quiet cells (φ = 1
+/// at all four corners) of a law that has the expansion ([`crate::material::Material::EXPANDED`]: neo-Hookean),
+/// the same 2×2 Gauss sum written about the cell's centre, one evaluation of the law per cell
+/// instead of four (the stepper's expanded kernel). Over a Q1 cell J is affine, J_q = J₀ + X_q J_x +
+/// Y_q J_y, and ½|F|² is quadratic, so the sum is h²[e(F₀) + a²|d̂|² + ¼f″(J₀)a²S] up to the
+/// terms of fourth order in the variation of J across the cell, at most f⁗(J₀)a⁴S²/16 per area,
+/// with a²S = a²(J_x² + J_y²) its variance over the points (a = h/2√3, f = J⁻², d̂ = ∂²u/∂x∂y).
+/// A block takes it only where a²S ≤ [`crate::stepper::EXPANSION_TAU`] in every lane and J₀ is far enough
+/// above NH's `J_EXT` ((J₀ − J_EXT)² ≥ 2a²S); the other blocks, and blocks whose D_q is stored,
+/// take the Gauss points. On measuring steps the expanded cells measure the expanded energy
+/// and the least J of their points. The far field passes; cells near the tip, whose J varies
+/// faster, mostly do not.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Quadrature {
+    #[default]
+    Gauss,
+    Expanded,
+}
+
+impl Quadrature {
+    pub fn is_gauss(&self) -> bool {
+        *self == Quadrature::Gauss
+    }
+}

@@ -1,0 +1,382 @@
+//! The stepper's tests: the kernels against scalar references, and whole runs against each
+//! other.
+
+use super::cell::points;
+use super::driver::Stepper;
+use super::element::{v2_rows, Corners};
+use super::expanded::{centre_of, expanded_forces, least_j, EXPANSION_TAU};
+use super::params::StepParams;
+use super::phi::phi_cell_column;
+use super::quiet::Quiet;
+use super::{PAD, POS, RES};
+use crate::discretisation::{Element, Grips, Quadrature};
+use crate::grid::Grid;
+use crate::lanes::{LANES, V};
+use crate::material::Linear;
+use crate::phasefield::d2g;
+
+/// The word-level [`v2_rows`] against a walk over the blocks with [`Quiet::cell`], on φ fields
+/// with scattered and banded damage, columns of every length modulo the lanes and the words.
+#[test]
+fn v2_rows_agrees_with_the_block_walk() {
+    let walk = |q: &Quiet, c: usize, ncell: usize, band: (usize, usize)| {
+        let (mut lo, mut hi) = (usize::MAX, 0);
+        for r in (0..ncell).step_by(LANES) {
+            if !q.cell(c, r / LANES) || (r < band.1 && r + LANES > band.0) {
+                lo = lo.min(r);
+                hi = r + LANES + 1;
+            }
+        }
+        if lo < hi {
+            (lo, hi)
+        } else {
+            (0, 0)
+        }
+    };
+    let mut seed = 7u64;
+    let mut rnd = move |n: usize| {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 33) as usize % n
+    };
+    let mut checked = 0;
+    for ny in [5, 9, 64, 254, 256, 257, 258, 259, 260, 512, 513, 1001] {
+        let grid = Grid::new(12, ny, 0.25);
+        for trial in 0..12 {
+            let mut phi = vec![1.0; grid.nodes()];
+            for _ in 0..trial * 3 {
+                phi[rnd(grid.nodes())] = 0.5;
+            }
+            if trial % 3 == 1 {
+                let (a, b) = (rnd(ny), rnd(ny));
+                for i in 0..grid.nx {
+                    for j in a.min(b)..a.max(b) {
+                        phi[i * ny + j] = 0.0;
+                    }
+                }
+            }
+            for on in [true, false] {
+                let mut q = Quiet::new();
+                q.fill(&phi, grid, 4, 8, on);
+                let ncell = ny - 1;
+                for c in 3..8 {
+                    for band in [
+                        (0, 0),
+                        (rnd(ny), ny),
+                        (0, rnd(ny) + 1),
+                        (rnd(ny), rnd(ny) + 2),
+                    ] {
+                        assert_eq!(
+                            v2_rows(&q, c, ncell, band),
+                            walk(&q, c, ncell, band),
+                            "ny {ny}, trial {trial}, on {on}, c {c}, band {band:?}"
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(checked, 12 * 12 * 2 * 5 * 4);
+}
+
+/// The semi-implicit increment Δφ_a = −Δt_φ χ R_a / (A_a + Δt_φ χ Σ_q w_q max(0, g″D_q) N_a).
+fn phi_increment(res: f64, pos: f64, area: f64, dtp: f64, chi: f64) -> f64 {
+    -dtp * chi * res / (area + dtp * chi * pos)
+}
+
+/// ∇N_a at (x, y) of the cell [0, h]²: N₀ = (1 − ξ)(1 − η), N₁ = ξ(1 − η), N₂ = (1 − ξ)η,
+/// N₃ = ξη; and H there from the corner displacements `u`.
+fn shape_grads(h: f64, x: f64, y: f64) -> [[f64; 2]; 4] {
+    let (xi, eta) = (0.5 + x / h, 0.5 + y / h);
+    [
+        [-(1.0 - eta) / h, -(1.0 - xi) / h],
+        [(1.0 - eta) / h, -xi / h],
+        [-eta / h, (1.0 - xi) / h],
+        [eta / h, xi / h],
+    ]
+}
+
+fn h_at(u: &[[f64; 2]; 4], grad: &[[f64; 2]; 4]) -> crate::material::Mat2 {
+    let d = |i: usize, j: usize| (0..4).map(|c| u[c][i] * grad[c][j]).sum::<f64>();
+    crate::material::Mat2::new(d(0, 0), d(0, 1), d(1, 0), d(1, 1))
+}
+
+/// The 2×2 Gauss points of a cell of side h, about its centre.
+fn gauss_points(h: f64) -> [(f64, f64); 4] {
+    let a = h / (2.0 * 3f64.sqrt());
+    [(-a, -a), (a, -a), (-a, a), (a, a)]
+}
+
+/// J = det(I + H) at the Gauss points.
+fn gauss_j(u: &[[f64; 2]; 4], h: f64) -> [f64; 4] {
+    gauss_points(h).map(|(x, y)| {
+        let hq = h_at(u, &shape_grads(h, x, y));
+        (1.0 + hq.xx) * (1.0 + hq.yy) - hq.xy * hq.yx
+    })
+}
+
+/// The corner forces of one NH cell with corner displacements `u` (corners 0–3 as in
+/// [`corner_loads`]), from the four Gauss points with the scalar law (`expanded` false) or
+/// by [`Quadrature::Expanded`]'s kernel on lanes; and whether the expansion held. The
+/// expanded call also checks [`least_j`] against the points' J.
+fn cell_forces(u: [[f64; 2]; 4], expanded: bool) -> ([[f64; 2]; 4], bool) {
+    use crate::material::NeoHookean;
+    let h = 0.25;
+    let st = Stepper::new(NeoHookean, params(0.01), Grid::new(9, 9, h));
+    let k = st.consts();
+    if expanded {
+        let ux = u.map(|c| V::splat(c[0]));
+        let uy = u.map(|c| V::splat(c[1]));
+        let centre = centre_of(&k, &ux, &uy);
+        let x = NeoHookean.expanded_lanes(&centre, k.w / 3.0, EXPANSION_TAU);
+        // The least J of the points, as the measuring steps take it, against the points'.
+        let jq = gauss_j(&u, h);
+        let least = jq.iter().fold(f64::INFINITY, |m, &j| m.min(j));
+        let lj = least_j(&centre, k.w / 3.0).lane(0);
+        assert!(
+            (lj - least).abs() < 1e-14,
+            "least J {lj} against {least} ({jq:?})"
+        );
+        let [fx, fy] = expanded_forces(&k, &x.p, x.qx, x.qy);
+        return (
+            std::array::from_fn(|a| [fx[a].lane(0), fy[a].lane(0)]),
+            x.ok.all(),
+        );
+    }
+    let mut f = [[0.0; 2]; 4];
+    for (x, y) in gauss_points(h) {
+        let grad = shape_grads(h, x, y);
+        let pk = NeoHookean.stress(h_at(&u, &grad));
+        for (c, g) in grad.iter().enumerate() {
+            f[c][0] -= 0.25 * h * h * (pk.xx * g[0] + pk.xy * g[1]);
+            f[c][1] -= 0.25 * h * h * (pk.yx * g[0] + pk.yy * g[1]);
+        }
+    }
+    (f, true)
+}
+
+/// [`Quadrature::Expanded`] against the Gauss points on single NH cells: equal to rounding
+/// under a uniform strain (the expansion's terms vanish), off by the dropped fourth-order
+/// energy terms otherwise, so the force error grows as the cube of the bilinear mode, and
+/// refused where J varies across the cell by more than √τ.
+#[test]
+fn expanded_quadrature_is_the_gauss_sum_to_fourth_order() {
+    let h = 0.25;
+    let corners = [(0.0, 0.0), (h, 0.0), (0.0, h), (h, h)];
+    for (h0, mode) in [
+        ([0.07, 0.16, 0.07, -0.26], [0.6, -0.8]),
+        ([-0.11, 0.12, 0.07, 0.06], [-0.3, 0.9]),
+        ([0.25, -0.05, 0.02, 0.18], [1.0, 0.2]),
+    ] {
+        let u = |hg: f64| -> [[f64; 2]; 4] {
+            std::array::from_fn(|c| {
+                let (x, y) = (corners[c].0 - 0.5 * h, corners[c].1 - 0.5 * h);
+                let s = [1.0, -1.0, -1.0, 1.0][c] * hg * h;
+                [
+                    h0[0] * x + h0[1] * y + s * mode[0],
+                    h0[2] * x + h0[3] * y + s * mode[1],
+                ]
+            })
+        };
+        let err = |hg: f64| {
+            let ((g, _), (e, ok)) = (cell_forces(u(hg), false), cell_forces(u(hg), true));
+            let scale = g.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            let d = (0..4)
+                .flat_map(|c| (0..2).map(move |i| (c, i)))
+                .fold(0.0f64, |m, (c, i)| m.max((g[c][i] - e[c][i]).abs()));
+            (d / scale, ok)
+        };
+        let (e0, ok0) = err(0.0);
+        assert!(ok0 && e0 < 1e-13, "uniform strain {h0:?}: {e0:e}");
+        let (e1, ok1) = err(2e-4);
+        let (e2, ok2) = err(4e-4);
+        assert!(ok1 && ok2, "{h0:?}: the expansion holds at these modes");
+        assert!(e2 < 1e-8, "{h0:?}: {e2:e}");
+        let order = (e2 / e1).log2();
+        assert!(
+            (2.6..3.4).contains(&order),
+            "{h0:?}: error ∝ mode^{order} ({e1:e}, {e2:e})"
+        );
+        let (_, ok_far) = err(0.05);
+        assert!(
+            !ok_far,
+            "{h0:?}: a mode this strong is left to the Gauss points"
+        );
+    }
+}
+
+/// Two identical NH runs (W/Γ0 3, a 24 × `ly` ξ² box), to step side by side.
+fn two_nh_runs(
+    ly: f64,
+) -> (
+    crate::simulation::Simulation<crate::material::NeoHookean>,
+    crate::simulation::Simulation<crate::material::NeoHookean>,
+) {
+    use crate::material::NeoHookean;
+    use crate::simulation::Simulation;
+    use crate::{Scene, Setup};
+    let sets = ["w_over_gamma0=3.0", "lx=24.0", "t_end=1000.0"]
+        .map(String::from)
+        .into_iter()
+        .chain([format!("ly={ly}")])
+        .collect::<Vec<_>>();
+    let scene = Scene::from_toml_with_sets("", &sets).unwrap();
+    let setup = Setup::new(&scene).unwrap();
+    let sim = || Simulation::new(NeoHookean, scene.clone(), setup.clone(), Vec::new());
+    (sim(), sim())
+}
+
+/// The stepper takes [`Quadrature::Expanded`] in the quiet blocks, and one step from the
+/// same state moves the momenta off the Gauss step's by no more than the dropped terms.
+#[test]
+fn expanded_quadrature_steps_the_quiet_blocks_as_the_gauss_points_do() {
+    let (mut a, mut b) = two_nh_runs(40.0);
+    while a.state.t < 10.0 {
+        a.step();
+        b.step();
+    }
+    b.stepper.p.quadrature = Quadrature::Expanded;
+    a.step();
+    b.step();
+    let (q, n) = a.stepper.quiet_blocks();
+    assert!(4 * q > n, "a good part is quiet: {q} of {n}");
+    let big = a
+        .state
+        .f
+        .px
+        .iter()
+        .chain(&a.state.f.py)
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    let diff = |x: &[f64], y: &[f64]| {
+        x.iter()
+            .zip(y)
+            .fold(0.0f64, |m, (u, v)| m.max((u - v).abs()))
+    };
+    let d = diff(&a.state.f.px, &b.state.f.px).max(diff(&a.state.f.py, &b.state.f.py));
+    assert!(d > 0.0, "the expanded path was taken");
+    assert!(d < 1e-7 * big, "{d:e} of {big:e}");
+    assert_eq!(
+        a.state.f.phi, b.state.f.phi,
+        "φ is untouched: quiet cells give it nothing"
+    );
+    // The measuring steps measure the expanded cells' energy and least J as the Gauss
+    // points do (the states themselves now differ by the step above).
+    let n = a.tips.len();
+    while a.tips.len() < n + 2 {
+        a.step();
+        b.step();
+    }
+    let (ta, tb) = (a.tips.last().unwrap(), b.tips.last().unwrap());
+    // (Δt follows the stiffening, which the expansion takes at F₀ in its own rounding.)
+    assert!((ta.t - tb.t).abs() < 1e-9 * ta.t, "{ta:?} {tb:?}");
+    assert!(
+        (ta.elastic - tb.elastic).abs() < 1e-9 * ta.elastic,
+        "{ta:?} {tb:?}"
+    );
+    assert!((ta.min_j - tb.min_j).abs() < 1e-9, "{ta:?} {tb:?}");
+    assert!(
+        (ta.total - tb.total).abs() < 1e-9 * ta.total,
+        "{ta:?} {tb:?}"
+    );
+}
+
+/// The step parameters of the small unit-test patches, Δt = s.
+fn params(s: f64) -> StepParams {
+    StepParams {
+        e_c: 0.1,
+        kappa: 0.2,
+        chi: 1.0,
+        dt: s,
+        dt_prev: s,
+        n_sub: 1,
+        dt_phi_max: s,
+        kinetic_term: true,
+        irreversible_below: 0.0,
+        freeze_phi: false,
+        g_floor: 1e-4,
+        drag_gamma: 20.0,
+        drag_g_thr: 0.05,
+        mass_scaling: true,
+        s_allow: 1.0,
+        eps0: 0.0,
+        damping: 0.0,
+        mass_mix: 0.0,
+        element: Element::Q1,
+        grips: Grips::Sliding,
+        quadrature: Quadrature::Gauss,
+    }
+}
+
+/// One unclamped φ sub-step at the centre node of a uniform patch with φ = φ0 and a wide-open D;
+/// `diag` replaces the row-sum weight by the diagonal Σ_q w g″D N_a² (4/9 of it here).
+fn centre_update(phi0: f64, d: f64, s: f64, diag: bool) -> f64 {
+    let grid = Grid::new(9, 9, 0.25);
+    let st = Stepper::new(Linear, params(s), grid);
+    let k = st.consts();
+    let ny = grid.ny;
+    let phi = vec![phi0; grid.nodes()];
+    let ds = vec![d; 4 * (ny + PAD)];
+    let mut lo = Corners::new(ny);
+    let mut hi = Corners::new(ny);
+    phi_cell_column(&k, &phi, ny, 3, (0, ny - 1), &ds, &mut lo);
+    phi_cell_column(&k, &phi, ny, 4, (0, ny - 1), &ds, &mut hi);
+    let j = 4;
+    let sum =
+        |q: usize| (lo.at(q, 1)[j + 1] + lo.at(q, 3)[j]) + (hi.at(q, 0)[j + 1] + hi.at(q, 2)[j]);
+    let res = sum(RES);
+    let mut pos = sum(POS);
+    if diag {
+        pos *= 4.0 / 9.0;
+    }
+    phi0 + phi_increment(res, pos, grid.area(4, 4), s, st.p.chi)
+}
+
+#[test]
+fn skipping_the_quiet_blocks_changes_no_bit() {
+    let (mut a, mut b) = two_nh_runs(80.0);
+    b.stepper.skip_quiet = false;
+    let (mut quiet, mut all) = (0, 0);
+    while a.state.t < 40.0 {
+        a.step();
+        b.step();
+        let (q, n) = a.stepper.quiet_blocks();
+        assert!(q < n, "some blocks hold the crack");
+        assert_eq!(b.stepper.quiet_blocks().0, 0);
+        (quiet, all) = (quiet + q, all + n);
+    }
+    // Far from the crack line φ is exactly 1 (its tail is snapped to 1 below 1 − 10⁻¹²).
+    assert!(
+        4 * quiet > all,
+        "the test must skip a good part: {quiet} of {all}"
+    );
+    let (fa, fb) = (&a.state.f, &b.state.f);
+    for (x, y) in [
+        (&fa.ux, &fb.ux),
+        (&fa.uy, &fb.uy),
+        (&fa.px, &fb.px),
+        (&fa.py, &fb.py),
+        (&fa.phi, &fb.phi),
+        (&fa.mass, &fb.mass),
+    ] {
+        assert!(x.iter().zip(y).all(|(u, v)| u.to_bits() == v.to_bits()));
+    }
+    assert!(a.state.shift > 0, "the crack ran into the treadmill");
+}
+
+#[test]
+fn row_sum_weight_keeps_the_wide_open_phi_update_stable() {
+    // Linear growth factor of a smooth φ perturbation where Δt χ g″(φ) D = 40 (the mouth of
+    // a wide-open crack), at φ = ⅓ where g‴ = 0: the row sum gives 1/(1 + 40), the diagonal
+    // 1 − 40/(1 + 160/9) = −1.13, a period-2 blow-up (SPEC §9, item 1).
+    let (phi0, d) = (1.0 / 3.0, 1.0);
+    let s = 40.0 / d2g(phi0);
+    let factor = |diag| {
+        let e = 1e-7;
+        (centre_update(phi0 + e, d, s, diag) - centre_update(phi0 - e, d, s, diag)) / (2.0 * e)
+    };
+    let (row, diag) = (factor(false), factor(true));
+    assert!((row - 1.0 / 41.0).abs() < 0.01, "row-sum factor {row}");
+    assert!(diag < -1.0, "diagonal factor {diag}");
+}
