@@ -38,7 +38,7 @@ fn running<M: Material>(m: M, n: usize) -> Simulation<M> {
 /// Steps of law `m` from NH's running crack at t = 3 (its fields, band and Δt), so that every
 /// law is timed on the same fields. The benches below take 30 samples of 10 steps: a state
 /// stepped divan's default 10⁴ times had moved hundreds of time units on (and `linear`, whose
-/// stress is not rotation-invariant, ran 2.4× slower there with φ frozen); timing each step
+/// stress is not rotation-invariant, ran far slower there with φ frozen); timing each step
 /// from a fresh copy of the state instead put the copy's cache traffic into every figure.
 /// `frozen`: φ frozen, the main pass alone.
 fn step_on_nh_state<M: Material>(b: divan::Bencher, m: M, n: usize, frozen: bool) {

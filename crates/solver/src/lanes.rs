@@ -4,6 +4,11 @@
 //! is fused or reassociated, so every lane gives exactly the bits the scalar code of the same
 //! expression gives, whatever the instruction set. What does not depend on the representation
 //! (scalar operands, per-lane helpers, [`M2`]) is here.
+//!
+//! Crate-private: on x86_64 the lanes' safe methods run AVX instructions, which is sound only
+//! because a CPU without AVX never gets this far. The lanes are used by the stepper's kernels and
+//! the laws' lane forms those kernels call, and a [`crate::stepper::Stepper`] exists only after
+//! `Stepper::new` has asked [`crate::stepper::Isa::detect`], which refuses such a CPU.
 
 use crate::material::Mat2;
 use std::ops::{Add, Div, Mul, Sub};
@@ -20,9 +25,8 @@ mod portable;
 pub use portable::{Mask, V};
 
 /// Lanes per vector: four, one ymm register. With eight (a zmm, or two ymm), the cell kernel on
-/// this project's AVX2 host (16 ymm registers) spilled so much that a measuring step cost 1.70
-/// plain ones against 1.18 with four, at the same plain-step speed (docs/performance.md,
-/// "Session 12"). The width changes no field: every lane is computed alone, and only the lane
+/// an AVX2 host (16 ymm registers) spills so much that a measuring step costs far more than with
+/// four, at the same plain-step speed (docs/performance.md). The width changes no field: every lane is computed alone, and only the lane
 /// sums of the energies are grouped differently (≤ 1.3·10⁻¹⁵ relative in the runs compared).
 pub const LANES: usize = 4;
 

@@ -199,7 +199,7 @@ pub trait Material: Copy + Send + Sync + 'static {
         V::from_array(std::array::from_fn(|l| self.stiffening(h.lane(l))))
     }
     /// Whether the law has [`Material::expanded_lanes`], the expanded quadrature of quiet cells
-    /// ([`crate::stepper::Quadrature::Expanded`]).
+    /// ([`crate::discretisation::Quadrature::Expanded`]).
     const EXPANDED: bool = false;
     /// The expanded quadrature of an intact cell about its centre `c` (a² = h²/12, τ the bound
     /// on a²|∇J|²): the stress P̂ = ∂Ẽ/∂F₀ and Q̂ = ∂Ẽ/∂d̂ of the cell's 2×2 Gauss energy per
@@ -256,10 +256,10 @@ impl Material for Linear {
 ///
 /// Below J = `J_EXT` the J⁻² term is continued by its tangent line, a C¹ safety net that keeps a
 /// collapsing broken cell finite instead of exploding (SPEC §9). The line keeps the law's tangent
-/// bounded however far a cell is inverted (|∂P/∂F| ≤ 1 + ½|f′(J_EXT)| = 9): the quadratic (C²)
-/// continuation used before session 9 grew it as 48|F|² + 48|J|, so inverted broken cells
-/// (J ≈ −2 … −15, tangents 150–450× intact) were as stiff as intact ones at g ≈ 0.001–0.01 and
-/// flung their floor-mass nodes (the e_c 0.2 blow-up, docs/validation.md). In intact material J
+/// bounded however far a cell is inverted (|∂P/∂F| ≤ 1 + ½|f′(J_EXT)| = 9): a quadratic (C²)
+/// continuation grows it as 48|F|² + 48|J|, so inverted broken cells (J ≈ −2 … −15, tangents
+/// 150–450× intact) are as stiff as intact ones at g ≈ 0.001–0.01 and fling their floor-mass
+/// nodes (the e_c 0.2 blow-up, docs/validation.md). In intact material J
 /// stays near 1 and the extension is never reached; the stepper reports J ≤ 0 as a failure where
 /// the material carries stiffness.
 #[derive(Clone, Copy, Debug, Default)]
@@ -518,8 +518,8 @@ impl Material for SaintVenantKirchhoff {
     fn stiffening_lanes(&self, h: M2) -> V {
         let (f, c, _, s) = Self::kinematics_lanes(h);
         // A function, not a closure: LLVM left the closure out of line, outside the ISA
-        // module's target features, where every lane operation became a call (SVK ran at 0.65
-        // of its speed).
+        // module's target features, where every lane operation became a call (`.ci/lane-calls.sh`
+        // fails on that).
         #[inline(always)]
         fn lmax(m: M2) -> V {
             let d = 0.5 * (m.xx - m.yy);

@@ -26,7 +26,7 @@ pub struct ObserveConfig {
     pub stop_after_split: f64,
     /// Distance (ξ) from the top or bottom edge at which broken material (φ < ½) ends the run
     /// (completed, the reason says where): a crack that reaches a grip has cut the strip, and
-    /// what follows is the grip's, not the crack's (SVK runs went on to fail there, session 23).
+    /// what follows is the grip's, not the crack's (SVK runs that go on fail there).
     /// 0 runs on. Scenes stored before the key existed ran on: they read as 0.
     pub stop_at_grip: f64,
     /// Time (ξ/c_s) between samples of ℓ over the final window; 0 switches ℓ off.

@@ -3,9 +3,9 @@
 //! range, and the canonical form that campaigns hash.
 
 use crate::classify::ClassifyConfig;
+use crate::discretisation::{Element, Grips, Quadrature};
 use crate::material::MaterialKind;
 use crate::observe::ObserveConfig;
-use crate::stepper::{Element, Grips, Quadrature};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use thiserror::Error;
@@ -91,13 +91,13 @@ pub struct Scene {
     /// Floor of the lumped mass per area, m_a ≥ g_floor·A_a: the g → 0 regularisation. At the
     /// default 0.05 broken material keeps 5% of its inertia (and none of its stiffness), which
     /// alone kept the broken band stable down to h = 0.0875 (docs/convergence.md); the drag is
-    /// then off, since no node is lighter than drag_g_thr. Since NH's J⁻² is continued by its
-    /// tangent line (session 9) a floor of 1e-4 without drag was stable too in every case tried
+    /// then off, since no node is lighter than drag_g_thr. With NH's J⁻² continued by its
+    /// tangent line a floor of 1e-4 without drag is stable too in every case tried
     /// (docs/validation.md).
     pub g_floor: f64,
     /// SVK's compression barrier: below J = det F = this, ½k(J_b − J)² (k = 4μ) is added to the
     /// law, since SVK's own compressive stress falls to zero at J = 0 and a crushed cell inverts
-    /// at no cost (Table S1 1b diverged so, session 24). 0 = off, the bare law; range
+    /// at no cost (Table S1 1b diverges so without it). 0 = off, the bare law; range
     /// [0, 0.9]. Only SVK reads it, and only an SVK scene's identity holds it.
     pub svk_j_barrier: f64,
     /// Drag rate γ (c_s/ξ) on nearly massless nodes: force −γ r m v, r = max(0, 1 − (m/A)/g_thr)².
@@ -139,9 +139,9 @@ pub struct Scene {
     /// or "expanded" (acts for neo-Hookean on Q1; the other laws and P1 take the Gauss points
     /// and keep the Gauss scene's identity): in the quiet cells, where φ = 1 and J varies
     /// across the cell by less than √τ = 10⁻³ (the far field), the same Gauss sum expanded about
-    /// the cell's centre, one evaluation of the law per cell instead of four; ≈ 1.14× faster per
-    /// step at 1000², the dropped terms ≲ 10⁻¹¹ of the energy per area (docs/performance.md,
-    /// "Session 28"). Left out of the canonical form at its default.
+    /// the cell's centre, one evaluation of the law per cell instead of four, the dropped terms
+    /// ≲ 10⁻¹¹ of the energy per area (its speed: docs/performance.md). Left out of the canonical
+    /// form at its default.
     #[serde(skip_serializing_if = "Quadrature::is_gauss")]
     pub quadrature: Quadrature,
     /// The top and bottom edges: "clamped" (u_x = 0 there as well as u_y = ±ε₀L_y/2, fixed
@@ -150,8 +150,9 @@ pub struct Scene {
     /// pre-strained state u = (0, ε₀y), whose σ_xx ≠ 0, is not in equilibrium: the intact strip
     /// contracts along x and holds only ≈ 3/4 of W (linear law, λ = 2μ), and the rest leaves each
     /// appended column as P waves. Clamped grips carry that force and keep W the energy per unit
-    /// advance (docs/validation.md, session 17). Always written into the canonical form: scenes
-    /// stored before session 18 left it out and meant "sliding" ([`Scene::upgrade_canonical`]).
+    /// advance (docs/validation.md). Always written into the canonical form: a stored form
+    /// without it was written when sliding was the default, and means "sliding"
+    /// ([`Scene::upgrade_canonical`]).
     pub grips: Grips,
     /// Time (ξ/c_s) of damped relaxation with φ frozen before the clock starts; 0 to skip.
     pub relax_time: f64,
@@ -324,8 +325,8 @@ impl Scene {
 
     /// The canonical form hashed into a job's identity: JSON with sorted keys, every default filled,
     /// numbers as parsed (so `3e6` and `3000000` agree).
-    /// `svk_j_barrier` is left out unless the law is SVK, so the other laws' identities did not
-    /// change when it came (session 25).
+    /// `svk_j_barrier` is left out unless the law is SVK, so the other laws' identities do not
+    /// depend on a key they never read.
     pub fn canonical_json(&self) -> String {
         let mut v = serde_json::to_value(self).expect("a scene always serialises");
         if self.material != MaterialKind::SaintVenantKirchhoff {
@@ -358,11 +359,11 @@ impl Scene {
         }
     }
 
-    /// A canonical form written by an earlier pfrac, brought to this one's: before session 18
-    /// `grips` was left out at its then default, "sliding"; before session 20
-    /// `observe.stop_after_split` did not exist and runs went on to t_end after a split (0); before
-    /// session 24 `observe.stop_at_grip` did not exist and runs went on past a crack at a grip (0);
-    /// before session 25 SVK had no compression barrier (`svk_j_barrier` 0, SVK scenes only).
+    /// A canonical form written by an earlier pfrac, brought to this one's. A key an earlier pfrac
+    /// did not write takes the value that reproduces what that pfrac ran: `grips` "sliding" (it
+    /// was left out at that default), `observe.stop_after_split` 0 (runs went on to t_end after a
+    /// split), `observe.stop_at_grip` 0 (runs went on past a crack at a grip), and for SVK scenes
+    /// `svk_j_barrier` 0 (the bare law).
     /// Forms that already hold every key come back unchanged; text that is not a JSON object
     /// comes back as it is.
     pub fn upgrade_canonical(json: &str) -> String {
@@ -694,8 +695,8 @@ mod tests {
 
     #[test]
     fn grips_are_always_in_the_canonical_form_and_old_forms_mean_sliding() {
-        // Before session 18 `grips` was left out at its then default, sliding; the default is
-        // clamped now, so a form without the key must read as sliding, never as the new default.
+        // A form without `grips` was written when it was left out at its then default, sliding;
+        // the default is clamped, so such a form must read as sliding, never as the default.
         let clamped = Scene::default();
         assert_eq!(clamped.grips, Grips::Clamped);
         assert!(clamped.canonical_json().contains("\"grips\":\"clamped\""));
@@ -718,8 +719,8 @@ mod tests {
 
     #[test]
     fn old_forms_without_stop_after_split_ran_on_after_a_split() {
-        // Before session 20 a run went on to t_end after a split: a stored form without the key
-        // must read as 0 (run on), never as the new default.
+        // A stored form without the key ran on to t_end after a split: it must read as 0 (run
+        // on), never as the default.
         let now = Scene::default();
         assert_eq!(now.observe.stop_after_split, 20.0);
         let ran_on = Scene::from_toml_with_sets("[observe]\nstop_after_split = 0\n", &[]).unwrap();
@@ -745,8 +746,8 @@ mod tests {
 
     #[test]
     fn old_forms_without_stop_at_grip_ran_on_past_a_crack_at_a_grip() {
-        // Before session 24 a run went on after its crack reached a grip: a stored form without
-        // the key reads as 0, never as the new default (1 ξ).
+        // A stored form without the key ran on after its crack reached a grip: it reads as 0,
+        // never as the default (1 ξ).
         assert_eq!(Scene::default().observe.stop_at_grip, 1.0);
         let ran_on = Scene::from_toml_with_sets("[observe]\nstop_at_grip = 0\n", &[]).unwrap();
         let mut old: serde_json::Value = serde_json::from_str(&ran_on.canonical_json()).unwrap();
@@ -761,9 +762,8 @@ mod tests {
 
     #[test]
     fn old_svk_forms_ran_the_bare_law_and_other_laws_never_hold_the_barrier() {
-        // Before session 25 SVK had no compression barrier: a stored SVK form without the key
-        // reads as 0 (the bare law), never as the new default J_b = 0.6. The other laws ignore
-        // the key, so their identities leave it out and stayed what they were.
+        // A stored SVK form without the key ran the bare law: it reads as 0, never as the default
+        // J_b = 0.6. The other laws ignore the key, so their identities leave it out.
         let svk = ["material=\"saint-venant-kirchhoff\"".to_string()];
         assert_eq!(
             Scene::from_toml_with_sets("", &svk).unwrap().svk_j_barrier,

@@ -3,11 +3,10 @@
 //! expressions; inlined into the stepping loop's `target_feature` modules, which all include AVX.
 //!
 //! Written with intrinsics because LLVM turned the portable arrays' per-lane loops partly into
-//! scalar code (a lane or two done alone with `vmulsd`, bit-op selects): 0.85 of this speed on
-//! the cell kernel alone (docs/performance.md, "Session 26"). Outside those modules each
-//! operation is a call: correct on any CPU with AVX, and slow. That includes lane arithmetic in
-//! a closure LLVM leaves out of line (SVK's stiffening ran at 0.65 of its speed that way, session
-//! 27): use `#[inline(always)]` fns there. `.ci/lane-calls.sh` fails CI on such calls.
+//! scalar code (a lane or two done alone with `vmulsd`, bit-op selects), which is slower on the
+//! cell kernel (docs/performance.md). Outside those modules each operation is a call: correct on
+//! any CPU with AVX, and slow. That includes lane arithmetic in a closure LLVM leaves out of line
+//! (SVK's stiffening, say): use `#[inline(always)]` fns there. `.ci/lane-calls.sh` fails CI on such calls.
 //! The solver refuses a CPU without AVX ([`crate::stepper::Isa::detect`]).
 
 use super::LANES;
@@ -46,6 +45,7 @@ impl Neg for V {
     #[inline(always)]
     fn neg(self) -> V {
         // The sign bit flipped, as scalar negation does.
+        // SAFETY: x86_64 runs the solver only with AVX (module docs).
         V(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
     }
 }
@@ -55,6 +55,7 @@ macro_rules! cmp {
         /// The ordered, quiet compare (a NaN in either lane gives false), as Rust's operator.
         #[inline(always)]
         pub fn $f(self, o: V) -> Mask {
+            // SAFETY: x86_64 runs the solver only with AVX (module docs).
             Mask(unsafe { _mm256_cmp_pd::<$pred>(self.0, o.0) })
         }
     };
@@ -66,15 +67,18 @@ impl V {
 
     #[inline(always)]
     pub fn splat(x: f64) -> V {
+        // SAFETY: x86_64 runs the solver only with AVX (module docs).
         V(unsafe { _mm256_set1_pd(x) })
     }
     #[inline(always)]
     pub fn from_array(a: [f64; LANES]) -> V {
+        // SAFETY: AVX as above (module docs); `a` holds exactly LANES f64.
         V(unsafe { _mm256_loadu_pd(a.as_ptr()) })
     }
     #[inline(always)]
     pub fn to_array(self) -> [f64; LANES] {
         let mut a = [0.0; LANES];
+        // SAFETY: AVX as above (module docs); `a` holds exactly LANES f64.
         unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
         a
     }
@@ -82,21 +86,25 @@ impl V {
     #[inline(always)]
     pub fn load(s: &[f64], at: usize) -> V {
         let s = &s[at..at + LANES];
+        // SAFETY: AVX as above (module docs); `s` is a slice of exactly LANES f64 (bounds-checked just above).
         V(unsafe { _mm256_loadu_pd(s.as_ptr()) })
     }
     #[inline(always)]
     pub fn store(self, s: &mut [f64], at: usize) {
         let s = &mut s[at..at + LANES];
+        // SAFETY: AVX as above (module docs); `s` is a slice of exactly LANES f64 (bounds-checked just above).
         unsafe { _mm256_storeu_pd(s.as_mut_ptr(), self.0) }
     }
     /// Lane-wise minimum as `if a < b { a } else { b }` (what `vminpd` computes).
     #[inline(always)]
     pub fn min(self, o: V) -> V {
+        // SAFETY: x86_64 runs the solver only with AVX (module docs).
         V(unsafe { _mm256_min_pd(self.0, o.0) })
     }
     /// `if a > b { a } else { b }` (`vmaxpd`).
     #[inline(always)]
     pub fn max(self, o: V) -> V {
+        // SAFETY: x86_64 runs the solver only with AVX (module docs).
         V(unsafe { _mm256_max_pd(self.0, o.0) })
     }
     /// max(0, x) with f64::max's result (a NaN gives 0, −0 gives +0).
@@ -111,6 +119,7 @@ impl V {
     }
     #[inline(always)]
     pub fn sqrt(self) -> V {
+        // SAFETY: x86_64 runs the solver only with AVX (module docs).
         V(unsafe { _mm256_sqrt_pd(self.0) })
     }
     /// Lanes that are finite: x − x is 0 exactly there and NaN for ±∞ and NaN.
@@ -129,6 +138,7 @@ impl V {
 impl Mask {
     #[inline(always)]
     pub fn splat(b: bool) -> Mask {
+        // SAFETY: x86_64 runs the solver only with AVX (module docs).
         Mask(unsafe { _mm256_castsi256_pd(_mm256_set1_epi64x(if b { -1 } else { 0 })) })
     }
     #[inline(always)]
@@ -142,22 +152,27 @@ impl Mask {
     /// `if self { a } else { b }`, lane by lane.
     #[inline(always)]
     pub fn select(self, a: V, b: V) -> V {
+        // SAFETY: x86_64 runs the solver only with AVX (module docs).
         V(unsafe { _mm256_blendv_pd(b.0, a.0, self.0) })
     }
     #[inline(always)]
     pub fn and(self, o: Mask) -> Mask {
+        // SAFETY: x86_64 runs the solver only with AVX (module docs).
         Mask(unsafe { _mm256_and_pd(self.0, o.0) })
     }
     #[inline(always)]
     pub fn or(self, o: Mask) -> Mask {
+        // SAFETY: x86_64 runs the solver only with AVX (module docs).
         Mask(unsafe { _mm256_or_pd(self.0, o.0) })
     }
     #[inline(always)]
     pub fn any(self) -> bool {
+        // SAFETY: x86_64 runs the solver only with AVX (module docs).
         unsafe { _mm256_movemask_pd(self.0) != 0 }
     }
     #[inline(always)]
     pub fn all(self) -> bool {
+        // SAFETY: x86_64 runs the solver only with AVX (module docs).
         unsafe { _mm256_movemask_pd(self.0) == (1 << LANES) - 1 }
     }
 }
@@ -166,6 +181,7 @@ impl std::ops::Not for Mask {
     type Output = Mask;
     #[inline(always)]
     fn not(self) -> Mask {
+        // SAFETY: x86_64 runs the solver only with AVX (module docs).
         Mask(unsafe { _mm256_xor_pd(self.0, Mask::splat(true).0) })
     }
 }
