@@ -2,15 +2,15 @@
 //! energy conservation and convergence order of the elastodynamic scheme, determinism across
 //! thread counts, the failure modes of SPEC §9, and the propagation threshold in a small box.
 
-use pfrac_solver::discretisation::Element;
-use pfrac_solver::grid::Grid;
-use pfrac_solver::material::{
+use pfrac_solver::model::discretisation::Element;
+use pfrac_solver::model::material::{
     linear_energy, linear_stress, Linear, Mat2, Material, MaterialKind, NeoHookean,
     SaintVenantKirchhoff, TruncatedNeoHookean, SVK_J_BARRIER,
 };
+use pfrac_solver::numerics::grid::Grid;
+use pfrac_solver::numerics::state::State;
+use pfrac_solver::numerics::stepper::Stepper;
 use pfrac_solver::simulation::step_params;
-use pfrac_solver::state::State;
-use pfrac_solver::stepper::Stepper;
 use pfrac_solver::{run, RunOptions, Scene, Setup, Status};
 use proptest::prelude::*;
 
@@ -185,7 +185,7 @@ fn neo_hookean_quadratic_part_is_linear_elasticity() {
 
 #[test]
 fn uniaxial_curves_soften_for_nh_and_stiffen_for_svk() {
-    use pfrac_solver::material::uniaxial_stress;
+    use pfrac_solver::model::material::uniaxial_stress;
     let e = 0.3;
     let lin = uniaxial_stress(MaterialKind::Linear, e).unwrap();
     let nh = uniaxial_stress(MaterialKind::NeoHookean, e).unwrap();

@@ -1084,7 +1084,7 @@ fn wavelength_and_tips_read_a_real_store() {
     let body = std::fs::read_to_string(&csv).unwrap();
     assert_eq!(
         body.lines().next(),
-        Some(pfrac_solver::observe::TipSample::CSV_HEADER)
+        Some(pfrac_solver::observers::observe::TipSample::CSV_HEADER)
     );
     let tips = pfrac_solver::output::parse_tip_csv(&body).unwrap();
     assert!(tips.len() > 2, "{} samples", tips.len());
@@ -1401,11 +1401,11 @@ fn reclassify_reproduces_a_store_and_follows_its_tip_series_and_thresholds() {
     // reclassification, in the columns the diagram reads and in result_json; a dry run first
     // writes nothing.
     let key = stored[0]["job"].as_str().unwrap().to_string();
-    let tips: Vec<pfrac_solver::observe::TipSample> = (0..=300)
+    let tips: Vec<pfrac_solver::observers::observe::TipSample> = (0..=300)
         .map(|k| {
             let t = k as f64;
             let x = 20.0 + 0.9 * t;
-            pfrac_solver::observe::TipSample {
+            pfrac_solver::observers::observe::TipSample {
                 t,
                 x_tip: x,
                 y_tip: 2.0 * (2.0 * std::f64::consts::PI * x / 25.0).sin(),

@@ -3,7 +3,7 @@
 
 use crate::BadInput;
 use clap::{Args, Subcommand};
-use pfrac_solver::material::{uniaxial_stress, MaterialKind};
+use pfrac_solver::model::material::{uniaxial_stress, MaterialKind};
 use std::process::ExitCode;
 
 #[derive(Subcommand)]

@@ -33,7 +33,7 @@ pub fn main(a: PeekArgs) -> anyhow::Result<ExitCode> {
         a.checkpoint.clone()
     };
     let bytes = std::fs::read(&file).map_err(|e| BadInput(format!("{}: {e}", file.display())))?;
-    let mut extra: Vec<Box<dyn pfrac_solver::observe::Observer>> = Vec::new();
+    let mut extra: Vec<Box<dyn pfrac_solver::observers::observe::Observer>> = Vec::new();
     if let Some(dir) = &a.snapshots {
         // Never due during a peek: only its pictures at the end are drawn.
         extra.push(Box::new(crate::snapshot::SnapshotObserver::new(

@@ -186,7 +186,7 @@ pub fn main(a: RunArgs) -> anyhow::Result<ExitCode> {
     } else if a.progress_minutes > 0.0 {
         opts.progress = Some(progress_lines(a.progress_minutes));
     }
-    let mut extra: Vec<Box<dyn pfrac_solver::observe::Observer>> = Vec::new();
+    let mut extra: Vec<Box<dyn pfrac_solver::observers::observe::Observer>> = Vec::new();
     for (flag, every) in [("--snapshots", a.snapshots), ("--movie", a.movie)] {
         if let Some(e) = every {
             if !(e > 0.0 && e.is_finite()) {

@@ -123,7 +123,7 @@ fn stability(a: StabilityArgs) -> anyhow::Result<ExitCode> {
     for c in suite.case.iter().filter(|c| c.quick || !a.quick) {
         let mut table = suite.base.clone();
         for (k, v) in &c.set {
-            pfrac_solver::scene::set_key(&mut table, k, v.clone())
+            pfrac_solver::model::scene::set_key(&mut table, k, v.clone())
                 .map_err(|e| BadInput(format!("case {}: {e}", c.name)))?;
         }
         let mut scene =

@@ -5,8 +5,8 @@
 //! passed to `pfrac run` as extras on request.
 
 use crate::font::ensure_font;
-use pfrac_solver::ell::{cell_maps, CellMaps};
-use pfrac_solver::observe::{Observer, Schedule, TipSample, View};
+use pfrac_solver::observers::ell::{cell_maps, CellMaps};
+use pfrac_solver::observers::observe::{Observer, Schedule, TipSample, View};
 use pfrac_solver::RunResult;
 use plotters::element::BitMapElement;
 use plotters::prelude::*;
@@ -303,7 +303,7 @@ fn maps_of(view: &View<'_>) -> CellMaps {
     let mut m = cell_maps(view.scene.law(), view.scene.e_c, view.state);
     // Stored energy: the broken band holds none of its (large) e(H).
     for (e, phi) in m.e_over_ec.iter_mut().zip(&m.phi) {
-        *e *= pfrac_solver::phasefield::g(phi.clamp(0.0, 1.0));
+        *e *= pfrac_solver::model::phasefield::g(phi.clamp(0.0, 1.0));
     }
     m
 }
@@ -382,7 +382,7 @@ impl Observer for SnapshotObserver {
 /// v(d)/c_s (Fig. 1c) and y_tip(x_tip) of a run, one PNG.
 pub fn trace_plot(tips: &[TipSample], path: &Path) -> Result<(), String> {
     ensure_font();
-    let curve = pfrac_solver::analysis::velocity_curve(tips);
+    let curve = pfrac_solver::observers::analysis::velocity_curve(tips);
     let path_xy: Vec<(f64, f64)> = tips
         .iter()
         .filter(|s| s.x_tip.is_finite())

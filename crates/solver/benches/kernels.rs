@@ -5,12 +5,12 @@
 //!
 //! `cargo bench -p pfrac-solver --bench kernels` (PFRAC_ISA=avx2|baseline forces a path).
 
-use pfrac_solver::material::{
+use pfrac_solver::model::material::{
     Linear, Material, NeoHookean, SaintVenantKirchhoff, TruncatedNeoHookean,
 };
+use pfrac_solver::numerics::stepper::Stepper;
+use pfrac_solver::observers::tip::find_tip;
 use pfrac_solver::simulation::Simulation;
-use pfrac_solver::stepper::Stepper;
-use pfrac_solver::tip::find_tip;
 use pfrac_solver::{Scene, Setup};
 
 fn main() {

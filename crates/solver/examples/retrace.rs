@@ -7,11 +7,11 @@
 //! `cargo run --release -p pfrac-solver --example retrace -- runs/osc/tip.csv [T]`
 //! `cargo run --release -p pfrac-solver --example retrace -- runs/osc`
 
-use pfrac_solver::analysis::analyze_trace;
-use pfrac_solver::classify::{classify_result, ClassifyConfig};
-use pfrac_solver::observe::TipSample;
+use pfrac_solver::observers::analysis::analyze_trace;
+use pfrac_solver::observers::classify::{classify_result, ClassifyConfig};
+use pfrac_solver::observers::observe::TipSample;
+use pfrac_solver::observers::result::RunResult;
 use pfrac_solver::output::parse_tip_csv;
-use pfrac_solver::result::RunResult;
 use std::path::Path;
 
 fn tips_of(path: &Path) -> Vec<TipSample> {

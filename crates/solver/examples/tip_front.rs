@@ -3,8 +3,8 @@
 //! distance between the φ = 0.1 and φ = 0.9 crossings ahead of the broken band, in ξ and in
 //! cells, and the largest undegraded strain energy e/e_c of the intact cells within 2 ξ of the tip.
 //! Usage: `tip_front EVERY FROM [--set key=value ...]` (scene from the sets alone).
-use pfrac_solver::ell::cell_maps;
-use pfrac_solver::observe::{Observer, Schedule, View};
+use pfrac_solver::observers::ell::cell_maps;
+use pfrac_solver::observers::observe::{Observer, Schedule, View};
 use pfrac_solver::{run, RunOptions, Scene};
 
 use std::sync::{Arc, Mutex};

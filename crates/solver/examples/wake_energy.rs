@@ -16,9 +16,9 @@
 //! (default 0.5) of that half-line, and outside it the 1D profile of a band at rest, dφ/ds =
 //! √(1 − g(φ))/ξ. Such a crack takes whatever reaches it; its wake says what the strip keeps behind
 //! a tip that moves smoothly, set against a free tip at the same v (issue 8).
-use pfrac_solver::material::{Mat2, Material};
-use pfrac_solver::observe::{Observer, Schedule, View};
-use pfrac_solver::phasefield::{g, BandProfile};
+use pfrac_solver::model::material::{Mat2, Material};
+use pfrac_solver::model::phasefield::{g, BandProfile};
+use pfrac_solver::observers::observe::{Observer, Schedule, View};
 use pfrac_solver::simulation::{Control, Simulation};
 use pfrac_solver::{run, RunOptions, RunResult, Scene, Setup};
 
@@ -87,7 +87,7 @@ fn column_energy<M: Material>(m: &M, v: &View<'_>) -> Vec<[f64; 5]> {
 
 /// The node rows of the upper half-strip kept 1 ξ clear of the crack line and of the grip, where
 /// the wake's spectra are taken.
-fn upper_rows(gr: pfrac_solver::grid::Grid) -> impl Iterator<Item = usize> {
+fn upper_rows(gr: pfrac_solver::numerics::grid::Grid) -> impl Iterator<Item = usize> {
     (0..gr.ny).filter(move |&j| {
         let y = gr.y(j);
         y > 1.0 && y < 0.5 * gr.ly() - 1.0

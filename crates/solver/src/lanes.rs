@@ -7,10 +7,10 @@
 //!
 //! Crate-private: on x86_64 the lanes' safe methods run AVX instructions, which is sound only
 //! because a CPU without AVX never gets this far. The lanes are used by the stepper's kernels and
-//! the laws' lane forms those kernels call, and a [`crate::stepper::Stepper`] exists only after
-//! `Stepper::new` has asked [`crate::stepper::Isa::detect`], which refuses such a CPU.
+//! the laws' lane forms those kernels call, and a [`crate::numerics::stepper::Stepper`] exists only after
+//! `Stepper::new` has asked [`crate::numerics::stepper::Isa::detect`], which refuses such a CPU.
 
-use crate::material::Mat2;
+use crate::model::material::Mat2;
 use std::ops::{Add, Div, Mul, Sub};
 
 // `--cfg pfrac_portable_lanes` builds the portable lanes on x86_64 too, so that CI compiles and
@@ -259,7 +259,7 @@ impl Sub for M2 {
     }
 }
 
-/// e_le in lanes (the same expression as [`crate::material::linear_energy`]).
+/// e_le in lanes (the same expression as [`crate::model::material::linear_energy`]).
 #[inline(always)]
 pub fn linear_energy(h: M2) -> V {
     let e = h.symmetric_part();
@@ -267,7 +267,7 @@ pub fn linear_energy(h: M2) -> V {
     e.ddot(e) + t * t
 }
 
-/// P_le in lanes (the same expression as [`crate::material::linear_stress`]).
+/// P_le in lanes (the same expression as [`crate::model::material::linear_stress`]).
 #[inline(always)]
 pub fn linear_stress(h: M2) -> M2 {
     let e = h.symmetric_part();
@@ -278,7 +278,7 @@ pub fn linear_stress(h: M2) -> M2 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::material::{
+    use crate::model::material::{
         Linear, Material, NeoHookean, SaintVenantKirchhoff, TruncatedNeoHookean,
     };
 

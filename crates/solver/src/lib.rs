@@ -1,33 +1,33 @@
 //! pfrac-solver: the nonlinear phase-field model of dynamic fracture (Lubomirsky, Chen, Karma,
 //! Bouchbinder, PRL 121, 134301 (2018)) — materials, scene, discretisation, stepping, observers.
 //! No async, no SQL, no CLI.
+//!
+//! Four layers, each depending only on those before it:
+//! - [`model`]: the laws, the phase field, the scene and what follows from it ([`Setup`]);
+//! - [`numerics`]: the grid, the fields and the stepper;
+//! - [`observers`]: the measurements taken while a run steps, and the [`RunResult`] they fill;
+//! - the driver, here at the top: [`simulation`] (the loop that steps and observes, with its
+//!   checkpoints) and [`output`] (what a run writes to disk). It stays at the crate root rather
+//!   than in a group of its own because it is what the crate is for: the CLI and the sweep call
+//!   [`run`] and [`simulation::Simulation`], and everything else is below them.
+//!
+//! Two leaves sit beside the layers: `lanes`, the SIMD vectors the laws' vectorised forms and the
+//! kernels are written in (crate-private, see its docs for why), and [`checkpoint`], the byte
+//! format that the observers and the driver save their state through.
 
 // Index loops over corners, Gauss points and lanes mirror the formulas they implement.
 #![allow(clippy::needless_range_loop)]
 
-pub mod analysis;
-pub mod budget;
 pub mod checkpoint;
-pub mod classify;
-pub mod discretisation;
-pub mod ell;
-pub mod grid;
-pub mod grip;
 pub(crate) mod lanes;
-pub mod material;
-pub mod observe;
+pub mod model;
+pub mod numerics;
+pub mod observers;
 pub mod output;
-pub mod phasefield;
-pub mod result;
-pub mod scene;
-pub mod setup;
 pub mod simulation;
-pub mod state;
-pub mod stepper;
-pub mod tip;
 
-pub use material::{Mat2, Material, MaterialKind};
-pub use result::{Observables, RunResult, Status};
-pub use scene::{Scene, SceneError};
-pub use setup::Setup;
+pub use model::material::{Mat2, Material, MaterialKind};
+pub use model::scene::{Scene, SceneError};
+pub use model::setup::Setup;
+pub use observers::result::{Observables, RunResult, Status};
 pub use simulation::{peek, run, RunOptions, RunOutput, SOLVER_VERSION};

@@ -1,9 +1,9 @@
 //! The run directory: `scene.toml` (the scene as run, every default filled in), `tip.csv` (the tip
 //! log with a header) and `result.json`, each written to a temporary file and renamed into place.
 
-use crate::observe::TipSample;
-use crate::result::RunResult;
-use crate::scene::Scene;
+use crate::model::scene::Scene;
+use crate::observers::observe::TipSample;
+use crate::observers::result::RunResult;
 use std::io::Write;
 use std::path::Path;
 
@@ -118,14 +118,14 @@ impl TipStream {
     }
 }
 
-impl crate::observe::Observer for TipStream {
+impl crate::observers::observe::Observer for TipStream {
     fn name(&self) -> &'static str {
         "tip-stream"
     }
-    fn schedule(&self) -> crate::observe::Schedule {
-        crate::observe::Schedule::Steps(self.every)
+    fn schedule(&self) -> crate::observers::observe::Schedule {
+        crate::observers::observe::Schedule::Steps(self.every)
     }
-    fn observe(&mut self, view: &crate::observe::View<'_>) -> Result<(), String> {
+    fn observe(&mut self, view: &crate::observers::observe::View<'_>) -> Result<(), String> {
         if self.file.is_none() {
             let mut f = std::fs::File::create(&self.path)
                 .map_err(|e| format!("{}: {e}", self.path.display()))?;

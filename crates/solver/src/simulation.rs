@@ -3,15 +3,15 @@
 //! recorded failure instead of a panic.
 
 use crate::checkpoint::CheckpointError;
-use crate::discretisation::Quadrature;
-use crate::material::Material;
-use crate::observe::{Observer, Schedule, TipSample, View};
-use crate::result::{Observables, RunResult, Status, RESULT_SCHEMA_VERSION};
-use crate::scene::{Scene, SceneError};
-use crate::setup::Setup;
-use crate::state::State;
-use crate::stepper::{Failure, StepParams, Stepper};
-use crate::tip::find_tip;
+use crate::model::discretisation::Quadrature;
+use crate::model::material::Material;
+use crate::model::scene::{Scene, SceneError};
+use crate::model::setup::Setup;
+use crate::numerics::state::State;
+use crate::numerics::stepper::{Failure, StepParams, Stepper};
+use crate::observers::observe::{Observer, Schedule, TipSample, View};
+use crate::observers::result::{Observables, RunResult, Status, RESULT_SCHEMA_VERSION};
+use crate::observers::tip::find_tip;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
@@ -60,7 +60,7 @@ pub fn run(
 ) -> Result<RunOutput, SceneError> {
     scene.validate()?;
     let setup = Setup::new(scene)?;
-    let mut observers = crate::observe::builtin_observers(scene);
+    let mut observers = crate::observers::observe::builtin_observers(scene);
     observers.extend(extra);
     let go = || {
         crate::with_material!(scene.law(), |m| {
@@ -225,7 +225,7 @@ pub fn energy_blew_up(tips: &[TipSample], t: f64, total: f64, total0: f64, tol: 
 
 /// The damping rate of each node column from the scene's sponges (empty when there are none):
 /// σ(x) = rate·((w − d)/w)² at distance d < w from the left or right edge.
-pub fn sponge_profile(scene: &Scene, grid: crate::grid::Grid) -> Vec<f64> {
+pub fn sponge_profile(scene: &Scene, grid: crate::numerics::grid::Grid) -> Vec<f64> {
     if scene.sponge_left <= 0.0 && scene.sponge_right <= 0.0 {
         return Vec::new();
     }
@@ -286,7 +286,7 @@ impl<M: Material> Simulation<M> {
         relax: bool,
     ) -> Self {
         let start = Instant::now();
-        let grid = crate::grid::Grid::new(setup.nx, setup.ny, scene.h);
+        let grid = crate::numerics::grid::Grid::new(setup.nx, setup.ny, scene.h);
         let mut state = State::initial(&scene, grid, setup.eps0);
         let mut stepper = Stepper::new(mat, step_params(&scene, &setup), grid);
         stepper.sponge = sponge_profile(&scene, grid);
@@ -306,7 +306,7 @@ impl<M: Material> Simulation<M> {
             state.f.py.fill(0.0);
         }
         let w_per_length =
-            grid.ly() * mat.energy(crate::material::Mat2::new(0.0, 0.0, 0.0, setup.eps0));
+            grid.ly() * mat.energy(crate::model::material::Mat2::new(0.0, 0.0, 0.0, setup.eps0));
         Simulation {
             dt_min: setup.dt,
             scene,
@@ -527,8 +527,8 @@ impl<M: Material> Simulation<M> {
         // The adaptive step: the fastest wave speeds up by √stiffening where the law stiffens.
         let root = st.stiffening.max(1.0).sqrt();
         let target = match scene.dt {
-            crate::scene::Dt::Auto(_) => setup.dt_base / root,
-            crate::scene::Dt::Fixed(dt) => dt.min(0.9 * grid.h / setup.wave_factor / root),
+            crate::model::scene::Dt::Auto(_) => setup.dt_base / root,
+            crate::model::scene::Dt::Fixed(dt) => dt.min(0.9 * grid.h / setup.wave_factor / root),
         };
         let dt_next = if target < dt_taken {
             target
@@ -712,7 +712,7 @@ impl<M: Material> Simulation<M> {
 pub fn peek(file: &[u8], extra: Vec<Box<dyn Observer>>) -> Result<RunOutput, CheckpointError> {
     let scene = checkpoint_scene(file)?;
     let setup = Setup::new(&scene).map_err(|e| CheckpointError::Shape(e.to_string()))?;
-    let mut observers = crate::observe::builtin_observers(&scene);
+    let mut observers = crate::observers::observe::builtin_observers(&scene);
     observers.extend(extra);
     Ok(crate::with_material!(scene.law(), |m| {
         let mut sim = Simulation::restore(m, scene.clone(), setup.clone(), file)?;
@@ -810,7 +810,7 @@ mod tests {
 
     #[test]
     fn a_checkpoint_of_other_grips_is_refused_by_name() {
-        use crate::material::NeoHookean;
+        use crate::model::material::NeoHookean;
         let scene = |grips: &str| {
             let sets =
                 ["lx=16.0", "ly=8.0", "h=0.5", &format!("grips=\"{grips}\"")].map(String::from);

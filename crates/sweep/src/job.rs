@@ -4,7 +4,7 @@
 //! resolved scene and the solver's version.
 
 use crate::campaign::{Campaign, CampaignError, GAMMA0_AXIS};
-use pfrac_solver::scene::set_key;
+use pfrac_solver::model::scene::set_key;
 use pfrac_solver::{Scene, Setup, SOLVER_VERSION};
 use std::collections::HashMap;
 use std::fmt;
@@ -138,7 +138,7 @@ pub fn resolve(
                 }
             };
             // Γ0/μξ = 2.86630·e_c (SPEC §1): the axis stands in for e_c.
-            let e_c = g / pfrac_solver::phasefield::gamma0(1.0);
+            let e_c = g / pfrac_solver::model::phasefield::gamma0(1.0);
             set_key(&mut table, "e_c", toml::Value::Float(e_c)).map_err(|e| jerr(e.to_string()))?;
         } else {
             set_key(&mut table, key, value.clone()).map_err(|e| jerr(e.to_string()))?;

@@ -1346,7 +1346,7 @@ async fn changed_defaults(
         (
             "%\"grips\":\"sliding\"%",
             jobs.iter()
-                .all(|j| j.scene.grips == pfrac_solver::discretisation::Grips::Clamped),
+                .all(|j| j.scene.grips == pfrac_solver::model::discretisation::Grips::Clamped),
             "its stored jobs ran with sliding grips, the default before session 18, and the file now \
              means clamped ones: add grips = \"sliding\" to the file's scene to resume them",
         ),
@@ -1371,7 +1371,7 @@ async fn changed_defaults(
             // t_end follows in the sorted form; only SVK scenes hold the key.
             "%\"svk_j_barrier\":0.0,%",
             jobs.iter().all(|j| {
-                j.scene.material != pfrac_solver::material::MaterialKind::SaintVenantKirchhoff
+                j.scene.material != pfrac_solver::model::material::MaterialKind::SaintVenantKirchhoff
                     || j.scene.svk_j_barrier > 0.0
             }),
             "its stored SVK jobs ran the bare law, as every SVK run did before session 25, and the \

@@ -7,7 +7,7 @@
 //! cell kernel (docs/performance.md). Outside those modules each operation is a call: correct on
 //! any CPU with AVX, and slow. That includes lane arithmetic in a closure LLVM leaves out of line
 //! (SVK's stiffening, say): use `#[inline(always)]` fns there. `.ci/lane-calls.sh` fails CI on such calls.
-//! The solver refuses a CPU without AVX ([`crate::stepper::Isa::detect`]).
+//! The solver refuses a CPU without AVX ([`crate::numerics::stepper::Isa::detect`]).
 
 use super::LANES;
 use std::arch::x86_64::*;

@@ -22,8 +22,8 @@
 //!   θ; reported as a distance d from x_tip(0), and v_c = v at that point of the front. The mean
 //!   path is uncertain within λ/2 of the onset, so the onset is resolved to about λ/4.
 
-use crate::classify::ClassifyConfig;
-use crate::observe::TipSample;
+use crate::observers::classify::ClassifyConfig;
+use crate::observers::observe::TipSample;
 use serde::{Deserialize, Serialize};
 
 /// The measurements of one trace. Lengths in ξ, speeds in c_s; `None` where a quantity does not

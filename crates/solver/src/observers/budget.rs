@@ -11,12 +11,12 @@
 //! and Γ = ΔC/Δx_tip over the final window. A steady crack has Γ(v) = W (the energy released per
 //! unit advance): the straight branch measures Γ(v).
 
-use crate::grid::{Grid, Quadrature};
-use crate::material::{Mat2, Material};
-use crate::observe::{Observer, Schedule, View};
-use crate::phasefield::g;
-use crate::result::RunResult;
-use crate::state::State;
+use crate::model::material::{Mat2, Material};
+use crate::model::phasefield::g;
+use crate::numerics::grid::{Grid, Quadrature};
+use crate::numerics::state::State;
+use crate::observers::observe::{Observer, Schedule, View};
+use crate::observers::result::RunResult;
 use serde::{Deserialize, Serialize};
 
 /// The energies at the end of a run (μξ per unit thickness).
@@ -229,7 +229,10 @@ impl Observer for BudgetObserver {
         Ok(())
     }
     fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), String> {
-        let t0 = crate::analysis::window_start(view.tips, view.scene.classify.window_fraction);
+        let t0 = crate::observers::analysis::window_start(
+            view.tips,
+            view.scene.classify.window_fraction,
+        );
         result.observables.gamma_measured =
             gamma_over_window(&self.consumed, t0, 4.0 * view.scene.h);
         let (gradient, degradation) = surface_parts(
@@ -258,7 +261,7 @@ impl Observer for BudgetObserver {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::phasefield::{gamma0, BandProfile};
+    use crate::model::phasefield::{gamma0, BandProfile};
 
     #[test]
     fn a_band_at_rest_carries_gamma0_per_unit_length() {

@@ -29,7 +29,7 @@ impl Status {
 }
 
 /// What the paper measures from a run (SPEC §6–§7). Lengths in ξ, speeds in c_s, energies in μξ.
-/// Filled by the built-in observers (`crate::observe::builtin_observers`); null where a quantity
+/// Filled by the built-in observers (`crate::observers::observe::builtin_observers`); null where a quantity
 /// does not exist.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -63,13 +63,13 @@ pub struct Observables {
     /// Why the classifier decided as it did, in words.
     pub outcome_reason: Option<String>,
     /// The first split seen in the φ field (time, lab x and y of the split point, branches).
-    pub split: Option<crate::classify::SplitEvent>,
+    pub split: Option<crate::observers::classify::SplitEvent>,
     /// How many samples ℓ0.5 is the mean of (those where its region was local to the tip).
     pub ell_samples: Option<u32>,
     /// The energies at the end (μξ).
-    pub energy: Option<crate::budget::EnergyBudget>,
+    pub energy: Option<crate::observers::budget::EnergyBudget>,
     /// The thresholds the class was decided with.
-    pub classify: Option<crate::classify::ClassifyConfig>,
+    pub classify: Option<crate::observers::classify::ClassifyConfig>,
 }
 
 /// `result.json`.

@@ -1,7 +1,7 @@
 //! The quiet map: which blocks of rows can skip the main pass's φ work without changing a bit.
 
-use crate::grid::Grid;
 use crate::lanes::{LANES, V};
+use crate::numerics::grid::Grid;
 
 /// Which blocks of [`LANES`] rows can skip the φ work of the main pass without changing a bit.
 /// A node block is quiet when φ is exactly 1 within one block and one column of it: every cell

@@ -4,7 +4,7 @@
 //! interpolation; the row with the largest crossing and its two neighbours are fitted by a parabola
 //! x(y), whose vertex gives a sub-cell x_tip and y_tip.
 
-use crate::grid::Grid;
+use crate::numerics::grid::Grid;
 
 /// A tip position in the grid frame.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -1,7 +1,6 @@
 //! The stepper's tests: the kernels against scalar references, and whole runs against each
 //! other.
 
-use super::cell::points;
 use super::driver::Stepper;
 use super::element::{v2_rows, Corners};
 use super::expanded::{centre_of, expanded_forces, least_j, EXPANSION_TAU};
@@ -9,11 +8,11 @@ use super::params::StepParams;
 use super::phi::phi_cell_column;
 use super::quiet::Quiet;
 use super::{PAD, POS, RES};
-use crate::discretisation::{Element, Grips, Quadrature};
-use crate::grid::Grid;
 use crate::lanes::{LANES, V};
-use crate::material::Linear;
-use crate::phasefield::d2g;
+use crate::model::discretisation::{Element, Grips, Quadrature};
+use crate::model::material::{Linear, Material};
+use crate::model::phasefield::d2g;
+use crate::numerics::grid::Grid;
 
 /// The word-level [`v2_rows`] against a walk over the blocks with [`Quiet::cell`], on φ fields
 /// with scattered and banded damage, columns of every length modulo the lanes and the words.
@@ -98,9 +97,9 @@ fn shape_grads(h: f64, x: f64, y: f64) -> [[f64; 2]; 4] {
     ]
 }
 
-fn h_at(u: &[[f64; 2]; 4], grad: &[[f64; 2]; 4]) -> crate::material::Mat2 {
+fn h_at(u: &[[f64; 2]; 4], grad: &[[f64; 2]; 4]) -> crate::model::material::Mat2 {
     let d = |i: usize, j: usize| (0..4).map(|c| u[c][i] * grad[c][j]).sum::<f64>();
-    crate::material::Mat2::new(d(0, 0), d(0, 1), d(1, 0), d(1, 1))
+    crate::model::material::Mat2::new(d(0, 0), d(0, 1), d(1, 0), d(1, 1))
 }
 
 /// The 2×2 Gauss points of a cell of side h, about its centre.
@@ -122,7 +121,7 @@ fn gauss_j(u: &[[f64; 2]; 4], h: f64) -> [f64; 4] {
 /// by [`Quadrature::Expanded`]'s kernel on lanes; and whether the expansion held. The
 /// expanded call also checks [`least_j`] against the points' J.
 fn cell_forces(u: [[f64; 2]; 4], expanded: bool) -> ([[f64; 2]; 4], bool) {
-    use crate::material::NeoHookean;
+    use crate::model::material::NeoHookean;
     let h = 0.25;
     let st = Stepper::new(NeoHookean, params(0.01), Grid::new(9, 9, h));
     let k = st.consts();
@@ -211,10 +210,10 @@ fn expanded_quadrature_is_the_gauss_sum_to_fourth_order() {
 fn two_nh_runs(
     ly: f64,
 ) -> (
-    crate::simulation::Simulation<crate::material::NeoHookean>,
-    crate::simulation::Simulation<crate::material::NeoHookean>,
+    crate::simulation::Simulation<crate::model::material::NeoHookean>,
+    crate::simulation::Simulation<crate::model::material::NeoHookean>,
 ) {
-    use crate::material::NeoHookean;
+    use crate::model::material::NeoHookean;
     use crate::simulation::Simulation;
     use crate::{Scene, Setup};
     let sets = ["w_over_gamma0=3.0", "lx=24.0", "t_end=1000.0"]

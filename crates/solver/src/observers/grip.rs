@@ -1,8 +1,8 @@
 //! The grip check: a run ends when its crack reaches the top or bottom grip, since a crack that
 //! cuts the strip has ended the experiment (the load no longer passes through any tip).
 
-use crate::observe::{Observer, Schedule, View};
-use crate::state::State;
+use crate::numerics::state::State;
+use crate::observers::observe::{Observer, Schedule, View};
 
 /// Where broken material first came within reach of a grip.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -93,7 +93,7 @@ impl Observer for GripObserver {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::Grid;
+    use crate::numerics::grid::Grid;
 
     #[test]
     fn broken_material_is_found_within_reach_of_either_grip_and_not_beyond() {

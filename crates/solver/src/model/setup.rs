@@ -2,8 +2,8 @@
 //! material's own energy, the grid size, the model constants κ and χ, and the time steps chosen
 //! from every stability limit (SPEC §1, §5).
 
-use crate::material::{Mat2, MaterialKind};
-use crate::scene::{Dt, Scene, SceneError};
+use crate::model::material::{Mat2, MaterialKind};
+use crate::model::scene::{Dt, Scene, SceneError};
 use serde::Serialize;
 
 /// Derived constants of a run, all in the units of SPEC §1.
@@ -41,7 +41,7 @@ pub struct Setup {
 
 /// Solves L_y · e(diag(0, ε₀)) = (W/Γ0) · Γ0 for ε₀ by bisection (e is increasing in ε₀ for every law).
 pub fn solve_eps0(kind: MaterialKind, w_over_gamma0: f64, e_c: f64, ly: f64) -> Option<f64> {
-    let target = w_over_gamma0 * crate::phasefield::gamma0(e_c) / ly;
+    let target = w_over_gamma0 * crate::model::phasefield::gamma0(e_c) / ly;
     let f = |eps: f64| kind.energy(Mat2::new(0.0, 0.0, 0.0, eps)) - target;
     let (mut a, mut b) = (0.0, 0.6);
     if f(b) < 0.0 {
@@ -62,7 +62,7 @@ impl Setup {
     pub fn new(scene: &Scene) -> Result<Setup, SceneError> {
         let eps0 = solve_eps0(scene.material, scene.w_over_gamma0, scene.e_c, scene.ly)
             .ok_or_else(|| {
-                crate::scene::range_error(
+                crate::model::scene::range_error(
                     "w_over_gamma0",
                     scene.w_over_gamma0,
                     format!(
@@ -76,14 +76,13 @@ impl Setup {
         let kappa = 2.0 * scene.e_c;
         let chi = 1.0 / (2.0 * scene.e_c * scene.beta);
         let h0 = Mat2::new(0.0, 0.0, 0.0, eps0);
-        let stiffening =
-            crate::with_material!(scene.law(), |m| crate::material::Material::stiffening(
-                &m, h0
-            ))
-            .max(1.0)
-            .sqrt();
+        let stiffening = crate::with_material!(scene.law(), |m| {
+            crate::model::material::Material::stiffening(&m, h0)
+        })
+        .max(1.0)
+        .sqrt();
         // Q1 cells, 2×2 quadrature, lumped mass: ω_max ≤ 2√(c_d² + c_s²)/h with c_d = 2, c_s = 1
-        // (P1: its own bound, [`crate::discretisation::Element::omega2_bound`]). A mass mixed towards the
+        // (P1: its own bound, [`crate::model::discretisation::Element::omega2_bound`]). A mass mixed towards the
         // consistent one lightens the checkerboard by 1 + 8α/9.
         let wave_factor = (0.25 * scene.element.omega2_bound()).sqrt()
             * (1.0 + 8.0 * scene.mass_mix / 9.0).sqrt();
@@ -92,7 +91,7 @@ impl Setup {
             Dt::Auto(_) => scene.dt_factor * dt_limit,
             Dt::Fixed(dt) => {
                 if dt > dt_limit {
-                    return Err(crate::scene::range_error(
+                    return Err(crate::model::scene::range_error(
                         "dt",
                         dt,
                         format!("dt ≤ {dt_limit:.5} (the wave stability limit h/({wave_factor:.4}·{stiffening:.3}) for h = {})", scene.h),
@@ -144,7 +143,7 @@ mod tests {
             let e = solve_eps0(kind, 2.5, 0.1, 40.0).unwrap();
             let w = 40.0 * kind.energy(Mat2::new(0.0, 0.0, 0.0, e));
             assert!(
-                (w / crate::phasefield::gamma0(0.1) - 2.5).abs() < 1e-9,
+                (w / crate::model::phasefield::gamma0(0.1) - 2.5).abs() < 1e-9,
                 "{kind}"
             );
         }

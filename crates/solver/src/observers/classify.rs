@@ -18,11 +18,11 @@
 //! 5. `oscillatory` when it is above and the oscillation ran for at least `min_periods` periods;
 //!    otherwise `inconclusive` (half a period, a single kink, or a slow wander).
 
-use crate::analysis::{analyze_trace, TraceAnalysis};
-use crate::grid::Grid;
-use crate::observe::{Observer, Schedule, TipSample, View};
-use crate::result::{RunResult, Status};
-use crate::scene::SceneError;
+use crate::model::scene::SceneError;
+use crate::numerics::grid::Grid;
+use crate::observers::analysis::{analyze_trace, TraceAnalysis};
+use crate::observers::observe::{Observer, Schedule, TipSample, View};
+use crate::observers::result::{RunResult, Status};
 use serde::{Deserialize, Serialize};
 
 /// What a run became (SPEC §7). Stable kebab-case strings.
@@ -133,7 +133,7 @@ impl Default for ClassifyConfig {
 
 impl ClassifyConfig {
     pub fn validate(&self) -> Result<(), SceneError> {
-        use crate::scene::range_error;
+        use crate::model::scene::range_error;
         let checks: [(&'static str, f64, bool, &str); 10] = [
             (
                 "classify.window_fraction",
@@ -496,7 +496,7 @@ impl SplitObserver {
             first: None,
         }
     }
-    fn look(&mut self, state: &crate::state::State) {
+    fn look(&mut self, state: &crate::numerics::state::State) {
         if self.first.is_none() {
             if let Some(at) = find_split(
                 &state.grid,

@@ -2,10 +2,10 @@
 //! units, `--set key=value` overrides, validation with errors that name the key and the allowed
 //! range, and the canonical form that campaigns hash.
 
-use crate::classify::ClassifyConfig;
-use crate::discretisation::{Element, Grips, Quadrature};
-use crate::material::MaterialKind;
-use crate::observe::ObserveConfig;
+use crate::model::discretisation::{Element, Grips, Quadrature};
+use crate::model::material::MaterialKind;
+use crate::observers::classify::ClassifyConfig;
+use crate::observers::observe::ObserveConfig;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use thiserror::Error;
@@ -196,7 +196,7 @@ impl Default for Scene {
             irreversible: true,
             irreversible_below: 0.5,
             g_floor: 0.05,
-            svk_j_barrier: crate::material::SVK_J_BARRIER,
+            svk_j_barrier: crate::model::material::SVK_J_BARRIER,
             drag_gamma: 0.0,
             drag_g_thr: 0.05,
             damping: 0.0,
@@ -352,8 +352,8 @@ impl Scene {
     }
 
     /// The constitutive law with its parameters, as the stepping loop evaluates it.
-    pub fn law(&self) -> crate::material::Law {
-        crate::material::Law {
+    pub fn law(&self) -> crate::model::material::Law {
+        crate::model::material::Law {
             kind: self.material,
             svk_j_barrier: self.svk_j_barrier,
         }
@@ -406,11 +406,11 @@ impl Scene {
 
     /// Γ0/μξ = 2.86630 e_c.
     pub fn gamma0(&self) -> f64 {
-        crate::phasefield::gamma0(self.e_c)
+        crate::model::phasefield::gamma0(self.e_c)
     }
 
     /// Checks every key against its allowed range (the stability check of a fixed dt is in
-    /// [`crate::setup::Setup::new`], which knows the limit).
+    /// [`crate::model::setup::Setup::new`], which knows the limit).
     // The negated comparisons are deliberate: NaN fails every one of them, so it is refused.
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn validate(&self) -> Result<(), SceneError> {

@@ -8,10 +8,10 @@ use super::params::StepStats;
 use super::phi::{fill_chunk, sub_chunk};
 use super::quiet::Quiet;
 use super::{CHUNK, PAD};
-use crate::grid::Grid;
 use crate::lanes::V;
-use crate::material::Material;
-use crate::state::Fields;
+use crate::model::material::Material;
+use crate::numerics::grid::Grid;
+use crate::numerics::state::Fields;
 
 /// [`cell_column`] compiled for one instruction set and kept out of line: the main pass calls it
 /// once per column of ny − 1 cells instead of carrying its own copies of the kernel (with them

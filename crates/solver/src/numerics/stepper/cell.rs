@@ -9,10 +9,10 @@ use super::expanded::quiet_expanded;
 use super::params::{Failure, StepStats};
 use super::quiet::Quiet;
 use super::{FX, FY, MASS, MS, PAD, POS, RES};
-use crate::discretisation::Quadrature;
 use crate::lanes::{Mask, LANES, M2, V};
-use crate::material::Material;
-use crate::state::Fields;
+use crate::model::discretisation::Quadrature;
+use crate::model::material::Material;
+use crate::numerics::state::Fields;
 
 /// Per-column lane accumulators of the cell kernel's measurements.
 pub(super) struct CellAcc {

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 /// The inactive points cost as much as active ones (P1 takes about Q1's time per step, for half
 /// the points): this is a check, not a fast path. Left as Q1's on P1: the lumped node areas A_a of the φ
 /// update and the mass floor on the left and right edge columns (P1's alternate 4/3 and 2/3 of
-/// Q1's h²/2 there), and the band-energy and ℓ observers ([`crate::grid`]'s Q1 geometry).
+/// Q1's h²/2 there), and the band-energy and ℓ observers ([`crate::numerics::grid`]'s Q1 geometry).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Element {
@@ -64,13 +64,13 @@ pub enum Grips {
 /// How a cell's energy is integrated (the scene's `quadrature`).
 ///
 /// `Gauss`: the 2×2 Gauss points in every cell. `Expanded` **[ours]**: in the quiet cells (φ = 1
-/// at all four corners) of a law that has the expansion ([`crate::material::Material::EXPANDED`]: neo-Hookean),
+/// at all four corners) of a law that has the expansion ([`crate::model::material::Material::EXPANDED`]: neo-Hookean),
 /// the same 2×2 Gauss sum written about the cell's centre, one evaluation of the law per cell
 /// instead of four (the stepper's expanded kernel). Over a Q1 cell J is affine, J_q = J₀ + X_q J_x +
 /// Y_q J_y, and ½|F|² is quadratic, so the sum is h²[e(F₀) + a²|d̂|² + ¼f″(J₀)a²S] up to the
 /// terms of fourth order in the variation of J across the cell, at most f⁗(J₀)a⁴S²/16 per area,
 /// with a²S = a²(J_x² + J_y²) its variance over the points (a = h/2√3, f = J⁻², d̂ = ∂²u/∂x∂y).
-/// A block takes it only where a²S ≤ [`crate::stepper::EXPANSION_TAU`] in every lane and J₀ is far enough
+/// A block takes it only where a²S ≤ [`crate::numerics::stepper::EXPANSION_TAU`] in every lane and J₀ is far enough
 /// above NH's `J_EXT` ((J₀ − J_EXT)² ≥ 2a²S); the other blocks, and blocks whose D_q is stored,
 /// take the Gauss points. On measuring steps the expanded cells measure the expanded energy
 /// and the least J of their points. The far field passes; cells near the tip, whose J varies

@@ -1,6 +1,6 @@
 //! The step's parameters and what a step reports: [`StepParams`], [`Failure`], [`StepStats`].
 
-use crate::discretisation::{Element, Grips, Quadrature};
+use crate::model::discretisation::{Element, Grips, Quadrature};
 use serde::Serialize;
 
 /// The per-run constants of a step.

@@ -199,7 +199,7 @@ pub trait Material: Copy + Send + Sync + 'static {
         V::from_array(std::array::from_fn(|l| self.stiffening(h.lane(l))))
     }
     /// Whether the law has [`Material::expanded_lanes`], the expanded quadrature of quiet cells
-    /// ([`crate::discretisation::Quadrature::Expanded`]).
+    /// ([`crate::model::discretisation::Quadrature::Expanded`]).
     const EXPANDED: bool = false;
     /// The expanded quadrature of an intact cell about its centre `c` (a² = h²/12, τ the bound
     /// on a²|∇J|²): the stress P̂ = ∂Ẽ/∂F₀ and Q̂ = ∂Ẽ/∂d̂ of the cell's 2×2 Gauss energy per
@@ -695,22 +695,23 @@ pub struct Law {
 #[macro_export]
 macro_rules! with_material {
     ($law:expr, |$m:ident| $body:expr) => {{
-        let law: $crate::material::Law = $law;
+        let law: $crate::model::material::Law = $law;
         match law.kind {
-            $crate::material::MaterialKind::Linear => {
-                let $m = $crate::material::Linear;
+            $crate::model::material::MaterialKind::Linear => {
+                let $m = $crate::model::material::Linear;
                 $body
             }
-            $crate::material::MaterialKind::NeoHookean => {
-                let $m = $crate::material::NeoHookean;
+            $crate::model::material::MaterialKind::NeoHookean => {
+                let $m = $crate::model::material::NeoHookean;
                 $body
             }
-            $crate::material::MaterialKind::SaintVenantKirchhoff => {
-                let $m = $crate::material::SaintVenantKirchhoff::with_barrier(law.svk_j_barrier);
+            $crate::model::material::MaterialKind::SaintVenantKirchhoff => {
+                let $m =
+                    $crate::model::material::SaintVenantKirchhoff::with_barrier(law.svk_j_barrier);
                 $body
             }
-            $crate::material::MaterialKind::TruncatedNeoHookean => {
-                let $m = $crate::material::TruncatedNeoHookean;
+            $crate::model::material::MaterialKind::TruncatedNeoHookean => {
+                let $m = $crate::model::material::TruncatedNeoHookean;
                 $body
             }
         }

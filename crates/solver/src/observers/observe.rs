@@ -2,10 +2,10 @@
 //! stepping loop. The tip log is kept by the driver (it steers the treadmill); everything else
 //! plugs in through [`Observer`], so a scene pays only for the observers it enables.
 
-use crate::result::RunResult;
-use crate::scene::{Scene, SceneError};
-use crate::setup::Setup;
-use crate::state::State;
+use crate::model::scene::{Scene, SceneError};
+use crate::model::setup::Setup;
+use crate::numerics::state::State;
+use crate::observers::result::RunResult;
 use serde::{Deserialize, Serialize};
 
 /// Schedules and switches of the observers (`[observe]` in a scene file).
@@ -58,14 +58,14 @@ impl Default for ObserveConfig {
 impl ObserveConfig {
     pub fn validate(&self) -> Result<(), SceneError> {
         if !(self.tip_every >= 1 && self.tip_every <= 100_000) {
-            return Err(crate::scene::range_error(
+            return Err(crate::model::scene::range_error(
                 "observe.tip_every",
                 self.tip_every,
                 "1 ≤ tip_every ≤ 100000 (steps)",
             ));
         }
         if !(self.v_window > 0.0 && self.v_window <= 1000.0) {
-            return Err(crate::scene::range_error(
+            return Err(crate::model::scene::range_error(
                 "observe.v_window",
                 self.v_window,
                 "0 < v_window ≤ 1000 (ξ/c_s)",
@@ -78,7 +78,7 @@ impl ObserveConfig {
             ("observe.ell_every", self.ell_every),
         ] {
             if !(0.0..=1e6).contains(&v) {
-                return Err(crate::scene::range_error(
+                return Err(crate::model::scene::range_error(
                     key,
                     v,
                     "0 ≤ value ≤ 1e6 (ξ/c_s; 0 = off)",
@@ -86,21 +86,21 @@ impl ObserveConfig {
             }
         }
         if !(self.ell_radius > 0.0 && self.ell_radius <= 1e4) {
-            return Err(crate::scene::range_error(
+            return Err(crate::model::scene::range_error(
                 "observe.ell_radius",
                 self.ell_radius,
                 "0 < ell_radius ≤ 1e4 (ξ)",
             ));
         }
         if !(self.ell_seed_radius > 0.0 && self.ell_seed_radius <= self.ell_radius) {
-            return Err(crate::scene::range_error(
+            return Err(crate::model::scene::range_error(
                 "observe.ell_seed_radius",
                 self.ell_seed_radius,
                 "0 < ell_seed_radius ≤ ell_radius (ξ)",
             ));
         }
         if !(self.ell_phi_min >= 0.5 && self.ell_phi_min < 1.0) {
-            return Err(crate::scene::range_error(
+            return Err(crate::model::scene::range_error(
                 "observe.ell_phi_min",
                 self.ell_phi_min,
                 "0.5 ≤ ell_phi_min < 1",
@@ -262,31 +262,31 @@ pub trait Observer: Send {
 /// check (O(L_x) per look, with the tip) unless `stop_at_grip = 0`.
 pub fn builtin_observers(scene: &Scene) -> Vec<Box<dyn Observer>> {
     let o = &scene.observe;
-    let mut v: Vec<Box<dyn Observer>> = vec![Box::new(crate::budget::BudgetObserver::new(
-        o.tip_every as u64,
-    ))];
-    v.push(Box::new(crate::classify::SplitObserver::new(
+    let mut v: Vec<Box<dyn Observer>> = vec![Box::new(
+        crate::observers::budget::BudgetObserver::new(o.tip_every as u64),
+    )];
+    v.push(Box::new(crate::observers::classify::SplitObserver::new(
         o.split_every,
         scene.classify.min_branch_length,
         o.stop_after_split,
     )));
     if o.stop_at_grip > 0.0 {
-        v.push(Box::new(crate::grip::GripObserver::new(
+        v.push(Box::new(crate::observers::grip::GripObserver::new(
             o.tip_every as u64,
             o.stop_at_grip,
         )));
     }
     if o.ell_every > 0.0 {
-        v.push(Box::new(crate::ell::EllObserver::new(
+        v.push(Box::new(crate::observers::ell::EllObserver::new(
             o.ell_every,
-            crate::ell::EllParams {
+            crate::observers::ell::EllParams {
                 radius: o.ell_radius,
                 seed_radius: o.ell_seed_radius,
                 phi_min: o.ell_phi_min,
             },
         )));
     }
-    v.push(Box::new(crate::classify::ClassifyObserver::new(
+    v.push(Box::new(crate::observers::classify::ClassifyObserver::new(
         scene.classify.clone(),
     )));
     v

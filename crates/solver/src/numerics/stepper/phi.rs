@@ -7,10 +7,10 @@ use super::element::{
 use super::isa::Scratch;
 use super::node::band_of;
 use super::{CHUNK, PAD, PHI_ACTIVE, PHI_SNAP, POS, RES};
-use crate::grid::Grid;
 use crate::lanes::{Mask, LANES, V};
-use crate::material::Material;
-use crate::state::Fields;
+use crate::model::material::Material;
+use crate::numerics::grid::Grid;
+use crate::numerics::state::Fields;
 
 /// D_q of cell rows `rows` of cell column c, from the fields the step started from: the same
 /// expressions as [`cell_column`], for cells the stored band missed.

@@ -5,10 +5,10 @@ use super::params::StepStats;
 use super::phi::phi_update_lanes;
 use super::quiet::Quiet;
 use super::{FX, FY, MASS, MS, PHI_ACTIVE, POS, RES};
-use crate::discretisation::Grips;
-use crate::grid::Grid;
 use crate::lanes::{Mask, LANES, V};
-use crate::state::Fields;
+use crate::model::discretisation::Grips;
+use crate::numerics::grid::Grid;
+use crate::numerics::state::Fields;
 
 /// The node updates of node column i: momentum with the implicit drag, u, the mass, and the first
 /// φ sub-step; its measurements into `st`. Returns the column's kinetic energy, the rows where

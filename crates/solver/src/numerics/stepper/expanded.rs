@@ -1,4 +1,4 @@
-//! The expanded quadrature ([`crate::discretisation::Quadrature::Expanded`]): a quiet cell's
+//! The expanded quadrature ([`crate::model::discretisation::Quadrature::Expanded`]): a quiet cell's
 //! 2×2 Gauss sum written about its centre, one evaluation of the law per cell.
 
 use super::cell::{put_mass, CellAcc, CellCol};
@@ -6,7 +6,7 @@ use super::element::{corner_loads, Consts, Corners};
 use super::params::StepStats;
 use super::{FX, FY};
 use crate::lanes::{LANES, M2, V};
-use crate::material::{Centre, Material};
+use crate::model::material::{Centre, Material};
 
 /// The largest variance of J over a cell's Gauss points, a²|∇J|², that [`Quadrature::Expanded`]
 /// expands: the dropped fourth-order terms are then ≤ 7.5 J₀⁻⁶ τ² ≈ 10⁻¹¹ per area (NH,

@@ -8,11 +8,11 @@ use super::isa::{isa_avx, isa_avx2, isa_avx512};
 use super::params::{StepParams, StepStats};
 use super::quiet::Quiet;
 use super::{CHUNK, PAD};
-use crate::discretisation::{Element, Grips};
-use crate::grid::Grid;
 use crate::lanes::{Mask, LANES, V};
-use crate::material::Material;
-use crate::state::{Fields, State};
+use crate::model::discretisation::{Element, Grips};
+use crate::model::material::Material;
+use crate::numerics::grid::Grid;
+use crate::numerics::state::{Fields, State};
 use rayon::prelude::*;
 #[cfg(not(target_arch = "x86_64"))]
 use {

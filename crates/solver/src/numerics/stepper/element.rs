@@ -5,7 +5,7 @@ use super::params::StepParams;
 use super::quiet::Quiet;
 use super::{NQ, PAD};
 use crate::lanes::{Mask, LANES, M2, V};
-use crate::state::Fields;
+use crate::numerics::state::Fields;
 
 /// What one column of cells gives its corners: one array per quantity and corner, offset by one
 /// row (index r + 1 holds cell r), so that node j reads its cells j − 1 and j at j and j + 1, and
@@ -351,7 +351,7 @@ pub(super) fn union(a: (usize, usize), b: (usize, usize)) -> (usize, usize) {
     }
 }
 
-/// g(φ) = φ³(4 − 3φ), g′ = 12φ²(1 − φ), g″ = φ(24 − 36φ) on lanes (as in [`crate::phasefield`]).
+/// g(φ) = φ³(4 − 3φ), g′ = 12φ²(1 − φ), g″ = φ(24 − 36φ) on lanes (as in [`crate::model::phasefield`]).
 #[inline(always)]
 pub(super) fn g_l(x: V) -> V {
     x * x * x * (4.0 - 3.0 * x)

@@ -2,9 +2,9 @@
 //! as structure-of-arrays over the grid; the initial condition of SPEC §4 (pre-strained strip, seed
 //! crack, seeded perturbation) and the treadmill shift.
 
-use crate::grid::Grid;
-use crate::phasefield::BandProfile;
-use crate::scene::Scene;
+use crate::model::phasefield::BandProfile;
+use crate::model::scene::Scene;
+use crate::numerics::grid::Grid;
 
 /// Nodal fields, column-major (see [`Grid::idx`]).
 #[derive(Clone, Debug, PartialEq)]
