@@ -5,7 +5,7 @@ use super::element::{
     corner_cols, corner_loads, d2g_l, dg_l, drive, gradients, phase_points, scatter, scatter_grad,
     Consts, Corners, PhasePoints,
 };
-use super::expanded::quiet_expanded;
+use super::expanded::{centre_of, expanded_forces, least_j, EXPANSION_TAU};
 use super::params::{Failure, StepStats};
 use super::quiet::Quiet;
 use super::{FX, FY, MASS, MS, PAD, POS, RES};
@@ -463,4 +463,51 @@ pub(super) fn measure_block<const P1: bool>(
             }
         }
     }
+}
+
+/// Cell rows r..r+LANES of cell column c, a quiet full block, by the expanded quadrature: the
+/// 2×2 Gauss sum of the cell's energy written about its centre (exact for the quadratic part,
+/// to O(a⁴) for the rest: [`Material::expanded_lanes`]), so one evaluation of the law per cell
+/// instead of four. Stores what [`cell_block`] stores for a quiet block and, on measuring steps,
+/// measures what [`measure_block`] does for an intact one: the expanded energy, and the least J
+/// of the Gauss points, J₀ − a(|J_x| + |J_y|) (J is affine over the cell). A block the expansion
+/// holds in cannot fail [`measure_block`]'s checks (every J_q ≥ `J_EXT` and finite), so none
+/// are made. False (nothing stored or measured) where a lane leaves the expansion's range, for
+/// [`cell_block`] to do.
+#[inline(always)]
+pub(super) fn quiet_expanded<M: Material, const MEASURE: bool>(
+    cols: &CellCol<'_, M>,
+    r: usize,
+    out: &mut Corners,
+    stiffest: &mut V,
+    meas: &mut Option<(&mut CellAcc, &mut StepStats)>,
+) -> bool {
+    let CellCol {
+        mat, k, f, ny, c, ..
+    } = *cols;
+    let ux = corner_loads(&f.ux, ny, c, r, LANES, 0.0);
+    let uy = corner_loads(&f.uy, ny, c, r, LANES, 0.0);
+    let centre = centre_of(k, &ux, &uy);
+    let a2 = k.w / 3.0;
+    let x = mat.expanded_lanes(&centre, a2, EXPANSION_TAU);
+    if !x.ok.all() {
+        return false;
+    }
+    let [fx, fy] = expanded_forces(k, &x.p, x.qx, x.qy);
+    out.put4(FX, r, fx);
+    out.put4(FY, r, fy);
+    put_mass(k, out, r, k.m_intact[0], x.stiff, |v| v);
+    // cell_block's rule for Σ_q g = 4 in every lane, as a branch: its mask and select per block
+    // made the expanded step slower in paired runs.
+    if 4.0 >= 4.0 * k.p.drag_g_thr {
+        *stiffest = x.stiff.max(*stiffest);
+    }
+    if let (true, Some((ca, _))) = (MEASURE, meas.as_mut()) {
+        // h² = 4w.
+        ca.elastic = ca.elastic + (4.0 * k.w) * x.energy;
+        let cellmin = least_j(&centre, a2);
+        ca.min_j_intact = cellmin.min(ca.min_j_intact);
+        ca.note_min_j(r, cellmin);
+    }
+    true
 }

@@ -2,11 +2,12 @@
 //! one step over the chunks in parallel.
 
 use super::element::{scatter, Consts, Corners};
-use super::isa::{dispatch, Isa, MainChunk, MainPass, Scratch};
+use super::isa::{dispatch, Isa, MainChunk, MainPass};
 #[cfg(target_arch = "x86_64")]
 use super::isa::{isa_avx, isa_avx2, isa_avx512};
 use super::params::{StepParams, StepStats};
 use super::quiet::Quiet;
+use super::scratch::Scratch;
 use super::{CHUNK, PAD};
 use crate::lanes::{Mask, LANES, V};
 use crate::model::discretisation::{Element, Grips};

@@ -1,12 +1,9 @@
 //! The expanded quadrature ([`crate::model::discretisation::Quadrature::Expanded`]): a quiet cell's
 //! 2×2 Gauss sum written about its centre, one evaluation of the law per cell.
 
-use super::cell::{put_mass, CellAcc, CellCol};
-use super::element::{corner_loads, Consts, Corners};
-use super::params::StepStats;
-use super::{FX, FY};
-use crate::lanes::{LANES, M2, V};
-use crate::model::material::{Centre, Material};
+use super::element::Consts;
+use crate::lanes::{M2, V};
+use crate::model::material::Centre;
 
 /// The largest variance of J over a cell's Gauss points, a²|∇J|², that [`Quadrature::Expanded`]
 /// expands: the dropped fourth-order terms are then ≤ 7.5 J₀⁻⁶ τ² ≈ 10⁻¹¹ per area (NH,
@@ -18,7 +15,7 @@ use crate::model::material::{Centre, Material};
 pub const EXPANSION_TAU: f64 = 1e-6;
 
 /// A cell's centre (F₀, its bilinear mode d̂ = (u₀ − u₁ − u₂ + u₃)/h², J over the cell) from
-/// the corner displacements: what [`quiet_expanded`] expands about.
+/// the corner displacements: what [`super::cell::quiet_expanded`] expands about.
 #[inline(always)]
 pub(super) fn centre_of(k: &Consts, ux: &[V; 4], uy: &[V; 4]) -> Centre {
     let hh = 0.5 * k.ih;
@@ -40,7 +37,7 @@ pub(super) fn least_j(c: &Centre, a2: f64) -> V {
     c.j0 - a2.sqrt() * (jx.max(-jx) + jy.max(-jy))
 }
 
-/// The corner forces (x, then y; corners 0–3) of [`quiet_expanded`] from P̂ and Q̂:
+/// The corner forces (x, then y; corners 0–3) of [`super::cell::quiet_expanded`] from P̂ and Q̂:
 /// f_a = −h²(P̂ : ∂F₀/∂u_a + Q̂ ∂d̂/∂u_a), ∂F₀/∂u_a = (sx, sy)/2h, ∂d̂/∂u_a = γ_a/h², with
 /// sx = (−, +, −, +), sy = (−, −, +, +), γ = (+, −, −, +).
 #[inline(always)]
@@ -53,51 +50,4 @@ pub(super) fn expanded_forces(k: &Consts, p: &M2, qx: V, qy: V) -> [[V; 4]; 2] {
         [ax - qx, qx - bx, bx + qx, -ax - qx],
         [ay - qy, qy - by, by + qy, -ay - qy],
     ]
-}
-
-/// Cell rows r..r+LANES of cell column c, a quiet full block, by the expanded quadrature: the
-/// 2×2 Gauss sum of the cell's energy written about its centre (exact for the quadratic part,
-/// to O(a⁴) for the rest: [`Material::expanded_lanes`]), so one evaluation of the law per cell
-/// instead of four. Stores what [`cell_block`] stores for a quiet block and, on measuring steps,
-/// measures what [`measure_block`] does for an intact one: the expanded energy, and the least J
-/// of the Gauss points, J₀ − a(|J_x| + |J_y|) (J is affine over the cell). A block the expansion
-/// holds in cannot fail [`measure_block`]'s checks (every J_q ≥ `J_EXT` and finite), so none
-/// are made. False (nothing stored or measured) where a lane leaves the expansion's range, for
-/// [`cell_block`] to do.
-#[inline(always)]
-pub(super) fn quiet_expanded<M: Material, const MEASURE: bool>(
-    cols: &CellCol<'_, M>,
-    r: usize,
-    out: &mut Corners,
-    stiffest: &mut V,
-    meas: &mut Option<(&mut CellAcc, &mut StepStats)>,
-) -> bool {
-    let CellCol {
-        mat, k, f, ny, c, ..
-    } = *cols;
-    let ux = corner_loads(&f.ux, ny, c, r, LANES, 0.0);
-    let uy = corner_loads(&f.uy, ny, c, r, LANES, 0.0);
-    let centre = centre_of(k, &ux, &uy);
-    let a2 = k.w / 3.0;
-    let x = mat.expanded_lanes(&centre, a2, EXPANSION_TAU);
-    if !x.ok.all() {
-        return false;
-    }
-    let [fx, fy] = expanded_forces(k, &x.p, x.qx, x.qy);
-    out.put4(FX, r, fx);
-    out.put4(FY, r, fy);
-    put_mass(k, out, r, k.m_intact[0], x.stiff, |v| v);
-    // cell_block's rule for Σ_q g = 4 in every lane, as a branch: its mask and select per block
-    // made the expanded step slower in paired runs.
-    if 4.0 >= 4.0 * k.p.drag_g_thr {
-        *stiffest = x.stiff.max(*stiffest);
-    }
-    if let (true, Some((ca, _))) = (MEASURE, meas.as_mut()) {
-        // h² = 4w.
-        ca.elastic = ca.elastic + (4.0 * k.w) * x.energy;
-        let cellmin = least_j(&centre, a2);
-        ca.min_j_intact = cellmin.min(ca.min_j_intact);
-        ca.note_min_j(r, cellmin);
-    }
-    true
 }

@@ -2,11 +2,11 @@
 //! chosen at run time by [`Isa::detect`].
 
 use super::cell::{cell_column, CellAcc, CellCol, ColumnJob};
-use super::element::{speed2_column, union, v2_rows, Consts, Corners};
+use super::element::{speed2_column, union, v2_rows, Consts};
 use super::node::{fastest_node, node_column};
 use super::params::StepStats;
 use super::phi::{fill_chunk, sub_chunk};
-use super::quiet::Quiet;
+use super::scratch::Scratch;
 use super::{CHUNK, PAD};
 use crate::lanes::V;
 use crate::model::material::Material;
@@ -102,23 +102,6 @@ pub(super) struct MainChunk<'a> {
     pub(super) out: [&'a mut [f64]; 6],
     pub(super) sc: &'a mut Scratch,
     pub(super) dst: &'a mut [f64],
-}
-
-/// Per-chunk scratch, kept between steps.
-pub(super) struct Scratch {
-    pub(super) left: Corners,
-    pub(super) right: Corners,
-    pub(super) v2l: Vec<f64>,
-    pub(super) v2r: Vec<f64>,
-    pub(super) stats: StepStats,
-    /// (elastic, surface, kinetic) of each node column of the chunk: the treadmill's bookkeeping.
-    pub(super) col_energy: Vec<[f64; 3]>,
-    /// Rows of each node column where φ < [`PHI_ACTIVE`] after this chunk's last update.
-    pub(super) raw: Vec<(usize, usize)>,
-    /// φ sub-steps: (dissipated, healed).
-    pub(super) sub: (f64, u64),
-    /// The blocks whose φ work the main pass skips.
-    pub(super) quiet: Quiet,
 }
 
 /// The main pass over chunk k: cells, gathers, node updates.

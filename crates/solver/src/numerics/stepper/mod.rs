@@ -31,6 +31,7 @@ mod node;
 mod params;
 mod phi;
 mod quiet;
+mod scratch;
 #[cfg(test)]
 mod tests;
 

@@ -289,12 +289,3 @@ pub(super) fn node_block<const FULL: bool>(
         }
     }
 }
-
-/// A row range from lane minima and maxima (empty when nothing was found).
-pub(super) fn band_of(lo: f64, hi: f64) -> (usize, usize) {
-    if lo < hi {
-        (lo as usize, hi as usize)
-    } else {
-        (0, 0)
-    }
-}

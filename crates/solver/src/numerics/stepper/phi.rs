@@ -4,8 +4,7 @@ use super::element::{
     corner_cols, corner_loads, d2g_l, dg_l, drive, gradients, interp, scatter, scatter_grad,
     Consts, Corners, Gather,
 };
-use super::isa::Scratch;
-use super::node::band_of;
+use super::scratch::Scratch;
 use super::{CHUNK, PAD, PHI_ACTIVE, PHI_SNAP, POS, RES};
 use crate::lanes::{Mask, LANES, V};
 use crate::model::material::Material;
@@ -298,5 +297,14 @@ pub(super) fn fill_chunk<M: Material>(
         if nhi > dhi {
             drive_rows(mat, k, old, ny, c, (nlo.max(dhi), nhi), ds);
         }
+    }
+}
+
+/// A row range from lane minima and maxima (empty when nothing was found).
+pub(super) fn band_of(lo: f64, hi: f64) -> (usize, usize) {
+    if lo < hi {
+        (lo as usize, hi as usize)
+    } else {
+        (0, 0)
     }
 }
