@@ -4,14 +4,14 @@
 
 use pfrac_solver::model::discretisation::Element;
 use pfrac_solver::model::material::{
-    linear_energy, linear_stress, Linear, Mat2, Material, MaterialKind, NeoHookean,
-    SaintVenantKirchhoff, TruncatedNeoHookean, SVK_J_BARRIER,
+    linear_energy, linear_stress, Linear, Material, MaterialKind, NeoHookean, SaintVenantKirchhoff,
+    TruncatedNeoHookean, SVK_J_BARRIER,
 };
 use pfrac_solver::numerics::grid::Grid;
 use pfrac_solver::numerics::state::State;
 use pfrac_solver::numerics::stepper::Stepper;
 use pfrac_solver::simulation::step_params;
-use pfrac_solver::{run, RunOptions, Scene, Setup, Status};
+use pfrac_solver::{run, Mat2, RunOptions, Scene, Setup, Status};
 use proptest::prelude::*;
 
 fn mat2() -> impl Strategy<Value = Mat2> {

@@ -109,7 +109,7 @@ pub fn main(a: BenchArgs) -> anyhow::Result<ExitCode> {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build()?;
             let line = pool.install(|| {
                 pfrac_solver::with_material!(scene.law(), |m| {
-                    let observers = pfrac_solver::observers::observe::builtin_observers(&scene);
+                    let observers = pfrac_solver::observers::builtin_observers(&scene);
                     let mut sim = Simulation::new(m, scene.clone(), setup.clone(), observers);
                     while sim.state.t < a.warmup && sim.step() == Control::Continue {}
                     let mut times = Vec::new();

@@ -5,8 +5,8 @@
 use crate::cmd_sweep::{store_error, DEFAULT_DB};
 use crate::BadInput;
 use clap::Args;
+use pfrac_solver::model::observing::ClassifyConfig;
 use pfrac_solver::observers::analysis::analyze_trace;
-use pfrac_solver::observers::classify::ClassifyConfig;
 use pfrac_solver::output::parse_tip_csv;
 use pfrac_solver::Scene;
 use pfrac_sweep::Store;

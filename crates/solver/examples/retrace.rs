@@ -7,8 +7,9 @@
 //! `cargo run --release -p pfrac-solver --example retrace -- runs/osc/tip.csv [T]`
 //! `cargo run --release -p pfrac-solver --example retrace -- runs/osc`
 
+use pfrac_solver::model::observing::ClassifyConfig;
 use pfrac_solver::observers::analysis::analyze_trace;
-use pfrac_solver::observers::classify::{classify_result, ClassifyConfig};
+use pfrac_solver::observers::classify::classify_result;
 use pfrac_solver::observers::observe::TipSample;
 use pfrac_solver::observers::result::RunResult;
 use pfrac_solver::output::parse_tip_csv;

@@ -16,10 +16,11 @@
 //! (default 0.5) of that half-line, and outside it the 1D profile of a band at rest, dφ/ds =
 //! √(1 − g(φ))/ξ. Such a crack takes whatever reaches it; its wake says what the strip keeps behind
 //! a tip that moves smoothly, set against a free tip at the same v (issue 8).
-use pfrac_solver::model::material::{Mat2, Material};
+use pfrac_solver::model::material::Material;
 use pfrac_solver::model::phasefield::{g, BandProfile};
 use pfrac_solver::observers::observe::{Observer, Schedule, View};
 use pfrac_solver::simulation::{Control, Simulation};
+use pfrac_solver::Mat2;
 use pfrac_solver::{run, RunOptions, RunResult, Scene, Setup};
 
 struct Wake {

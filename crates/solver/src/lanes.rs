@@ -10,7 +10,7 @@
 //! the laws' lane forms those kernels call, and a [`crate::numerics::stepper::Stepper`] exists only after
 //! `Stepper::new` has asked [`crate::numerics::stepper::Isa::detect`], which refuses such a CPU.
 
-use crate::model::material::Mat2;
+use crate::tensor::Mat2;
 use std::ops::{Add, Div, Mul, Sub};
 
 // `--cfg pfrac_portable_lanes` builds the portable lanes on x86_64 too, so that CI compiles and

@@ -11,9 +11,11 @@
 //!   than in a group of its own because it is what the crate is for: the CLI and the sweep call
 //!   [`run`] and [`simulation::Simulation`], and everything else is below them.
 //!
-//! Two leaves sit beside the layers: `lanes`, the SIMD vectors the laws' vectorised forms and the
-//! kernels are written in (crate-private, see its docs for why), and [`checkpoint`], the byte
-//! format that the observers and the driver save their state through.
+//! Three leaves sit below the layers: [`tensor`] ([`Mat2`]), `lanes`, the SIMD vectors of it that
+//! the laws' vectorised forms and the kernels are written in (crate-private, see its docs for
+//! why), and [`checkpoint`], the byte format that the observers and the driver save their state
+//! through. No module imports one above it, and no two import each other; the stepper's tests
+//! are the one exception, as they compare whole runs through [`simulation`].
 
 // Index loops over corners, Gauss points and lanes mirror the formulas they implement.
 #![allow(clippy::needless_range_loop)]
@@ -25,9 +27,12 @@ pub mod numerics;
 pub mod observers;
 pub mod output;
 pub mod simulation;
+pub mod tensor;
 
-pub use model::material::{Mat2, Material, MaterialKind};
-pub use model::scene::{Scene, SceneError};
+pub use model::error::SceneError;
+pub use model::material::{Material, MaterialKind};
+pub use model::scene::Scene;
 pub use model::setup::Setup;
 pub use observers::result::{Observables, RunResult, Status};
 pub use simulation::{peek, run, RunOptions, RunOutput, SOLVER_VERSION};
+pub use tensor::Mat2;

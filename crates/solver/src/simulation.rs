@@ -4,8 +4,9 @@
 
 use crate::checkpoint::CheckpointError;
 use crate::model::discretisation::Quadrature;
+use crate::model::error::SceneError;
 use crate::model::material::Material;
-use crate::model::scene::{Scene, SceneError};
+use crate::model::scene::Scene;
 use crate::model::setup::Setup;
 use crate::numerics::state::State;
 use crate::numerics::stepper::{Failure, StepParams, Stepper};
@@ -60,7 +61,7 @@ pub fn run(
 ) -> Result<RunOutput, SceneError> {
     scene.validate()?;
     let setup = Setup::new(scene)?;
-    let mut observers = crate::observers::observe::builtin_observers(scene);
+    let mut observers = crate::observers::builtin_observers(scene);
     observers.extend(extra);
     let go = || {
         crate::with_material!(scene.law(), |m| {
@@ -306,7 +307,7 @@ impl<M: Material> Simulation<M> {
             state.f.py.fill(0.0);
         }
         let w_per_length =
-            grid.ly() * mat.energy(crate::model::material::Mat2::new(0.0, 0.0, 0.0, setup.eps0));
+            grid.ly() * mat.energy(crate::tensor::Mat2::new(0.0, 0.0, 0.0, setup.eps0));
         Simulation {
             dt_min: setup.dt,
             scene,
@@ -712,7 +713,7 @@ impl<M: Material> Simulation<M> {
 pub fn peek(file: &[u8], extra: Vec<Box<dyn Observer>>) -> Result<RunOutput, CheckpointError> {
     let scene = checkpoint_scene(file)?;
     let setup = Setup::new(&scene).map_err(|e| CheckpointError::Shape(e.to_string()))?;
-    let mut observers = crate::observers::observe::builtin_observers(&scene);
+    let mut observers = crate::observers::builtin_observers(&scene);
     observers.extend(extra);
     Ok(crate::with_material!(scene.law(), |m| {
         let mut sim = Simulation::restore(m, scene.clone(), setup.clone(), file)?;

@@ -3,8 +3,9 @@
 //! other thresholds) without rerunning the physics.
 
 use crate::store::{bind_result_columns, Store, StoreError, RESULT_COLUMNS};
+use pfrac_solver::model::observing::ClassifyConfig;
 use pfrac_solver::model::scene::{parse_set_value, set_key};
-use pfrac_solver::observers::classify::{classify_result, ClassifyConfig};
+use pfrac_solver::observers::classify::classify_result;
 use pfrac_solver::output::parse_tip_csv;
 use pfrac_solver::{Observables, RunResult};
 use serde_json::Value;

@@ -3,12 +3,11 @@
 //! range, and the canonical form that campaigns hash.
 
 use crate::model::discretisation::{Element, Grips, Quadrature};
+use crate::model::error::{range_error, SceneError};
 use crate::model::material::MaterialKind;
-use crate::observers::classify::ClassifyConfig;
-use crate::observers::observe::ObserveConfig;
+use crate::model::observing::{ClassifyConfig, ObserveConfig};
 use serde::{Deserialize, Serialize};
 use std::fmt;
-use thiserror::Error;
 
 /// The scene format version written into every `scene.toml`.
 pub const SCENE_SCHEMA_VERSION: u32 = 1;
@@ -218,33 +217,6 @@ impl Default for Scene {
     }
 }
 
-/// Why a scene was refused. Every variant names the key.
-#[derive(Debug, Error, Clone, PartialEq)]
-pub enum SceneError {
-    #[error("{key} = {value} is out of range: {allowed}")]
-    OutOfRange {
-        key: &'static str,
-        value: String,
-        allowed: String,
-    },
-    #[error("scene: {0}")]
-    Parse(String),
-    #[error("--set {0}: expected key=value")]
-    BadSet(String),
-}
-
-fn out_of_range(
-    key: &'static str,
-    value: impl fmt::Display,
-    allowed: impl Into<String>,
-) -> SceneError {
-    SceneError::OutOfRange {
-        key,
-        value: value.to_string(),
-        allowed: allowed.into(),
-    }
-}
-
 /// One line from a toml/serde error. The caret drawing is dropped; an unknown field keeps its
 /// name but not serde's list of every key (`--help` has them); an unknown variant keeps its list.
 fn short_parse_error(e: impl fmt::Display) -> SceneError {
@@ -418,11 +390,11 @@ impl Scene {
             if v.is_finite() {
                 Ok(())
             } else {
-                Err(out_of_range(key, v, "a finite number"))
+                Err(range_error(key, v, "a finite number"))
             }
         };
         if self.schema_version != SCENE_SCHEMA_VERSION {
-            return Err(out_of_range(
+            return Err(range_error(
                 "schema_version",
                 self.schema_version,
                 format!("{SCENE_SCHEMA_VERSION}"),
@@ -440,20 +412,20 @@ impl Scene {
             fin(k, v)?;
         }
         if !(self.e_c > 0.0 && self.e_c <= 1.0) {
-            return Err(out_of_range("e_c", self.e_c, "0 < e_c ≤ 1 (in μ)"));
+            return Err(range_error("e_c", self.e_c, "0 < e_c ≤ 1 (in μ)"));
         }
         if !(self.w_over_gamma0 > 0.0 && self.w_over_gamma0 <= 20.0) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "w_over_gamma0",
                 self.w_over_gamma0,
                 "0 < w_over_gamma0 ≤ 20",
             ));
         }
         if !(self.beta > 0.0 && self.beta <= 100.0) {
-            return Err(out_of_range("beta", self.beta, "0 < beta ≤ 100"));
+            return Err(range_error("beta", self.beta, "0 < beta ≤ 100"));
         }
         if !(self.h >= 0.02 && self.h <= 0.5) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "h",
                 self.h,
                 "0.02 ≤ h ≤ 0.5 (in ξ; coarser grids do not resolve the dissipation length ξ)",
@@ -461,10 +433,10 @@ impl Scene {
         }
         for (k, v) in [("lx", self.lx), ("ly", self.ly)] {
             if !(8.0..=10_000.0).contains(&v) {
-                return Err(out_of_range(k, v, "8 ≤ box side ≤ 10000 (in ξ)"));
+                return Err(range_error(k, v, "8 ≤ box side ≤ 10000 (in ξ)"));
             }
             if v / self.h < 16.0 {
-                return Err(out_of_range(
+                return Err(range_error(
                     k,
                     v,
                     format!("at least 16 cells of h = {}", self.h),
@@ -473,14 +445,14 @@ impl Scene {
         }
         let cells = (self.lx / self.h) * (self.ly / self.h);
         if cells > 2.0e8 {
-            return Err(out_of_range(
+            return Err(range_error(
                 "h",
                 self.h,
                 format!("a grid of at most 2e8 cells (this is {cells:.3e})"),
             ));
         }
         if !(self.t_end > 0.0 && self.t_end <= 1e6) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "t_end",
                 self.t_end,
                 "0 < t_end ≤ 1e6 (in ξ/c_s)",
@@ -488,7 +460,7 @@ impl Scene {
         }
         if let Dt::Fixed(dt) = self.dt {
             if !(dt > 0.0 && dt.is_finite()) {
-                return Err(out_of_range(
+                return Err(range_error(
                     "dt",
                     dt,
                     "\"auto\" or a positive time step (in ξ/c_s)",
@@ -496,35 +468,35 @@ impl Scene {
             }
         }
         if !(self.dt_factor > 0.0 && self.dt_factor <= 1.0) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "dt_factor",
                 self.dt_factor,
                 "0 < dt_factor ≤ 1",
             ));
         }
         if !(self.seed_length > 0.0 && self.seed_length <= 0.9) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "seed_length",
                 self.seed_length,
                 "0 < seed_length ≤ 0.9 (fraction of lx)",
             ));
         }
         if !(self.seed_offset.abs() < 0.25 * self.ly) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "seed_offset",
                 self.seed_offset,
                 format!("|seed_offset| < ly/4 = {}", 0.25 * self.ly),
             ));
         }
         if !(self.irreversible_below > 0.0 && self.irreversible_below <= 1.0) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "irreversible_below",
                 self.irreversible_below,
                 "0 < irreversible_below ≤ 1",
             ));
         }
         if !(self.seed_kink_angle.abs() <= 60.0) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "seed_kink_angle",
                 self.seed_kink_angle,
                 "|seed_kink_angle| ≤ 60 (degrees)",
@@ -534,7 +506,7 @@ impl Scene {
         if self.seed_kink_angle != 0.0
             && !(self.seed_kink_length > 0.0 && self.seed_kink_length <= self.seed_length * self.lx)
         {
-            return Err(out_of_range(
+            return Err(range_error(
                 "seed_kink_length",
                 self.seed_kink_length,
                 format!(
@@ -544,41 +516,41 @@ impl Scene {
             ));
         }
         if !(self.noise >= 0.0 && self.noise <= 0.5) {
-            return Err(out_of_range("noise", self.noise, "0 ≤ noise ≤ 0.5"));
+            return Err(range_error("noise", self.noise, "0 ≤ noise ≤ 0.5"));
         }
         if !(self.noise_band >= 0.0 && self.noise_band.is_finite()) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "noise_band",
                 self.noise_band,
                 "noise_band ≥ 0 (in ξ)",
             ));
         }
         if !(self.g_floor > 0.0 && self.g_floor <= 0.1) {
-            return Err(out_of_range("g_floor", self.g_floor, "0 < g_floor ≤ 0.1"));
+            return Err(range_error("g_floor", self.g_floor, "0 < g_floor ≤ 0.1"));
         }
         if !(0.0..=0.9).contains(&self.svk_j_barrier) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "svk_j_barrier",
                 self.svk_j_barrier,
                 "0 ≤ svk_j_barrier ≤ 0.9 (a J = det F; 0 = off)",
             ));
         }
         if !(self.drag_gamma >= 0.0 && self.drag_gamma <= 1e4) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "drag_gamma",
                 self.drag_gamma,
                 "0 ≤ drag_gamma ≤ 1e4 (in c_s/ξ)",
             ));
         }
         if !(self.drag_g_thr >= 0.0 && self.drag_g_thr < 1.0) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "drag_g_thr",
                 self.drag_g_thr,
                 "0 ≤ drag_g_thr < 1",
             ));
         }
         if !(self.damping >= 0.0 && self.damping <= 1.0) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "damping",
                 self.damping,
                 "0 ≤ damping ≤ 1 (in c_s/ξ)",
@@ -589,7 +561,7 @@ impl Scene {
             ("sponge_right", self.sponge_right),
         ] {
             if !(w >= 0.0 && w <= 0.25 * self.lx) {
-                return Err(out_of_range(
+                return Err(range_error(
                     key,
                     w,
                     "0 ≤ width ≤ lx/4 (ξ; the tip sits at lx/2)",
@@ -597,31 +569,31 @@ impl Scene {
             }
         }
         if !(self.mass_mix >= 0.0 && self.mass_mix <= 2.0) {
-            return Err(out_of_range("mass_mix", self.mass_mix, "0 ≤ mass_mix ≤ 2"));
+            return Err(range_error("mass_mix", self.mass_mix, "0 ≤ mass_mix ≤ 2"));
         }
         if self.element != Element::Q1 && self.mass_mix != 0.0 {
-            return Err(out_of_range(
+            return Err(range_error(
                 "mass_mix",
                 self.mass_mix,
                 "0 with element = \"p1-alternating\" (the mixing stencil is Q1's)",
             ));
         }
         if !(self.sponge_rate > 0.0 && self.sponge_rate <= 10.0) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "sponge_rate",
                 self.sponge_rate,
                 "0 < sponge_rate ≤ 10 (c_s/ξ)",
             ));
         }
         if !(self.relax_time >= 0.0 && self.relax_time <= 1e4) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "relax_time",
                 self.relax_time,
                 "0 ≤ relax_time ≤ 1e4 (in ξ/c_s)",
             ));
         }
         if !(self.energy_growth_tol > 0.0) {
-            return Err(out_of_range(
+            return Err(range_error(
                 "energy_growth_tol",
                 self.energy_growth_tol,
                 "energy_growth_tol > 0",
@@ -631,15 +603,6 @@ impl Scene {
         self.classify.validate()?;
         Ok(())
     }
-}
-
-/// Re-export for observers' validation.
-pub(crate) fn range_error(
-    key: &'static str,
-    value: impl fmt::Display,
-    allowed: impl Into<String>,
-) -> SceneError {
-    out_of_range(key, value, allowed)
 }
 
 #[cfg(test)]

@@ -2,8 +2,10 @@
 //! material's own energy, the grid size, the model constants κ and χ, and the time steps chosen
 //! from every stability limit (SPEC §1, §5).
 
-use crate::model::material::{Mat2, MaterialKind};
-use crate::model::scene::{Dt, Scene, SceneError};
+use crate::model::error::SceneError;
+use crate::model::material::MaterialKind;
+use crate::model::scene::{Dt, Scene};
+use crate::tensor::Mat2;
 use serde::Serialize;
 
 /// Derived constants of a run, all in the units of SPEC §1.
@@ -62,7 +64,7 @@ impl Setup {
     pub fn new(scene: &Scene) -> Result<Setup, SceneError> {
         let eps0 = solve_eps0(scene.material, scene.w_over_gamma0, scene.e_c, scene.ly)
             .ok_or_else(|| {
-                crate::model::scene::range_error(
+                crate::model::error::range_error(
                     "w_over_gamma0",
                     scene.w_over_gamma0,
                     format!(
@@ -91,7 +93,7 @@ impl Setup {
             Dt::Auto(_) => scene.dt_factor * dt_limit,
             Dt::Fixed(dt) => {
                 if dt > dt_limit {
-                    return Err(crate::model::scene::range_error(
+                    return Err(crate::model::error::range_error(
                         "dt",
                         dt,
                         format!("dt ≤ {dt_limit:.5} (the wave stability limit h/({wave_factor:.4}·{stiffening:.3}) for h = {})", scene.h),

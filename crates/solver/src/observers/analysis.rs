@@ -22,7 +22,7 @@
 //!   θ; reported as a distance d from x_tip(0), and v_c = v at that point of the front. The mean
 //!   path is uncertain within λ/2 of the onset, so the onset is resolved to about λ/4.
 
-use crate::observers::classify::ClassifyConfig;
+use crate::model::observing::ClassifyConfig;
 use crate::observers::observe::TipSample;
 use serde::{Deserialize, Serialize};
 

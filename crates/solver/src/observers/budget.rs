@@ -11,33 +11,13 @@
 //! and Γ = ΔC/Δx_tip over the final window. A steady crack has Γ(v) = W (the energy released per
 //! unit advance): the straight branch measures Γ(v).
 
-use crate::model::material::{Mat2, Material};
+use crate::model::material::Material;
 use crate::model::phasefield::g;
 use crate::numerics::grid::{Grid, Quadrature};
 use crate::numerics::state::State;
 use crate::observers::observe::{Observer, Schedule, View};
-use crate::observers::result::RunResult;
-use serde::{Deserialize, Serialize};
-
-/// The energies at the end of a run (μξ per unit thickness).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct EnergyBudget {
-    /// Σ w g(φ) e(H).
-    pub elastic: f64,
-    pub kinetic: f64,
-    /// Σ w ½κ|∇φ|², the gradient part of the surface energy.
-    pub gradient: f64,
-    /// Σ w e_c (1 − g(φ)), the rest of it.
-    pub degradation: f64,
-    /// Cumulative φ dissipation.
-    pub dissipated: f64,
-    /// Cumulative energy taken by the drag.
-    pub drag: f64,
-    /// Surface energy carried out of the box by the treadmill.
-    pub dropped_surface: f64,
-    /// Elastic and kinetic energy of broken material (φ < ½) carried out by the treadmill.
-    pub dropped_broken: f64,
-}
+use crate::observers::result::{EnergyBudget, RunResult};
+use crate::tensor::Mat2;
 
 /// (gradient, degradation) energies of cell columns c0..c1 (exclusive).
 pub fn surface_parts(

@@ -18,11 +18,11 @@
 //! 5. `oscillatory` when it is above and the oscillation ran for at least `min_periods` periods;
 //!    otherwise `inconclusive` (half a period, a single kink, or a slow wander).
 
-use crate::model::scene::SceneError;
+use crate::model::observing::ClassifyConfig;
 use crate::numerics::grid::Grid;
 use crate::observers::analysis::{analyze_trace, TraceAnalysis};
 use crate::observers::observe::{Observer, Schedule, TipSample, View};
-use crate::observers::result::{RunResult, Status};
+use crate::observers::result::{RunResult, Split, SplitEvent, Status};
 use serde::{Deserialize, Serialize};
 
 /// What a run became (SPEC §7). Stable kebab-case strings.
@@ -80,142 +80,6 @@ impl SplitKind {
             _ => None,
         }
     }
-}
-
-/// The thresholds of the trace analysis and the classifier (`[classify]` in a scene). Each has a
-/// default and a unit; all are stored with the result.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ClassifyConfig {
-    /// The final window, as a fraction of the run's time: v_steady, the amplitude, Γ and ℓ are
-    /// taken over t ≥ (1 − window_fraction)·t_end. Range (0, 1].
-    pub window_fraction: f64,
-    /// Mean speed over the final window below which the crack is `arrested` (c_s).
-    pub v_arrest: f64,
-    /// Least propagation over the final window to decide between straight and oscillatory (ξ).
-    /// The default is twice the smallest wavelength of the paper (α ξ, α = 13).
-    pub min_window_distance: f64,
-    /// Oscillation amplitude (half peak-to-peak of the detrended y_tip) above which a crack is not
-    /// straight (ξ). Must stay well above h/2, where a straight tip locks between node rows.
-    pub amp_threshold: f64,
-    /// Half-width of the hysteresis band of a crossing of the mean path, as a fraction of
-    /// amp_threshold: noise smaller than this is not a period.
-    pub hysteresis_fraction: f64,
-    /// Least number of periods of y_tip(x_tip) for `oscillatory` (SPEC §7: ≥ 2).
-    pub min_periods: f64,
-    /// Least number of periods for the wavelength to be reported at all (else null).
-    pub min_periods_wavelength: f64,
-    /// The chain of crossings that makes an oscillation breaks where one half-period differs from
-    /// the median by more than this factor (either way); the onset is at the chain's start.
-    pub gap_factor: f64,
-    /// Least length of each branch of a split, measured along x from the split point (ξ).
-    pub min_branch_length: f64,
-    /// Least periods before a split for it to count as `asymmetric` (after oscillations).
-    pub asymmetric_min_periods: f64,
-}
-
-impl Default for ClassifyConfig {
-    fn default() -> Self {
-        ClassifyConfig {
-            window_fraction: 0.25,
-            v_arrest: 0.05,
-            min_window_distance: 26.0,
-            amp_threshold: 0.5,
-            hysteresis_fraction: 0.5,
-            min_periods: 2.0,
-            min_periods_wavelength: 1.0,
-            gap_factor: 1.6,
-            min_branch_length: 5.0,
-            asymmetric_min_periods: 1.0,
-        }
-    }
-}
-
-impl ClassifyConfig {
-    pub fn validate(&self) -> Result<(), SceneError> {
-        use crate::model::scene::range_error;
-        let checks: [(&'static str, f64, bool, &str); 10] = [
-            (
-                "classify.window_fraction",
-                self.window_fraction,
-                self.window_fraction > 0.0 && self.window_fraction <= 1.0,
-                "0 < window_fraction ≤ 1",
-            ),
-            (
-                "classify.v_arrest",
-                self.v_arrest,
-                self.v_arrest >= 0.0 && self.v_arrest < 1.0,
-                "0 ≤ v_arrest < 1 (c_s)",
-            ),
-            (
-                "classify.min_window_distance",
-                self.min_window_distance,
-                self.min_window_distance >= 0.0 && self.min_window_distance.is_finite(),
-                "min_window_distance ≥ 0 (ξ)",
-            ),
-            (
-                "classify.amp_threshold",
-                self.amp_threshold,
-                self.amp_threshold > 0.0 && self.amp_threshold.is_finite(),
-                "amp_threshold > 0 (ξ)",
-            ),
-            (
-                "classify.hysteresis_fraction",
-                self.hysteresis_fraction,
-                self.hysteresis_fraction > 0.0 && self.hysteresis_fraction <= 1.0,
-                "0 < hysteresis_fraction ≤ 1",
-            ),
-            (
-                "classify.min_periods",
-                self.min_periods,
-                self.min_periods >= 0.5 && self.min_periods <= 1000.0,
-                "0.5 ≤ min_periods ≤ 1000",
-            ),
-            (
-                "classify.min_periods_wavelength",
-                self.min_periods_wavelength,
-                self.min_periods_wavelength >= 0.5 && self.min_periods_wavelength <= 1000.0,
-                "0.5 ≤ min_periods_wavelength ≤ 1000",
-            ),
-            (
-                "classify.gap_factor",
-                self.gap_factor,
-                self.gap_factor > 1.0 && self.gap_factor <= 10.0,
-                "1 < gap_factor ≤ 10",
-            ),
-            (
-                "classify.min_branch_length",
-                self.min_branch_length,
-                self.min_branch_length > 0.0 && self.min_branch_length.is_finite(),
-                "min_branch_length > 0 (ξ)",
-            ),
-            (
-                "classify.asymmetric_min_periods",
-                self.asymmetric_min_periods,
-                self.asymmetric_min_periods >= 0.0 && self.asymmetric_min_periods <= 1000.0,
-                "0 ≤ asymmetric_min_periods ≤ 1000",
-            ),
-        ];
-        for (key, v, ok, allowed) in checks {
-            if !ok {
-                return Err(range_error(key, v, allowed));
-            }
-        }
-        Ok(())
-    }
-}
-
-/// A split found in the φ field: where it starts and how long its shortest branch is.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Split {
-    /// Lab-frame x of the split point (the last column with a single broken band), ξ.
-    pub x: f64,
-    /// y of the band at the split point, ξ.
-    pub y: f64,
-    /// Extent along x of the shortest branch, ξ.
-    pub branch_length: f64,
-    /// Number of branches just ahead of the split point.
-    pub branches: usize,
 }
 
 /// A run of broken nodes (φ < ½) in one column: rows lo..=hi.
@@ -470,14 +334,6 @@ pub fn classify(
     }
 }
 
-/// A split and the time it was first seen.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SplitEvent {
-    pub t: f64,
-    #[serde(flatten)]
-    pub at: Split,
-}
-
 /// Looks for a split in the φ field every `observe.split_every` and at the end; fills `split`,
 /// and ends the run `observe.stop_after_split` after it first saw one (0: never).
 pub struct SplitObserver {
@@ -610,6 +466,7 @@ pub fn classify_result(cfg: &ClassifyConfig, tips: &[TipSample], result: &mut Ru
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::error::SceneError;
     use std::f64::consts::PI;
 
     /// A trace sampled every dt to t_end: x(t) from `xf`, y_tip = `yf`(x).

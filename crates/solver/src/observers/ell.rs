@@ -11,12 +11,13 @@
 //! sample is `None`. The observer samples ℓ every `ell_every` over the final window and reports
 //! the mean of the local samples when they are at least half of all (`ell_samples` counts them).
 
-use crate::model::material::{Law, Mat2, Material};
+use crate::model::material::{Law, Material};
 use crate::numerics::grid::{Grid, Quadrature};
 use crate::numerics::state::{Fields, State};
 use crate::observers::observe::{Observer, Schedule, View};
 use crate::observers::result::RunResult;
 use crate::observers::tip::find_tip;
+use crate::tensor::Mat2;
 
 /// The thresholds on r of the paper: ℓ_0.5 (main text) and ℓ_0.3 (Fig. S2).
 pub const ELL_THRESHOLDS: [f64; 2] = [0.5, 0.3];

@@ -29,7 +29,7 @@ impl Status {
 }
 
 /// What the paper measures from a run (SPEC §6–§7). Lengths in ξ, speeds in c_s, energies in μξ.
-/// Filled by the built-in observers (`crate::observers::observe::builtin_observers`); null where a quantity
+/// Filled by the built-in observers (`crate::observers::builtin_observers`); null where a quantity
 /// does not exist.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -63,13 +63,13 @@ pub struct Observables {
     /// Why the classifier decided as it did, in words.
     pub outcome_reason: Option<String>,
     /// The first split seen in the φ field (time, lab x and y of the split point, branches).
-    pub split: Option<crate::observers::classify::SplitEvent>,
+    pub split: Option<SplitEvent>,
     /// How many samples ℓ0.5 is the mean of (those where its region was local to the tip).
     pub ell_samples: Option<u32>,
     /// The energies at the end (μξ).
-    pub energy: Option<crate::observers::budget::EnergyBudget>,
+    pub energy: Option<EnergyBudget>,
     /// The thresholds the class was decided with.
-    pub classify: Option<crate::observers::classify::ClassifyConfig>,
+    pub classify: Option<crate::model::observing::ClassifyConfig>,
 }
 
 /// `result.json`.
@@ -104,4 +104,45 @@ pub struct RunResult {
     pub healed: u64,
     #[serde(flatten)]
     pub observables: Observables,
+}
+
+/// The energies at the end of a run (μξ per unit thickness).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EnergyBudget {
+    /// Σ w g(φ) e(H).
+    pub elastic: f64,
+    pub kinetic: f64,
+    /// Σ w ½κ|∇φ|², the gradient part of the surface energy.
+    pub gradient: f64,
+    /// Σ w e_c (1 − g(φ)), the rest of it.
+    pub degradation: f64,
+    /// Cumulative φ dissipation.
+    pub dissipated: f64,
+    /// Cumulative energy taken by the drag.
+    pub drag: f64,
+    /// Surface energy carried out of the box by the treadmill.
+    pub dropped_surface: f64,
+    /// Elastic and kinetic energy of broken material (φ < ½) carried out by the treadmill.
+    pub dropped_broken: f64,
+}
+
+/// A split and the time it was first seen.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SplitEvent {
+    pub t: f64,
+    #[serde(flatten)]
+    pub at: Split,
+}
+
+/// A split found in the φ field: where it starts and how long its shortest branch is.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Split {
+    /// Lab-frame x of the split point (the last column with a single broken band), ξ.
+    pub x: f64,
+    /// y of the band at the split point, ξ.
+    pub y: f64,
+    /// Extent along x of the shortest branch, ξ.
+    pub branch_length: f64,
+    /// Number of branches just ahead of the split point.
+    pub branches: usize,
 }

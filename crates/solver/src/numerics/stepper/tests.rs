@@ -97,9 +97,9 @@ fn shape_grads(h: f64, x: f64, y: f64) -> [[f64; 2]; 4] {
     ]
 }
 
-fn h_at(u: &[[f64; 2]; 4], grad: &[[f64; 2]; 4]) -> crate::model::material::Mat2 {
+fn h_at(u: &[[f64; 2]; 4], grad: &[[f64; 2]; 4]) -> crate::tensor::Mat2 {
     let d = |i: usize, j: usize| (0..4).map(|c| u[c][i] * grad[c][j]).sum::<f64>();
-    crate::model::material::Mat2::new(d(0, 0), d(0, 1), d(1, 0), d(1, 1))
+    crate::tensor::Mat2::new(d(0, 0), d(0, 1), d(1, 0), d(1, 1))
 }
 
 /// The 2×2 Gauss points of a cell of side h, about its centre.
