@@ -1,6 +1,9 @@
 //! The driver: builds the state from a scene, steps it, tracks the tip and moves the treadmill,
 //! keeps the energy ledger, runs the observers on their schedules, and turns a blow-up into a
 //! recorded failure instead of a panic.
+//!
+//! Just over 800 lines on purpose: [`Simulation`]'s step, its checkpoint save and its restore
+//! must name the same state in the same order, and are checked by reading them side by side.
 
 use crate::checkpoint::CheckpointError;
 use crate::model::discretisation::Quadrature;
@@ -806,66 +809,4 @@ fn scene_differences(a: &str, b: &str) -> String {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_checkpoint_of_other_grips_is_refused_by_name() {
-        use crate::model::material::NeoHookean;
-        let scene = |grips: &str| {
-            let sets =
-                ["lx=16.0", "ly=8.0", "h=0.5", &format!("grips=\"{grips}\"")].map(String::from);
-            Scene::from_toml_with_sets("", &sets).unwrap()
-        };
-        let (sliding, clamped) = (scene("sliding"), scene("clamped"));
-        let sliding_again = || scene("sliding");
-        let setup = Setup::new(&sliding).unwrap();
-        let mut sim = Simulation::new(NeoHookean, sliding.clone(), setup.clone(), Vec::new());
-        sim.step();
-        let bytes = sim.checkpoint();
-        assert!(Simulation::restore(NeoHookean, sliding, setup.clone(), &bytes).is_ok());
-        let e = Simulation::restore(NeoHookean, clamped, setup, &bytes)
-            .err()
-            .expect("another scene is refused");
-        assert_eq!(
-            e,
-            CheckpointError::OtherScene("grips: \"sliding\" → \"clamped\"".into())
-        );
-        // A table's key is named in full; `checkpoint_fits` says the same without a restore.
-        assert_eq!(checkpoint_fits(&sliding_again(), &bytes), Ok(()));
-        let mut ran_on = sliding_again();
-        ran_on.observe.stop_after_split = 0.0;
-        assert_eq!(
-            checkpoint_fits(&ran_on, &bytes),
-            Err(CheckpointError::OtherScene(
-                "observe.stop_after_split: 20.0 → 0.0".into()
-            ))
-        );
-        assert_eq!(
-            checkpoint_fits(&ran_on, b"not a checkpoint at all"),
-            Err(CheckpointError::NotACheckpoint)
-        );
-    }
-
-    #[test]
-    fn slow_drift_is_not_a_blow_up_but_fast_growth_is() {
-        // A total that drifts up by 0.5% of its start per 10 time units, sampled every time unit.
-        let tips: Vec<TipSample> = (0..1500)
-            .map(|i| TipSample {
-                t: i as f64,
-                total: 100.0 + 0.05 * i as f64,
-                ..Default::default()
-            })
-            .collect();
-        // 75% above the start after 1500 time units, 2.5 (of 100) within the last 50: not a
-        // blow-up, though measured from the start it would have been one.
-        assert!(!energy_blew_up(&tips, 1500.0, 175.0, 100.0, 0.2));
-        // 25 within the window is (the sample at t = 1450 holds 172.5).
-        assert!(energy_blew_up(&tips, 1500.0, 172.5 + 25.0, 100.0, 0.2));
-        assert!(!energy_blew_up(&tips, 1500.0, 172.5 + 19.0, 100.0, 0.2));
-        // Early on the reference is the start.
-        assert!(energy_blew_up(&tips[..10], 10.0, 121.0, 100.0, 0.2));
-        assert!(!energy_blew_up(&tips[..10], 10.0, 119.0, 100.0, 0.2));
-        assert!(energy_blew_up(&tips, 1500.0, f64::NAN, 100.0, 0.2));
-    }
-}
+mod tests;

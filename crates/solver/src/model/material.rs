@@ -663,3 +663,43 @@ pub fn uniaxial_stress(kind: MaterialKind, strain: f64) -> Option<f64> {
     let eta = 0.5 * (a + b);
     Some(kind.stress(Mat2::new(strain, 0.0, 0.0, eta)).xx)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lanes::LANES;
+
+    fn check<M: Material>(m: M) {
+        let mut hs = [Mat2::ZERO; LANES];
+        for (l, h) in hs.iter_mut().enumerate() {
+            let t = l as f64 * 0.37 - 1.2;
+            *h = Mat2::new(0.3 * t.sin(), -0.2 * t, 0.25 * t.cos(), 0.4 * t - 0.3);
+        }
+        // A collapsing cell (J < J_EXT) in one lane, an inverted one in another.
+        hs[1] = Mat2::new(-0.7, 0.0, 0.0, -0.2);
+        hs[LANES - 1] = Mat2::new(-1.3, 0.1, 0.0, 0.1);
+        let h = M2::from_lanes(|l| hs[l]);
+        let (e, p) = m.energy_stress_lanes(h);
+        let s = m.stiffening_lanes(h);
+        for l in 0..LANES {
+            let (es, ps) = m.energy_stress(hs[l]);
+            assert_eq!(e.lane(l).to_bits(), es.to_bits(), "{} e lane {l}", M::NAME);
+            assert_eq!(p.lane(l), ps, "{} P lane {l}", M::NAME);
+            assert_eq!(
+                s.lane(l),
+                m.stiffening(hs[l]),
+                "{} stiffening lane {l}",
+                M::NAME
+            );
+        }
+    }
+
+    #[test]
+    fn lane_laws_give_the_bits_of_the_scalar_laws() {
+        check(Linear);
+        check(NeoHookean);
+        check(SaintVenantKirchhoff::default());
+        check(SaintVenantKirchhoff::with_barrier(0.0));
+        check(TruncatedNeoHookean);
+    }
+}

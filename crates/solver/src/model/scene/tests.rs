@@ -1,0 +1,208 @@
+//! The scene's tests: parsing, defaults, ranges, the canonical form and its upgrades.
+
+use super::*;
+
+#[test]
+fn defaults_round_trip_through_toml() {
+    let s = Scene::default();
+    let back = Scene::from_toml_with_sets(&s.to_toml(), &[]).unwrap();
+    assert_eq!(s, back);
+}
+
+#[test]
+fn the_default_quadrature_stays_out_of_the_canonical_form_and_expanded_acts_for_nh_only() {
+    let gauss = Scene::from_toml_with_sets("", &[]).unwrap();
+    assert!(!gauss.canonical_json().contains("quadrature"));
+    let exp = Scene::from_toml_with_sets("quadrature = \"expanded\"\n", &[]).unwrap();
+    assert!(exp.canonical_json().contains("\"quadrature\":\"expanded\""));
+    assert!(exp.expands());
+    // Where it does not act, the scene is the Gauss one, identity and all.
+    for other in ["linear", "saint-venant-kirchhoff", "truncated-neo-hookean"] {
+        let law = format!("material=\"{other}\"");
+        let g = Scene::from_toml_with_sets("", std::slice::from_ref(&law)).unwrap();
+        let sets = [law, "quadrature=\"expanded\"".into()];
+        let e = Scene::from_toml_with_sets("", &sets).unwrap();
+        assert!(!e.expands());
+        assert_eq!(e.canonical_json(), g.canonical_json(), "{other}");
+    }
+    let p1 = "element = \"p1-alternating\"\n";
+    let g = Scene::from_toml_with_sets(p1, &[]).unwrap();
+    let e = Scene::from_toml_with_sets(&format!("{p1}quadrature = \"expanded\"\n"), &[]).unwrap();
+    assert!(!e.expands());
+    assert_eq!(e.canonical_json(), g.canonical_json());
+}
+
+#[test]
+fn the_default_element_stays_out_of_the_canonical_form() {
+    // Stores made before `element` existed hash scenes without it; a Q1 scene must still
+    // match them, and a P1 one must not.
+    let q1 = Scene::default();
+    assert!(!q1.canonical_json().contains("element"));
+    let p1 = Scene::from_toml_with_sets("element = \"p1-alternating\"\n", &[]).unwrap();
+    assert!(p1
+        .canonical_json()
+        .contains("\"element\":\"p1-alternating\""));
+    assert_eq!(Scene::from_toml_with_sets(&p1.to_toml(), &[]).unwrap(), p1);
+    let mixed = Scene::from_toml_with_sets("element = \"p1-alternating\"\nmass_mix = 0.5\n", &[]);
+    assert!(mixed.unwrap_err().to_string().contains("mass_mix"));
+}
+
+#[test]
+fn grips_are_always_in_the_canonical_form_and_old_forms_mean_sliding() {
+    // A form without `grips` was written when it was left out at its then default, sliding;
+    // the default is clamped, so such a form must read as sliding, never as the default.
+    let clamped = Scene::default();
+    assert_eq!(clamped.grips, Grips::Clamped);
+    assert!(clamped.canonical_json().contains("\"grips\":\"clamped\""));
+    let sliding = Scene::from_toml_with_sets("grips = \"sliding\"\n", &[]).unwrap();
+    let mut old: serde_json::Value = serde_json::from_str(&sliding.canonical_json()).unwrap();
+    old.as_object_mut().unwrap().remove("grips");
+    let old = serde_json::to_string(&old).unwrap();
+    assert!(!old.contains("grips"));
+    assert_eq!(Scene::upgrade_canonical(&old), sliding.canonical_json());
+    assert_eq!(Scene::from_canonical_json(&old).unwrap(), sliding);
+    // Current forms pass through unchanged.
+    for s in [&clamped, &sliding] {
+        assert_eq!(
+            Scene::upgrade_canonical(&s.canonical_json()),
+            s.canonical_json()
+        );
+        assert_eq!(&Scene::from_canonical_json(&s.canonical_json()).unwrap(), s);
+    }
+}
+
+#[test]
+fn old_forms_without_stop_after_split_ran_on_after_a_split() {
+    // A stored form without the key ran on to t_end after a split: it must read as 0 (run
+    // on), never as the default.
+    let now = Scene::default();
+    assert_eq!(now.observe.stop_after_split, 20.0);
+    let ran_on = Scene::from_toml_with_sets("[observe]\nstop_after_split = 0\n", &[]).unwrap();
+    let mut old: serde_json::Value = serde_json::from_str(&ran_on.canonical_json()).unwrap();
+    let o = old.get_mut("observe").unwrap().as_object_mut().unwrap();
+    assert!(o.remove("stop_after_split").is_some());
+    let old = serde_json::to_string(&old).unwrap();
+    assert!(!old.contains("stop_after_split"));
+    assert_eq!(Scene::upgrade_canonical(&old), ran_on.canonical_json());
+    assert_eq!(Scene::from_canonical_json(&old).unwrap(), ran_on);
+    assert_ne!(Scene::upgrade_canonical(&old), now.canonical_json());
+    // A form older still (no grips either) gets both.
+    let mut older: serde_json::Value = serde_json::from_str(&old).unwrap();
+    older.as_object_mut().unwrap().remove("grips");
+    let older = Scene::from_canonical_json(&serde_json::to_string(&older).unwrap()).unwrap();
+    assert_eq!(
+        (older.grips, older.observe.stop_after_split),
+        (Grips::Sliding, 0.0)
+    );
+    let e = Scene::from_toml_with_sets("[observe]\nstop_after_split = -1\n", &[]).unwrap_err();
+    assert!(e.to_string().contains("observe.stop_after_split"), "{e}");
+}
+
+#[test]
+fn old_forms_without_stop_at_grip_ran_on_past_a_crack_at_a_grip() {
+    // A stored form without the key ran on after its crack reached a grip: it reads as 0,
+    // never as the default (1 ξ).
+    assert_eq!(Scene::default().observe.stop_at_grip, 1.0);
+    let ran_on = Scene::from_toml_with_sets("[observe]\nstop_at_grip = 0\n", &[]).unwrap();
+    let mut old: serde_json::Value = serde_json::from_str(&ran_on.canonical_json()).unwrap();
+    let o = old.get_mut("observe").unwrap().as_object_mut().unwrap();
+    assert!(o.remove("stop_at_grip").is_some());
+    let old = serde_json::to_string(&old).unwrap();
+    assert_eq!(Scene::upgrade_canonical(&old), ran_on.canonical_json());
+    assert_eq!(Scene::from_canonical_json(&old).unwrap(), ran_on);
+    let e = Scene::from_toml_with_sets("[observe]\nstop_at_grip = -2\n", &[]).unwrap_err();
+    assert!(e.to_string().contains("observe.stop_at_grip"), "{e}");
+}
+
+#[test]
+fn old_svk_forms_ran_the_bare_law_and_other_laws_never_hold_the_barrier() {
+    // A stored SVK form without the key ran the bare law: it reads as 0, never as the default
+    // J_b = 0.6. The other laws ignore the key, so their identities leave it out.
+    let svk = ["material=\"saint-venant-kirchhoff\"".to_string()];
+    assert_eq!(
+        Scene::from_toml_with_sets("", &svk).unwrap().svk_j_barrier,
+        0.6
+    );
+    let bare = Scene::from_toml_with_sets("svk_j_barrier = 0\n", &svk).unwrap();
+    let mut old: serde_json::Value = serde_json::from_str(&bare.canonical_json()).unwrap();
+    assert!(old
+        .as_object_mut()
+        .unwrap()
+        .remove("svk_j_barrier")
+        .is_some());
+    let old = serde_json::to_string(&old).unwrap();
+    assert_eq!(Scene::upgrade_canonical(&old), bare.canonical_json());
+    assert_eq!(Scene::from_canonical_json(&old).unwrap(), bare);
+    for kind in MaterialKind::ALL {
+        let mut s = Scene {
+            material: kind,
+            ..Scene::default()
+        };
+        let json = s.canonical_json();
+        let svk = kind == MaterialKind::SaintVenantKirchhoff;
+        assert_eq!(
+            json.contains("\"svk_j_barrier\":0.6"),
+            svk,
+            "{kind}: {json}"
+        );
+        assert_eq!(Scene::upgrade_canonical(&json), json, "{kind}");
+        s.svk_j_barrier = 0.3;
+        assert_eq!(s.canonical_json() == json, !svk, "{kind}");
+    }
+    let e = Scene::from_toml_with_sets("svk_j_barrier = 1.2\n", &svk).unwrap_err();
+    assert!(e.to_string().contains("svk_j_barrier"), "{e}");
+}
+
+#[test]
+fn the_kink_length_is_checked_only_when_there_is_a_kink() {
+    // A 1 ξ seed cannot hold the default 5 ξ kink; without a kink that is no error.
+    let short = ["lx=30".to_string(), "seed_length=0.0333".to_string()];
+    assert!(Scene::from_toml_with_sets("", &short).is_ok());
+    let kinked: Vec<String> = short
+        .iter()
+        .cloned()
+        .chain(["seed_kink_angle=20".into()])
+        .collect();
+    let e = Scene::from_toml_with_sets("", &kinked).unwrap_err();
+    assert!(e.to_string().contains("seed_kink_length"), "{e}");
+}
+
+#[test]
+fn unknown_key_is_refused_by_name() {
+    let e = Scene::from_toml_with_sets("lxx = 3\n", &[]).unwrap_err();
+    assert!(e.to_string().contains("lxx"), "{e}");
+}
+
+#[test]
+fn sets_override_and_number_spellings_agree() {
+    let a = Scene::from_toml_with_sets("", &["material=svk".into()]).unwrap();
+    assert!(a
+        .to_toml()
+        .contains("material = \"saint-venant-kirchhoff\""));
+    let a = Scene::from_toml_with_sets("", &["t_end=3e2".into()]).unwrap();
+    let b = Scene::from_toml_with_sets("t_end = 300\n", &[]).unwrap();
+    assert_eq!(a.canonical_json(), b.canonical_json());
+    let c = Scene::from_toml_with_sets("", &["dt=0.05".into()]).unwrap();
+    assert_eq!(c.dt, Dt::Fixed(0.05));
+    let d = Scene::from_toml_with_sets("dt = \"auto\"", &[]).unwrap();
+    assert_eq!(d.dt, Dt::default());
+}
+
+#[test]
+fn out_of_range_names_key_and_range() {
+    for (set, key) in [
+        ("e_c=0", "e_c"),
+        ("w_over_gamma0=-1", "w_over_gamma0"),
+        ("lx=2", "lx"),
+        ("h=1.0", "h"),
+        ("beta=0", "beta"),
+    ] {
+        let e = Scene::from_toml_with_sets("", &[set.into()]).unwrap_err();
+        match &e {
+            SceneError::OutOfRange { key: k, .. } => assert_eq!(*k, key),
+            other => panic!("{set}: {other}"),
+        }
+    }
+    let e = Scene::from_toml_with_sets("material = \"rubber\"", &[]).unwrap_err();
+    assert!(e.to_string().contains("rubber"), "{e}");
+}
