@@ -21,6 +21,15 @@
 //! in a fixed order. The chunk width does not depend on the thread count, so results are
 //! bit-identical for any number of threads. New values go to a second set of fields (double
 //! buffering), since neighbouring chunks read the old ones.
+//!
+//! Where each part lives: `params` (what a step takes and reports), `quiet` (the blocks that may
+//! skip φ work), `element` (the cell's element on lanes: corners, points, gradients, scatter),
+//! `cell` (the cell kernel, the quiet cells' expanded path among it), `expanded` (the expansion's
+//! algebra), `node` (the gather and the leapfrog update), `phi` (the φ sub-steps and the D_q they
+//! read), `scratch` (what a chunk keeps between steps), `isa` (the main pass compiled per
+//! instruction set, and the dispatch) and `driver` ([`Stepper`]). The per-block kernels are
+//! `#[inline(always)]`, so that they are compiled inside the `#[target_feature]` functions `isa`
+//! makes; a kernel left out of line runs every lane operation as a call (`.ci/lane-calls.sh`).
 
 mod cell;
 mod driver;
