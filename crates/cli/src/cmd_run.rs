@@ -10,72 +10,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Run one scene and write scene.toml, tip.csv and result.json to --out
-///
-/// Scene keys (TOML, top level; units ξ, ξ/c_s, μ):
-///   material        neo-hookean | saint-venant-kirchhoff | truncated-neo-hookean | linear   [neo-hookean]
-///   e_c             strain-energy threshold e_c/μ, Γ0/μξ = 2.86630 e_c, (0,1]              [0.1]
-///   w_over_gamma0   loading W/Γ0, (0,20]                                                   [2.0]
-///   beta            φ kinetic coefficient β = τc_s/ξ, (0,100]                               [0.3]
-///   lx, ly          box in ξ, ≥ 8                                                           [80, 40]
-///   h               grid spacing in ξ, [0.02, 0.5]                                          [0.25]
-///   t_end           end time in ξ/c_s                                                       [100]
-///   seed            seed of the symmetry-breaking noise                                     [1]
-///   dt              "auto" or a fixed Δt ≤ the stability limit                              ["auto"]
-///   dt_factor       fraction of the stability limit with dt = "auto", (0,1]                 [0.65]
-///   seed_length     seed crack length / lx                                                  [1/3]
-///   seed_offset     seed crack line y in ξ                                                  [0]
-///   seed_kink_angle, seed_kink_length   the seed's last part turned by this angle (degrees)
-///                   over this length (ξ): a finite kick of the path                          [0, 5]
-///   noise, noise_band   φ noise amplitude, and half-width (ξ) of its band                   [1e-3, 3]
-///   kinetic_term, irreversible, treadmill, freeze_phi, mass_scaling   switches  [true, true, true, false, true]
-///   irreversible_below   with irreversible: φ may not increase where φ < this          [0.5]
-///   g_floor         mass floor m ≥ g_floor·A (broken material keeps this much inertia)      [0.05]
-///   svk_j_barrier   SVK only: below J = det F = this a barrier ½·4μ(J_b − J)² resists
-///                   crushing (SVK's own stress falls to 0 at J = 0); 0 = the bare law       [0.6]
-///   drag_gamma, drag_g_thr   drag on nodes with m/A < g_thr (c_s/ξ, mass/area); off at 0    [0, 0.05]
-///   damping         velocity damping of every node, c_s/ξ (an experiment; booked as drag)   [0]
-///   sponge_left, sponge_right   absorbing layers (ξ wide) at the left/right edge; off at 0  [0, 0]
-///   sponge_rate     their damping rate at the edge, c_s/ξ (energy booked as leaving the box) [1]
-///   mass_mix        α: a step from the lumped towards the consistent mass (an experiment)      [0]
-///   element         "q1" or "p1-alternating" (triangles, diagonals alternating by row:
-///                   the grid-orientation check of docs/validation.md)                       ["q1"]
-///   quadrature      "gauss" (2×2 Gauss points in every cell) or "expanded" (acts for
-///                   neo-hookean on q1, other laws keep the Gauss points: the quiet far field's
-///                   cells by the Gauss sum expanded about their centre, one law evaluation per
-///                   cell: ≈ 1.13× per step at 1000², docs/convergence.md)              ["gauss"]
-///   grips           "clamped" (u_x = 0 on the top and bottom edges too: the strip holds all
-///                   of W) or "sliding" (zero shear traction there, SPEC §4 as written: the
-///                   strip holds ≈ 0.77 W, docs/validation.md, session 17)              ["clamped"]
-///   relax_time      damped relaxation with φ frozen before t = 0, ξ/c_s                     [0]
-///   energy_growth_tol   total-energy growth within 50 ξ/c_s, relative to the initial total,
-///                       that counts as a blow-up                                            [0.2]
-///   [observe] tip_every (steps) [10], v_window (ξ/c_s) [2],
-///             split_every (ξ/c_s; φ-field check for tip splitting, 0 = at the end only) [5],
-///             stop_after_split (ξ/c_s; the run ends this long after a split is first seen:
-///             the class comes from the crack before it; 0 = run on to t_end) [20],
-///             stop_at_grip (ξ; the run ends when broken material comes this close to the
-///             top or bottom edge: the strip is cut; 0 = run on) [1],
-///             ell_every (ξ/c_s; ℓ samples over the final window, 0 = off) [2],
-///             ell_radius, ell_seed_radius (ξ; where the r-region around the tip is sought) [50, 2],
-///             ell_phi_min (least φ counted as intact for ℓ) [0.5]
-///   [classify] window_fraction (final window / run time) [0.25], v_arrest (c_s) [0.05],
-///             min_window_distance (ξ) [26], amp_threshold (ξ) [0.5], hysteresis_fraction [0.5],
-///             min_periods [2], min_periods_wavelength [1], gap_factor [1.6],
-///             min_branch_length (ξ) [5], asymmetric_min_periods [1]
-///
-/// result.json: status, and the observables (null where they do not exist): outcome (arrested,
-/// straight, oscillatory, tip-split, inconclusive; null when the run diverged), split_kind,
-/// v_steady, v_onset, wavelength, amplitude, periods, ell_05, ell_03, gamma_measured, distance,
-/// onset_distance, outcome_reason, split, energy, and the [classify] thresholds used. For a
-/// tip-split run, v_steady, v_onset, wavelength, amplitude, periods and onset_distance are those of
-/// the crack before the split (distance is the whole run's).
-///
-/// Pictures on request: --snapshots EVERY writes PNGs of g(φ)e/e_c, log₁₀ of it, φ, the r ≥ 0.5
-/// region and J = det F every EVERY ξ/c_s and at the end into OUT/snapshots/, with trace.png
-/// (v(d), y_tip(x_tip));
-/// --movie EVERY writes frames of --movie-field (e, log-e, phi, r, j) into OUT/movie/ and movie.gif.
 #[derive(Args)]
-#[command(verbatim_doc_comment)]
+#[command(long_about = long_about())]
 pub struct RunArgs {
     /// The scene file (TOML). Unknown keys are refused.
     scene: PathBuf,
@@ -115,6 +51,27 @@ pub struct RunArgs {
     /// terminal a progress bar shows the same.
     #[arg(long, default_value_t = 5.0)]
     progress_minutes: f64,
+}
+
+/// What a run writes, after the key table; `--help` prints both.
+const RESULT_HELP: &str = "\
+result.json: status, and the observables (null where they do not exist): outcome (arrested,
+straight, oscillatory, tip-split, inconclusive; null when the run diverged), split_kind,
+v_steady, v_onset, wavelength, amplitude, periods, ell_05, ell_03, gamma_measured, distance,
+onset_distance, outcome_reason, split, energy, and the [classify] thresholds used. For a
+tip-split run, v_steady, v_onset, wavelength, amplitude, periods and onset_distance are those of
+the crack before the split (distance is the whole run's).
+
+Pictures on request: --snapshots EVERY writes PNGs of g(φ)e/e_c, log₁₀ of it, φ, the r ≥ 0.5
+region and J = det F every EVERY ξ/c_s and at the end into OUT/snapshots/, with trace.png
+(v(d), y_tip(x_tip)); --movie EVERY writes frames of --movie-field (e, log-e, phi, r, j) into
+OUT/movie/ and movie.gif.";
+
+fn long_about() -> String {
+    format!(
+        "Run one scene and write scene.toml, tip.csv and result.json to --out\n\n{}\n{RESULT_HELP}",
+        crate::scene_keys::help_text()
+    )
 }
 
 /// With `fresh`, deletes the checkpoint at `path`; otherwise refuses one this scene cannot resume

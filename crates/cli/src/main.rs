@@ -16,6 +16,7 @@ mod cmd_tips;
 mod cmd_wavelength;
 mod figure;
 mod font;
+mod scene_keys;
 mod snapshot;
 mod stop;
 mod study_convergence;
