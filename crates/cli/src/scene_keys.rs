@@ -413,7 +413,8 @@ pub fn help_text() -> String {
     s
 }
 
-/// docs/scene.md, whole.
+/// docs/scene.md, whole (written by the test that checks it).
+#[cfg(test)]
 pub fn markdown() -> String {
     let mut s = String::from(
         "# Scene keys\n\n\

@@ -1,8 +1,8 @@
 //! `pfrac study convergence`: one scene at ladders of resolution — grid spacing h, time-step
 //! factor, box size — each observable's error against the finest rung with the wall time it cost,
 //! and the observed order between rungs. Writes `report.csv`, `report.md` and a work-precision
-//! plot `work_precision.png` (error against wall time, log-log, one curve per observable and
-//! ladder). Each ladder is also written as a campaign file (`ladder-KEY.toml`) so that it can run
+//! plot `work_precision.png` (error against wall time, log-log, one panel per observable of
+//! [`PLOTTED`] with one curve per ladder). Each ladder is also written as a campaign file (`ladder-KEY.toml`) so that it can run
 //! on the store with `pfrac sweep run`.
 
 use crate::BadInput;
@@ -46,6 +46,10 @@ const OBSERVABLES: [(&str, Getter); 7] = [
     ("ell_05", |r| r.observables.ell_05),
     ("distance", |r| r.observables.distance),
 ];
+
+/// The observables the work-precision plot draws, one panel each: the ones a study is read
+/// for. The others stay in the tables.
+const PLOTTED: [&str; 3] = ["v_steady", "gamma_measured", "ell_05"];
 
 struct Rung {
     key: String,
@@ -205,7 +209,7 @@ fn report(a: &ConvergenceArgs, rungs: &[Rung]) -> anyhow::Result<()> {
     csv.push('\n');
     let mut md = String::new();
     // (observable, ladder) → [(wall, error)]
-    let mut curves: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    let mut curves: Vec<Curve> = Vec::new();
     // (ladder, observable) → [(resolution, error)], for the fitted order.
     type Fit<'a> = (&'a str, &'a str, Vec<(f64, f64)>);
     let mut fits: Vec<Fit> = Vec::new();
@@ -288,10 +292,9 @@ fn report(a: &ConvergenceArgs, rungs: &[Rung]) -> anyhow::Result<()> {
                 csv.push_str(&format!(",{},{},{}", f(v), f(err), f(order)));
                 md.push_str(&format!(" {} | {} | {} |", f(v), f(err), f(order)));
                 if let Some(e) = err.filter(|e| *e > 0.0) {
-                    let name = format!("{n} ({key})");
-                    match curves.iter_mut().find(|(c, _)| *c == name) {
-                        Some((_, pts)) => pts.push((res.wall_seconds, e)),
-                        None => curves.push((name, vec![(res.wall_seconds, e)])),
+                    match curves.iter_mut().find(|(o, k, _)| *o == n && *k == key) {
+                        Some((_, _, pts)) => pts.push((res.wall_seconds, e)),
+                        None => curves.push((n.to_string(), key.to_string(), vec![(res.wall_seconds, e)])),
                     }
                     let r = resolution(key, r.value);
                     match fits.iter_mut().find(|(k, o, _)| *k == key && *o == n) {
@@ -338,58 +341,75 @@ fn fitted_order(pts: &[(f64, f64)]) -> Option<f64> {
     (sxx > 0.0).then(|| sxy / sxx)
 }
 
-fn plot(
-    path: &std::path::Path,
-    curves: &[(String, Vec<(f64, f64)>)],
-) -> Result<(), Box<dyn std::error::Error>> {
+/// One curve of the plot: observable, ladder, (wall seconds, error) per rung.
+type Curve = (String, String, Vec<(f64, f64)>);
+
+/// The colour of a ladder's curve, the same in every panel.
+fn ladder_color(key: &str) -> RGBColor {
+    match key {
+        "h" => RGBColor(31, 119, 180),
+        "dt_factor" => RGBColor(214, 39, 40),
+        _ => RGBColor(44, 160, 44),
+    }
+}
+
+fn plot(path: &std::path::Path, curves: &[Curve]) -> Result<(), Box<dyn std::error::Error>> {
     crate::font::ensure_font();
-    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    let root = BitMapBackend::new(path, (1500, 560)).into_drawing_area();
     root.fill(&WHITE)?;
-    let all: Vec<(f64, f64)> = curves.iter().flat_map(|(_, p)| p.iter().copied()).collect();
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for (x, y) in &all {
-        x0 = x0.min(*x);
-        x1 = x1.max(*x);
-        y0 = y0.min(*y);
-        y1 = y1.max(*y);
-    }
-    if all.is_empty() {
-        (x0, x1, y0, y1) = (1.0, 10.0, 1e-3, 1.0);
-    }
-    let mut chart = ChartBuilder::on(&root)
-        .caption("Error against wall time", ("sans-serif", 26))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(
-            (x0 / 1.5..x1 * 1.5).log_scale(),
-            (y0 / 2.0..y1 * 2.0).log_scale(),
-        )?;
-    chart
-        .configure_mesh()
-        .x_desc("wall time (s)")
-        .y_desc("error against the reference run (relative; amplitude in ξ)")
-        .label_style(("sans-serif", 16))
-        .draw()?;
-    for (k, (name, pts)) in curves.iter().enumerate() {
-        let color = Palette99::pick(k).to_rgba();
-        let mut pts = pts.clone();
-        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (title, body) = root.split_vertically(40);
+    title.titled(
+        "Error against wall time, one curve per ladder",
+        ("sans-serif", 24),
+    )?;
+    let panels = body.split_evenly((1, PLOTTED.len()));
+    for (panel, name) in panels.iter().zip(PLOTTED) {
+        let mine: Vec<&Curve> = curves.iter().filter(|(o, _, _)| o == name).collect();
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for (x, y) in mine.iter().flat_map(|(_, _, p)| p.iter()) {
+            x0 = x0.min(*x);
+            x1 = x1.max(*x);
+            y0 = y0.min(*y);
+            y1 = y1.max(*y);
+        }
+        if mine.is_empty() {
+            (x0, x1, y0, y1) = (1.0, 10.0, 1e-3, 1.0);
+        }
+        let mut chart = ChartBuilder::on(panel)
+            .caption(name, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(
+                (x0 / 1.5..x1 * 1.5).log_scale(),
+                (y0 / 2.0..y1 * 2.0).log_scale(),
+            )?;
         chart
-            .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?
-            .label(name.clone())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-            });
-        chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, color.filled())))?;
+            .configure_mesh()
+            .x_desc("wall time (s)")
+            .y_desc("relative error against the finest rung")
+            .label_style(("sans-serif", 14))
+            .draw()?;
+        for (_, key, pts) in mine {
+            let color = ladder_color(key);
+            let mut pts = pts.clone();
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            chart
+                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?
+                .label(key.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+            chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, color.filled())))?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerLeft)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerLeft)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()?;
     root.present()?;
     Ok(())
 }
