@@ -396,9 +396,9 @@ fn wrap(text: &str, indent: &str, width: usize) -> String {
 }
 
 /// The key table as plain text for `pfrac run --help`: each key with its default as a scene
-/// file writes it, then range and meaning, indented.
+/// file writes it, then its meaning and range, indented.
 pub fn help_text() -> String {
-    let mut s = format!("Scene keys (TOML). {UNITS}\n");
+    let mut s = wrap(&format!("Scene keys (TOML). {UNITS}"), "", 96);
     for (table, keys) in TABLES {
         s.push('\n');
         if let Some(t) = table {
@@ -406,7 +406,16 @@ pub fn help_text() -> String {
         }
         for k in keys {
             s.push_str(&format!("  {}\n", assignments(k)));
-            let text = format!("{}. {}.", k.range.replace('`', ""), k.meaning.replace('`', ""));
+            let meaning = k.meaning.replace('`', "");
+            let mut chars = meaning.chars();
+            // Greek symbols keep their case (φ, not Φ).
+            let first = chars.next().map(|c| c.to_ascii_uppercase().to_string());
+            let text = format!(
+                "{}{}. Allowed: {}.",
+                first.unwrap_or_default(),
+                chars.as_str(),
+                k.range.replace('`', "")
+            );
             s.push_str(&wrap(&text, "      ", 96));
         }
     }
