@@ -188,7 +188,7 @@ pub const TOP: &[Key] = &[
         "2×2 Gauss points in every cell, or, for NH on q1 (other laws and p1 keep the Gauss \
          points and their identity), the same Gauss sum expanded about the centre of each quiet \
          cell (φ = 1, J varying across it by < 10⁻³): one law evaluation per cell instead of \
-         four, ≈ 1.1× per step (docs/performance.md), results within the run's own sensitivity \
+         four (the speed: docs/performance.md), results within the run's own sensitivity \
          (docs/convergence.md)",
     ),
     key(
