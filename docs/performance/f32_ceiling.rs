@@ -1,6 +1,6 @@
 //! A measuring device, not part of pfrac (no crate builds it): what an f32 cell kernel could buy.
 //!
-//! It sweeps the intact-block NH cell kernel of `crates/solver/src/stepper.rs` (a 1001² node
+//! It sweeps the intact-block NH cell kernel of `crates/solver/src/numerics/stepper/` (a 1001² node
 //! field of smooth strain: edge differences, H at the four Gauss points, NH energy and stress,
 //! the stiffening of the cell-mean H, the force scatter, twelve corner stores per block) over
 //! every cell column, on three lane types: pfrac's `lanes::V` as written (four f64 in an array,
@@ -9,11 +9,11 @@
 //! rounded. It prints the Mcell/s of each (nine rounds of five sweeps, medians and per-round
 //! ratios) and the f32 kernels' errors against f64, for the law in pfrac's form (in F = I + H)
 //! and written in H (no O(1) terms that cancel). Stand-alone on purpose: the lane types are
-//! what it swaps, so it cannot use the solver's. Session 22's figures: docs/performance.md.
-//! Since session 26 the column itself carries `target_feature`, as pfrac's kernel does, so the
+//! what it swaps, so it cannot use the solver's. Its figures: docs/performance.md ("Tried, did not
+//! help"). The column itself carries `target_feature`, as pfrac's kernel does, so the
 //! file needs no `target-cpu` (the intrinsics inline only into a caller that has AVX; with
-//! neither, each is a call and the f64x4 kernel ran at 1.6 Mcell/s). pfrac's `lanes::V` is now
-//! the intrinsics type on x86_64; `PV` keeps the arrays it replaced.
+//! neither, each is a call and the f64x4 kernel ran at 1.6 Mcell/s). pfrac's `lanes::V` is
+//! the intrinsics type on x86_64; `PV` keeps the arrays of the portable lanes.
 //!
 //! ```sh
 //! rustc --edition 2021 -C opt-level=3 -C codegen-units=1 \
