@@ -376,7 +376,9 @@ fn wrap(text: &str, indent: &str, width: usize) -> String {
     let mut out = String::new();
     let mut line = String::new();
     for word in text.split_whitespace() {
-        if !line.is_empty() && indent.chars().count() + line.chars().count() + 1 + word.chars().count() > width {
+        if !line.is_empty()
+            && indent.chars().count() + line.chars().count() + 1 + word.chars().count() > width
+        {
             out.push_str(indent);
             out.push_str(&line);
             out.push('\n');
@@ -479,7 +481,9 @@ mod tests {
             let (a, b): (f64, f64) = (a.parse().unwrap(), b.parse().unwrap());
             return toml::Value::Float(a / b);
         }
-        let t: toml::Table = format!("v = {d}").parse().expect("a default is a TOML value");
+        let t: toml::Table = format!("v = {d}")
+            .parse()
+            .expect("a default is a TOML value");
         t["v"].clone()
     }
 
@@ -499,8 +503,8 @@ mod tests {
                             t.insert(sub.to_string(), toml::Value::Table(inner))
                         }
                     };
-                    let scene = Scene::from_table(t)
-                        .unwrap_or_else(|e| panic!("{dotted} = {d}: {e}"));
+                    let scene =
+                        Scene::from_table(t).unwrap_or_else(|e| panic!("{dotted} = {d}: {e}"));
                     assert!(
                         scene == Scene::default(),
                         "{dotted}: the table's default {d} is not the solver's"
@@ -520,9 +524,16 @@ mod tests {
             match (key.as_str(), v) {
                 ("schema_version", _) => {}
                 (t @ ("observe" | "classify"), toml::Value::Table(sub)) => {
-                    let here = if t == "observe" { names(OBSERVE) } else { names(CLASSIFY) };
+                    let here = if t == "observe" {
+                        names(OBSERVE)
+                    } else {
+                        names(CLASSIFY)
+                    };
                     for k in sub.keys() {
-                        assert!(here.contains(&k.as_str()), "{t}.{k} is missing from the table");
+                        assert!(
+                            here.contains(&k.as_str()),
+                            "{t}.{k} is missing from the table"
+                        );
                     }
                 }
                 (k, _) => assert!(names(TOP).contains(&k), "{k} is missing from the table"),

@@ -294,7 +294,11 @@ fn report(a: &ConvergenceArgs, rungs: &[Rung]) -> anyhow::Result<()> {
                 if let Some(e) = err.filter(|e| *e > 0.0) {
                     match curves.iter_mut().find(|(o, k, _)| *o == n && *k == key) {
                         Some((_, _, pts)) => pts.push((res.wall_seconds, e)),
-                        None => curves.push((n.to_string(), key.to_string(), vec![(res.wall_seconds, e)])),
+                        None => curves.push((
+                            n.to_string(),
+                            key.to_string(),
+                            vec![(res.wall_seconds, e)],
+                        )),
                     }
                     let r = resolution(key, r.value);
                     match fits.iter_mut().find(|(k, o, _)| *k == key && *o == n) {
