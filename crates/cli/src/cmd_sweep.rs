@@ -1,14 +1,16 @@
 //! `pfrac sweep run|resume|status` (`submit` and `collect` are in cmd_slurm, `reclassify` in
 //! cmd_reclassify): register a campaign file in the store, run its jobs with a
 //! progress bar (on a terminal) or one line per job (otherwise), stop cleanly on Ctrl-C or
-//! SIGTERM, and report counts.
+//! SIGTERM, and report counts. A campaign with a `[refine]` table runs wave after wave
+//! ([`pfrac_sweep::refine`]) until its brackets are at most `tol` wide.
 
 use crate::BadInput;
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+use pfrac_sweep::refine::{self, FileColumns, Next};
 use pfrac_sweep::{
-    checkpoint_dir, expand, Campaign, Event, JobStatus, Runner, RunnerConfig, Split, Store,
-    StoreError,
+    checkpoint_dir, expand, Campaign, Event, JobStatus, Registration, Runner, RunnerConfig, Split,
+    Store, StoreError, Summary,
 };
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -23,6 +25,19 @@ pub const DEFAULT_DB: &str = "pfrac.db";
 pub enum SweepCmd {
     /// Register a campaign file in the store (or check it against the stored one) and run every
     /// job that has no result yet.
+    ///
+    /// A campaign file with a `[refine]` table (axis, from, to, start, tol) refines that axis to
+    /// the class boundaries instead of filling it as a grid: each column (one combination of the
+    /// other axes) starts with `start` evenly spaced points, then wave after wave cuts every
+    /// bracket between neighbours of different classes (outcome with split kind) until it is at
+    /// most `tol` wide. With more slots (--jobs) than open brackets a bracket gets several points
+    /// at once (k-section), so every slot has a job. An inconclusive, unclassified, diverged or
+    /// failed point is no class: it splits its bracket in two, both refined, and is never taken
+    /// for a neighbour's class; such brackets are reported unresolved. The next wave is derived
+    /// from the stored results alone, so a resume after a kill goes on with the same refinement,
+    /// and a finer tol later runs only the new points. A point with a result in any campaign of
+    /// the store takes that result instead of running. `pfrac boundaries` lists the brackets.
+    #[command(verbatim_doc_comment)]
     Run(SweepRunArgs),
     /// Like `run`, for a campaign already in the store: skips finished jobs, reruns interrupted
     /// ones and retries failed ones (up to --max-failures); never reruns a diverged job.
@@ -62,6 +77,10 @@ pub struct SweepRunArgs {
     /// 0 turns checkpoints off.
     #[arg(long, default_value_t = 10.0)]
     checkpoint_minutes: f64,
+    /// For a campaign with [refine]: stop after this many refinement waves beyond the start
+    /// points (a budget; `resume` goes on from there). Unlimited when left out.
+    #[arg(long)]
+    max_waves: Option<u32>,
 }
 
 #[derive(Args)]
@@ -96,17 +115,136 @@ pub fn store_error(e: StoreError) -> anyhow::Error {
     }
 }
 
-async fn run(a: SweepRunArgs, resume: bool) -> anyhow::Result<ExitCode> {
-    let campaign = Campaign::from_file(&a.campaign).map_err(|e| BadInput(e.to_string()))?;
-    let expansion = expand(&campaign).map_err(|e| BadInput(e.to_string()))?;
+/// Expands a campaign file and registers it with every job it holds (for a campaign that
+/// refines: its start points and the stored points of its waves, resolved through the file as it
+/// is now); the registration and the file's columns.
+pub async fn register(
+    store: &Store,
+    campaign: &Campaign,
+    must_exist: bool,
+) -> anyhow::Result<(Registration, FileColumns)> {
+    let expansion = expand(campaign).map_err(|e| BadInput(e.to_string()))?;
     for (dup, first) in &expansion.duplicates {
         eprintln!("note: {dup} is the same job as {first}; it runs once");
     }
-    let store = Store::open(&a.db).await.map_err(store_error)?;
+    let cols = refine::file_columns(campaign, &expansion);
+    let refined = if campaign.refine.is_some() {
+        store
+            .refined_points(&campaign.name)
+            .await
+            .map_err(store_error)?
+    } else {
+        Vec::new()
+    };
+    let jobs = refine::all_jobs(campaign, expansion.jobs, &cols, &refined)
+        .map_err(|e| BadInput(e.to_string()))?;
     let reg = store
-        .register(&campaign, &expansion.jobs, resume)
+        .register(campaign, &jobs, must_exist)
         .await
         .map_err(store_error)?;
+    if reg.reused > 0 {
+        eprintln!(
+            "campaign {}: {} of the {} jobs added took the stored result of the same job in \
+             another campaign",
+            campaign.name, reg.reused, reg.added
+        );
+    }
+    Ok((reg, cols))
+}
+
+/// What [`next_wave`] did.
+pub enum WaveStep {
+    /// Added a wave of this many jobs.
+    Added(usize),
+    /// Jobs of the current wave can still run (elsewhere, or failed with retries left).
+    Unfinished(usize),
+    /// Every bracket is at most `tol` wide (or none is left to cut).
+    Done,
+}
+
+/// Derives the next wave of a campaign that refines from the store and adds it, for `width`
+/// slots; prints one line saying what it did and how long deriving and storing it took.
+pub async fn next_wave(
+    store: &Store,
+    campaign: &Campaign,
+    cols: &FileColumns,
+    campaign_id: i64,
+    max_failures: u32,
+    width: usize,
+) -> anyhow::Result<WaveStep> {
+    let t0 = std::time::Instant::now();
+    let rows = store.refine_state(campaign_id).await.map_err(store_error)?;
+    let next = refine::next(campaign, cols, &rows, max_failures, width)
+        .map_err(|e| BadInput(e.to_string()))?;
+    let name = &campaign.name;
+    Ok(match next {
+        Next::Unfinished(n) => WaveStep::Unfinished(n),
+        Next::Done => {
+            let r = campaign.refine.as_ref().expect("refines");
+            eprintln!("campaign {name}: {}", bracket_summary(&rows, r, max_failures));
+            WaveStep::Done
+        }
+        Next::Wave {
+            number,
+            jobs,
+            brackets,
+        } => {
+            let (added, reused) = store
+                .add_wave(campaign_id, number, &jobs)
+                .await
+                .map_err(store_error)?;
+            eprintln!(
+                "campaign {name}: wave {number}: {} points in {brackets} open brackets{} \
+                 (derived from {} stored jobs and stored in {:.1} ms)",
+                jobs.len(),
+                if reused > 0 {
+                    format!(", {reused} with a stored result")
+                } else {
+                    String::new()
+                },
+                rows.len(),
+                t0.elapsed().as_secs_f64() * 1e3
+            );
+            WaveStep::Added(added)
+        }
+    })
+}
+
+/// `3 boundaries resolved, 1 unresolved (an end without a class), 0 open, in 2 columns`.
+fn bracket_summary(rows: &[pfrac_sweep::RefineRow], r: &pfrac_sweep::Refine, max_failures: u32) -> String {
+    let cols = refine::columns(&r.axis, rows, max_failures);
+    let mut n = [0usize; 3];
+    for b in cols.iter().flat_map(|c| c.brackets()) {
+        n[b.state(r.tol) as usize] += 1;
+    }
+    format!(
+        "{} boundaries resolved to tol {}, {} unresolved (an end without a class), {} open, \
+         in {} columns ({} jobs); `pfrac boundaries` lists them",
+        n[refine::BracketState::Resolved as usize],
+        r.tol,
+        n[refine::BracketState::Unresolved as usize],
+        n[refine::BracketState::Open as usize],
+        cols.len(),
+        rows.len()
+    )
+}
+
+fn add(total: &mut Summary, s: &Summary) {
+    total.reclaimed += s.reclaimed;
+    total.started += s.started;
+    total.completed += s.completed;
+    total.diverged += s.diverged;
+    total.failed += s.failed;
+    total.interrupted += s.interrupted;
+    total.lost_ownership += s.lost_ownership;
+    total.solver_seconds += s.solver_seconds;
+    total.wall_seconds += s.wall_seconds;
+}
+
+async fn run(a: SweepRunArgs, resume: bool) -> anyhow::Result<ExitCode> {
+    let campaign = Campaign::from_file(&a.campaign).map_err(|e| BadInput(e.to_string()))?;
+    let store = Store::open(&a.db).await.map_err(store_error)?;
+    let (reg, cols) = register(&store, &campaign, resume).await?;
     let name = &campaign.name;
     if reg.created {
         eprintln!(
@@ -189,13 +327,57 @@ async fn run(a: SweepRunArgs, resume: bool) -> anyhow::Result<ExitCode> {
         std::process::exit(130);
     });
 
-    let progress = Progress::new(counts.total() as u64, finals as u64, &counts);
-    let p = progress.clone();
-    let summary = runner
-        .run(reg.campaign_id, move |ev| p.event(ev))
-        .await
-        .map_err(store_error)?;
-    progress.finish();
+    if let Some(r) = &campaign.refine {
+        eprintln!(
+            "campaign {name}: refines {} over [{}, {}] to tol {}, waves of at least {} points \
+             while brackets allow",
+            r.axis, r.from, r.to, r.tol, split.jobs
+        );
+    }
+    let mut summary = Summary::default();
+    let mut counts = counts;
+    let mut waves = 0u32;
+    loop {
+        let finals = counts.get(JobStatus::Completed) + counts.get(JobStatus::Diverged);
+        let progress = Progress::new(counts.total() as u64, finals as u64, &counts);
+        let p = progress.clone();
+        let s = runner
+            .run(reg.campaign_id, move |ev| p.event(ev))
+            .await
+            .map_err(store_error)?;
+        progress.finish();
+        add(&mut summary, &s);
+        if campaign.refine.is_none() || runner.cancel.load(Ordering::SeqCst) {
+            break;
+        }
+        if a.max_waves.is_some_and(|m| waves >= m) {
+            eprintln!(
+                "campaign {name}: stopped after --max-waves {waves}; `pfrac sweep resume` goes on"
+            );
+            break;
+        }
+        let step = next_wave(
+            &store,
+            &campaign,
+            &cols,
+            reg.campaign_id,
+            a.max_failures.max(1),
+            split.jobs,
+        )
+        .await?;
+        match step {
+            WaveStep::Added(_) => waves += 1,
+            WaveStep::Done => break,
+            WaveStep::Unfinished(n) => {
+                eprintln!(
+                    "campaign {name}: {n} jobs of this wave are still running elsewhere; the next \
+                     wave is derived when they end (`pfrac sweep resume`)"
+                );
+                break;
+            }
+        }
+        counts = store.counts(reg.campaign_id).await.map_err(store_error)?;
+    }
     let after = store.counts(reg.campaign_id).await.map_err(store_error)?;
     store.close().await;
     let cancelled = runner.cancel.load(Ordering::SeqCst);

@@ -10,6 +10,18 @@
 //! e_c = { from = 0.02, to = 0.1, count = 3 }
 //! material = ["neo-hookean", "saint-venant-kirchhoff"]
 //! ```
+//!
+//! A `[refine]` table names one more numeric axis that the campaign does not fill as a grid but
+//! refines to the class boundaries along it ([`Refine`], [`crate::refine`]):
+//!
+//! ```toml
+//! [refine]
+//! axis = "w_over_gamma0"
+//! from = 1.0
+//! to = 6.0
+//! start = 6      # initial points, ends included
+//! tol = 0.05     # stop when every boundary's bracket is at most this wide
+//! ```
 
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -73,6 +85,57 @@ impl Axis {
     }
 }
 
+/// The `[refine]` table: the axis a campaign refines along, instead of filling it as a grid. Each
+/// combination of the other axes (a column) starts with `start` evenly spaced points from `from` to
+/// `to` (the values `{ from, to, count = start }` gives as an axis, so they are the very jobs of
+/// a uniform campaign over the same scene); then every bracket between neighbours of different
+/// classes is cut until it is at most `tol` wide (see [`crate::refine`]).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Refine {
+    /// A numeric scene key (possibly dotted) or [`GAMMA0_AXIS`]; not one of the `[axes]`.
+    pub axis: String,
+    pub from: f64,
+    pub to: f64,
+    /// Initial points per column, both ends included (≥ 2).
+    pub start: usize,
+    /// The widest bracket left standing; only it may change between registrations of a
+    /// campaign (a finer `tol` runs only the new points).
+    pub tol: f64,
+}
+
+impl Refine {
+    /// The `start` points of every column.
+    pub fn start_values(&self) -> Vec<toml::Value> {
+        range_values(&Range {
+            from: self.from,
+            to: self.to,
+            count: self.start,
+            scale: None,
+        })
+        .expect("validated on parsing")
+    }
+
+    fn check(&self) -> Result<(), String> {
+        if self.axis.contains('+') {
+            return Err("refines one key, not a paired axis".into());
+        }
+        if !(self.from.is_finite() && self.to.is_finite() && self.from < self.to) {
+            return Err(format!(
+                "from = {} and to = {}: need finite values with from < to",
+                self.from, self.to
+            ));
+        }
+        if self.start < 2 {
+            return Err("start must be at least 2 (both ends)".into());
+        }
+        if !(self.tol > 0.0 && self.tol.is_finite()) {
+            return Err(format!("tol = {}: must be > 0", self.tol));
+        }
+        Ok(())
+    }
+}
+
 /// A parsed campaign file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Campaign {
@@ -87,6 +150,8 @@ pub struct Campaign {
     /// `results_dir`: where Slurm workers write their result files and checkpoints (relative to
     /// the campaign file); `None` means `<db>.results/<name>/`. Not part of the jobs' identity.
     pub results_dir: Option<PathBuf>,
+    /// `[refine]`: the axis refined to the class boundaries, if any.
+    pub refine: Option<Refine>,
 }
 
 #[derive(Deserialize)]
@@ -100,6 +165,8 @@ struct CampaignFile {
     axes: toml::Table,
     #[serde(default)]
     results_dir: Option<String>,
+    #[serde(default)]
+    refine: Option<toml::Value>,
 }
 
 /// `{ from, to, count }` (linear, ends included) or with `scale = "log"` (geometric).
@@ -206,6 +273,30 @@ impl Campaign {
                 });
             }
         }
+        let refine = match file.refine {
+            None => None,
+            Some(v) => {
+                let name = v
+                    .get("axis")
+                    .and_then(toml::Value::as_str)
+                    .unwrap_or("[refine]")
+                    .to_string();
+                let rerr = |message: String| CampaignError::Axis {
+                    path: path.to_path_buf(),
+                    axis: name.clone(),
+                    message: format!("[refine]: {message}"),
+                };
+                let r: Refine = v.try_into().map_err(|e: toml::de::Error| rerr(one_line(&e)))?;
+                r.check().map_err(rerr)?;
+                let stands_in = |a: &str, b: &str| {
+                    (a == GAMMA0_AXIS && b == "e_c") || (a == "e_c" && b == GAMMA0_AXIS)
+                };
+                if swept.iter().any(|k| *k == r.axis || stands_in(k, &r.axis)) {
+                    return Err(rerr("is also one of the [axes]; refine an axis the grid does not fill".into()));
+                }
+                Some(r)
+            }
+        };
         if swept.contains(&GAMMA0_AXIS) && swept.contains(&"e_c") {
             return Err(CampaignError::Axis {
                 path: path.to_path_buf(),
@@ -222,12 +313,15 @@ impl Campaign {
             results_dir: file
                 .results_dir
                 .map(|d| path.parent().unwrap_or(Path::new(".")).join(d)),
+            refine,
         })
     }
 
-    /// Number of points of the cartesian product (before duplicates are merged).
+    /// Number of points the file expands to (before duplicates are merged): the cartesian product,
+    /// times the `start` points of each column where the campaign refines.
     pub fn size(&self) -> usize {
-        self.axes.iter().map(|a| a.values.len()).product()
+        self.axes.iter().map(|a| a.values.len()).product::<usize>()
+            * self.refine.as_ref().map_or(1, |r| r.start)
     }
 }
 
@@ -353,6 +447,32 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("two axes"), "{e}");
+    }
+
+    #[test]
+    fn refine_table_is_parsed_and_checked() {
+        let c = parse(
+            "name = \"x\"\n[axes]\ne_c = [0.1, 0.2]\n[refine]\naxis = \"w_over_gamma0\"\n\
+             from = 1.0\nto = 6.0\nstart = 6\ntol = 0.05\n",
+        )
+        .unwrap();
+        let r = c.refine.as_ref().unwrap();
+        let v: Vec<f64> = r.start_values().iter().map(|v| v.as_float().unwrap()).collect();
+        assert_eq!(v, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        assert_eq!(c.size(), 12);
+        for (bad, says) in [
+            ("axis = \"e_c\"\nfrom = 0.1\nto = 0.2\nstart = 3\ntol = 0.01", "also one of the [axes]"),
+            ("axis = \"gamma0_over_mu_xi\"\nfrom = 0.1\nto = 0.2\nstart = 3\ntol = 0.01", "also one"),
+            ("axis = \"w_over_gamma0\"\nfrom = 2\nto = 1\nstart = 3\ntol = 0.1", "from < to"),
+            ("axis = \"w_over_gamma0\"\nfrom = 1\nto = 2\nstart = 1\ntol = 0.1", "start"),
+            ("axis = \"w_over_gamma0\"\nfrom = 1\nto = 2\nstart = 3\ntol = 0", "tol"),
+            ("axis = \"w_over_gamma0\"\nfrom = 1\nto = 2\nstart = 3", "tol"),
+        ] {
+            let e = parse(&format!("name = \"x\"\n[axes]\ne_c = [0.1]\n[refine]\n{bad}\n"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(says) && e.contains("[refine]"), "{bad}: {e}");
+        }
     }
 
     #[test]

@@ -1,9 +1,10 @@
 //! Jobs: the cartesian product of a campaign's axes, each point patched into the base scene
 //! through the same code as `pfrac run --set` and validated like a hand-written run
 //! (`Scene::from_table` + `Setup::new`); and the job's identity, a blake3 hash of the canonical
-//! resolved scene and the solver's version.
+//! resolved scene and the solver's version. A campaign that refines ([`crate::refine`]) expands to
+//! the `start` points of each column, its refine axis turning fastest.
 
-use crate::campaign::{Campaign, CampaignError, GAMMA0_AXIS};
+use crate::campaign::{Axis, Campaign, CampaignError, GAMMA0_AXIS};
 use pfrac_solver::scene::set_key;
 use pfrac_solver::{Scene, Setup, SOLVER_VERSION};
 use std::collections::HashMap;
@@ -47,6 +48,8 @@ pub struct Job {
     pub ordinal: usize,
     pub point: Vec<(String, toml::Value)>,
     pub scene: Scene,
+    /// The refinement wave that placed it: 0 for the points the campaign file expands to.
+    pub wave: u32,
 }
 
 impl Job {
@@ -149,9 +152,17 @@ pub fn resolve(
     Ok(scene)
 }
 
-/// The cartesian product of the axes, validated, one job per distinct key.
+/// The cartesian product of the axes (and, where the campaign refines, of the `start` points of its
+/// refine axis, the last and fastest), validated, one job per distinct key.
 pub fn expand(campaign: &Campaign) -> Result<Expansion, CampaignError> {
-    let axes = &campaign.axes;
+    let mut axes = campaign.axes.clone();
+    if let Some(r) = &campaign.refine {
+        axes.push(Axis {
+            key: r.axis.clone(),
+            values: r.start_values(),
+        });
+    }
+    let axes = &axes;
     let total = campaign.size();
     let mut jobs: Vec<Job> = Vec::with_capacity(total);
     let mut seen: HashMap<JobKey, usize> = HashMap::with_capacity(total);
@@ -174,6 +185,7 @@ pub fn expand(campaign: &Campaign) -> Result<Expansion, CampaignError> {
                     ordinal: jobs.len(),
                     point,
                     scene,
+                    wave: 0,
                 });
             }
         }

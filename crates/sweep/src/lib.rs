@@ -3,23 +3,25 @@
 //! the [`runner`] runs them concurrently and survives being killed; [`query`], [`diagram`] and
 //! [`wavelength`] read the results back (the table, Fig. 4, Fig. 2); [`reclassify`] classifies
 //! them again from the stored tip series; [`slurm`] runs them as Slurm
-//! job arrays. No clap, no plotting: those are the CLI's.
+//! job arrays; [`refine`] places a refining campaign's next wave inside its class boundaries. No clap, no plotting: those are the CLI's.
 
 pub mod campaign;
 pub mod diagram;
 pub mod job;
 pub mod query;
 pub mod reclassify;
+pub mod refine;
 pub mod runner;
 pub mod slurm;
 pub mod store;
 pub mod wavelength;
 
-pub use campaign::{Axis, Campaign, CampaignError};
+pub use campaign::{Axis, Campaign, CampaignError, Refine};
 pub use diagram::{DiagramPoint, Panel, PhaseDiagram, PointClass, Resolution};
 pub use job::{expand, Expansion, Job, JobKey};
 pub use runner::{Event, Runner, RunnerConfig, Split, Summary};
 pub use store::{
-    checkpoint_dir, Counts, JobStatus, Owner, QueryRow, Registration, Store, StoreError,
+    checkpoint_dir, Counts, JobStatus, Owner, QueryRow, RefineRow, Registration, Store,
+    StoreError,
 };
 pub use wavelength::{LineFit, Series, WavePoint, WavelengthCurves, PAPER_ALPHA};
