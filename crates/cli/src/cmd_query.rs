@@ -46,14 +46,29 @@ pub fn main(a: QueryArgs) -> anyhow::Result<ExitCode> {
     let campaign = a.campaign.as_deref().map(campaign_name).transpose()?;
     let rows = read_rows(&a.db, campaign.as_deref())?;
     let rows = query::apply(rows, &filters).map_err(|e| BadInput(e.to_string()))?;
+    let cols = query::table_columns(&rows);
+    write_rows(&rows, a.format, &cols)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Writes rows to stdout as JSON (an array of objects), CSV (every column any row has) or an
+/// aligned table of `table_cols` (job keys cut to 12 digits, long decimals to 5).
+pub fn write_rows(
+    rows: &[pfrac_sweep::QueryRow],
+    format: Format,
+    table_cols: &[String],
+) -> anyhow::Result<()> {
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
-    match a.format {
+    match format {
         Format::Json => {
             let arr: Vec<serde_json::Value> = rows
-                .into_iter()
+                .iter()
                 .map(|r| {
                     serde_json::Value::Object(
-                        r.into_iter().filter(|(k, _)| k != "params").collect(),
+                        r.iter()
+                            .filter(|(k, _)| k != "params")
+                            .cloned()
+                            .collect(),
                     )
                 })
                 .collect();
@@ -61,7 +76,7 @@ pub fn main(a: QueryArgs) -> anyhow::Result<ExitCode> {
             writeln!(out)?;
         }
         Format::Csv => {
-            let cols = query::columns(&rows);
+            let cols = query::columns(rows);
             writeln!(
                 out,
                 "{}",
@@ -70,7 +85,7 @@ pub fn main(a: QueryArgs) -> anyhow::Result<ExitCode> {
                     .collect::<Vec<_>>()
                     .join(",")
             )?;
-            for r in &rows {
+            for r in rows {
                 let cells: Vec<String> = cols
                     .iter()
                     .map(|c| csv_field(&query::cell_text(r, c)))
@@ -79,7 +94,7 @@ pub fn main(a: QueryArgs) -> anyhow::Result<ExitCode> {
             }
         }
         Format::Table => {
-            let cols = query::table_columns(&rows);
+            let cols = table_cols;
             let cells: Vec<Vec<String>> = rows
                 .iter()
                 .map(|r| {
@@ -126,7 +141,7 @@ pub fn main(a: QueryArgs) -> anyhow::Result<ExitCode> {
         }
     }
     out.flush()?;
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }
 
 fn csv_field(s: &str) -> String {

@@ -2,6 +2,7 @@
 //! and hands each subcommand to its module.
 
 mod cmd_bench;
+mod cmd_boundaries;
 mod cmd_diagram;
 mod cmd_material;
 mod cmd_movie;
@@ -49,6 +50,8 @@ enum Command {
     Sweep(cmd_sweep::SweepCmd),
     /// One row per job of the store, with its parameters and observables.
     Query(cmd_query::QueryArgs),
+    /// The class boundaries a campaign located: one record per bracket of each column.
+    Boundaries(cmd_boundaries::BoundariesArgs),
     /// The stability phase diagram of a campaign (Fig. 4), as SVG or PNG.
     Diagram(cmd_diagram::DiagramArgs),
     /// Assemble a movie's frames (`run --movie`) into its GIF.
@@ -89,6 +92,7 @@ fn main() -> ExitCode {
         Command::Material(c) => cmd_material::main(c),
         Command::Sweep(c) => cmd_sweep::main(c),
         Command::Query(a) => cmd_query::main(a),
+        Command::Boundaries(a) => cmd_boundaries::main(a),
         Command::Diagram(a) => cmd_diagram::main(a),
         Command::Tips(a) => cmd_tips::main(a),
         Command::Peek(a) => cmd_peek::main(a),

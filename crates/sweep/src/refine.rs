@@ -404,6 +404,36 @@ pub fn all_jobs(
     Ok(jobs)
 }
 
+/// One record per bracket of each column (what `pfrac boundaries` prints): the column's settings
+/// (`material`, `e_c`, ...), then `axis`, `below`, `above`, `lo`, `hi`, `width`, `state`
+/// (resolved, open, unresolved against `tol`), `runs` (the column's jobs) and `reused` (of those,
+/// the ones that took another campaign's result).
+pub fn boundary_rows(axis: &str, tol: f64, columns: &[Column]) -> Vec<crate::QueryRow> {
+    let mut out = Vec::new();
+    for c in columns {
+        for b in c.brackets() {
+            let mut row: crate::QueryRow = c
+                .settings
+                .iter()
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect();
+            row.extend([
+                ("axis".to_string(), Value::from(axis)),
+                ("below".into(), Value::from(b.below.label())),
+                ("above".into(), Value::from(b.above.label())),
+                ("lo".into(), Value::from(b.lo)),
+                ("hi".into(), Value::from(b.hi)),
+                ("width".into(), Value::from(round_sig(b.width(), 12))),
+                ("state".into(), Value::from(b.state(tol).as_str())),
+                ("runs".into(), Value::from(c.samples.len())),
+                ("reused".into(), Value::from(c.reused)),
+            ]);
+            out.push(row);
+        }
+    }
+    out
+}
+
 /// The jobs of the next wave of a campaign from its stored state, or why there is none.
 pub enum Next {
     /// Jobs of the campaign can still run: the wave they belong to is not over.
