@@ -72,6 +72,12 @@ pub fn read_columns(
     })
 }
 
+/// The tol and columns of a stored campaign that refines; `None` for one without [refine].
+pub fn refined_columns(db: &Path, campaign: &str) -> anyhow::Result<Option<(f64, Vec<Column>)>> {
+    let (_, tol, columns) = read_columns(db, campaign, None, None)?;
+    Ok(tol.is_finite().then_some((tol, columns)))
+}
+
 pub fn main(a: BoundariesArgs) -> anyhow::Result<ExitCode> {
     if let Some(t) = a.tol.filter(|t| !(*t > 0.0)) {
         return Err(BadInput(format!("--tol {t}: must be > 0")).into());

@@ -1,11 +1,14 @@
 //! `pfrac diagram`: the stability phase diagram of a stored campaign (Fig. 4), W/Γ0 across and
 //! Γ0/μξ up, one panel per material: straight diamonds, oscillatory circles, tip-split squares,
-//! arrested, inconclusive and unclassified marked apart, failures in red. SVG or PNG by the file's
-//! extension. The font (DejaVu Sans, crates/cli/assets/, see [`crate::font`]) is compiled in, so no
+//! arrested, inconclusive and unclassified marked apart, failures in red. For a campaign that
+//! refines, each bracket of a boundary is a band over the points between its two ends, crossed by a
+//! bar at its middle: grey and black when resolved, orange while still wider than tol, red with a
+//! `?` when unresolved (an end is no class). SVG or PNG by the file's extension. The font (DejaVu Sans, crates/cli/assets/, see [`crate::font`]) is compiled in, so no
 //! system fonts are needed.
 
 use crate::figure::{self, padded, CampaignFigure, DrawResult, Figure};
 use clap::Args;
+use pfrac_sweep::refine::{BracketState, Column};
 use pfrac_sweep::{PhaseDiagram, PointClass};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -24,13 +27,32 @@ pub struct DiagramArgs {
 pub fn main(a: DiagramArgs) -> anyhow::Result<ExitCode> {
     let (name, rows) = a.fig.rows()?;
     let diagram = PhaseDiagram::from_rows(&name, &rows);
+    let (tol, columns) = match crate::cmd_boundaries::refined_columns(&a.fig.db, &name)? {
+        Some((tol, c)) => (tol, c),
+        None => (f64::INFINITY, Vec::new()),
+    };
     figure::write(
         &Diagram {
             d: &diagram,
             mark_changes: a.mark_changes,
+            columns: &columns,
+            tol,
         },
         &a.fig.out,
     )?;
+    let mut n = [0usize; 3];
+    for b in columns.iter().flat_map(|c| c.brackets()) {
+        n[b.state(tol) as usize] += 1;
+    }
+    if !columns.is_empty() {
+        eprintln!(
+            "{}: brackets drawn as bands: {} resolved, {} open, {} unresolved",
+            a.fig.out.display(),
+            n[BracketState::Resolved as usize],
+            n[BracketState::Open as usize],
+            n[BracketState::Unresolved as usize]
+        );
+    }
     if a.mark_changes {
         for panel in &diagram.panels {
             for c in panel.class_changes() {
@@ -76,10 +98,13 @@ pub fn main(a: DiagramArgs) -> anyhow::Result<ExitCode> {
 /// Pixel size of one panel.
 const PANEL: (u32, u32) = (520, 480);
 
-/// The diagram and whether to ring the points whose class changed with the resolution.
+/// The diagram, whether to ring the points whose class changed with the resolution, and the
+/// columns of a campaign that refines (none otherwise) with its tol.
 struct Diagram<'a> {
     d: &'a PhaseDiagram,
     mark_changes: bool,
+    columns: &'a [Column],
+    tol: f64,
 }
 
 impl Figure for Diagram<'_> {
@@ -91,7 +116,7 @@ impl Figure for Diagram<'_> {
     where
         DB::ErrorType: 'static,
     {
-        draw(self.d, root, self.mark_changes)
+        draw(self, root)
     }
 }
 
@@ -205,14 +230,11 @@ fn legend_height(counts: &[(PointClass, usize)], width: u32) -> u32 {
     rows * LEGEND_ROW + 8
 }
 
-fn draw<DB: DrawingBackend>(
-    d: &PhaseDiagram,
-    root: &DrawingArea<DB, Shift>,
-    mark_changes: bool,
-) -> DrawResult<DB>
+fn draw<DB: DrawingBackend>(fig: &Diagram, root: &DrawingArea<DB, Shift>) -> DrawResult<DB>
 where
     DB::ErrorType: 'static,
 {
+    let (d, mark_changes) = (fig.d, fig.mark_changes);
     root.fill(&WHITE)?;
     let root = root.titled(
         &format!("{}: stability phase diagram", d.campaign),
@@ -263,6 +285,22 @@ where
         if mark_changes && res.len() > 1 {
             caption.push_str(&format!(" {} ringed: class changed", changes.len()));
         }
+        let brackets: Vec<_> = fig
+            .columns
+            .iter()
+            .filter(|c| c.material == panel.material)
+            .flat_map(|c| c.brackets())
+            .collect();
+        let unresolved = brackets
+            .iter()
+            .filter(|b| b.state(fig.tol) == BracketState::Unresolved)
+            .count();
+        if !brackets.is_empty() {
+            caption.push_str(&format!(", {} brackets", brackets.len()));
+            if unresolved > 0 {
+                caption.push_str(&format!(" ({unresolved} unresolved: ?)"));
+            }
+        }
         let mut chart = ChartBuilder::on(area)
             .caption(caption, ("sans-serif", 16))
             .margin(12)
@@ -296,6 +334,47 @@ where
             with_marker!(*class, mk => {
                 chart.draw_series(pts.into_iter().map(mk))?;
             });
+        }
+        // The brackets, as bands over the points between their two ends.
+        for b in &brackets {
+            let state = b.state(fig.tol);
+            let colour = match state {
+                BracketState::Resolved => BLACK.mix(0.22),
+                BracketState::Open => ORANGE.mix(0.45),
+                BracketState::Unresolved => RED.mix(0.45),
+            };
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![b.lo_plane, b.hi_plane],
+                colour.stroke_width(2 * R as u32 + 4),
+            )))?;
+            // A bar across the band at its middle: the boundary, visible however narrow.
+            let mid = (
+                0.5 * (b.lo_plane.0 + b.hi_plane.0),
+                0.5 * (b.lo_plane.1 + b.hi_plane.1),
+            );
+            let across = if b.lo_plane.1 == b.hi_plane.1 {
+                vec![(0, -R - 8), (0, R + 8)]
+            } else {
+                vec![(-R - 8, 0), (R + 8, 0)]
+            };
+            let bar = match state {
+                BracketState::Resolved => BLACK.stroke_width(2),
+                BracketState::Open => ORANGE.stroke_width(2),
+                BracketState::Unresolved => RED.stroke_width(2),
+            };
+            chart.draw_series(std::iter::once(
+                EmptyElement::at(mid) + PathElement::new(across, bar),
+            ))?;
+            if state == BracketState::Unresolved {
+                chart.draw_series(std::iter::once(
+                    EmptyElement::at(mid)
+                        + Text::new(
+                            "?",
+                            (-4, -2 * R - 14),
+                            ("sans-serif", 16).into_font().color(&RED),
+                        ),
+                ))?;
+            }
         }
         if mark_changes {
             chart.draw_series(changes.iter().map(|c| {

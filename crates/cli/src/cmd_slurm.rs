@@ -1,15 +1,19 @@
 //! `pfrac sweep submit --slurm`, `pfrac sweep collect` and `pfrac worker`: a campaign as Slurm job
 //! arrays. The store stays on the submitting host; tasks read a manifest and write result files
-//! into the campaign's results directory (see `pfrac_sweep::slurm`).
+//! into the campaign's results directory (see `pfrac_sweep::slurm`). A campaign that refines goes
+//! one wave per array: `submit` sends the current wave (deriving it from the store when the last
+//! one is over), and `collect`, once every task of a wave has its result, derives the next wave
+//! and submits it.
 
-use crate::cmd_sweep::{store_error, DEFAULT_DB};
+use crate::cmd_sweep::{next_wave, store_error, WaveStep, DEFAULT_DB};
 use crate::BadInput;
 use anyhow::Context;
 use clap::Args;
 use pfrac_solver::simulation::CheckpointPolicy;
 use pfrac_solver::{output, RunOptions, Scene};
 use pfrac_sweep::slurm::{self, BatchOptions, Manifest, ManifestTask, WorkerResult};
-use pfrac_sweep::{expand, Campaign, Store};
+use pfrac_sweep::refine::FileColumns;
+use pfrac_sweep::{Campaign, Store};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -23,6 +27,17 @@ pub struct SubmitArgs {
     /// surprises anyone).
     #[arg(long)]
     slurm: bool,
+    #[command(flatten)]
+    batch: BatchArgs,
+    /// Print the batch script; submit nothing, record nothing.
+    #[arg(long)]
+    dry_run: bool,
+}
+
+/// How the tasks of an array run: what `submit` takes, and `collect` for the next wave of a
+/// campaign that refines.
+#[derive(Args, Clone)]
+pub struct BatchArgs {
     /// sbatch --partition.
     #[arg(long)]
     partition: Option<String>,
@@ -41,9 +56,16 @@ pub struct SubmitArgs {
     /// A job that failed this many times is not submitted again.
     #[arg(long, default_value_t = 3)]
     max_failures: u32,
-    /// Print the batch script; submit nothing, record nothing.
+    /// For a campaign with [refine]: the tasks a wave should give work to (k-section when open
+    /// brackets are fewer) [default: --max-parallel, else one point per open bracket].
     #[arg(long)]
-    dry_run: bool,
+    slots: Option<usize>,
+}
+
+impl BatchArgs {
+    fn slots(&self) -> usize {
+        self.slots.or(self.max_parallel).unwrap_or(1).max(1)
+    }
 }
 
 #[derive(Args)]
@@ -52,6 +74,9 @@ pub struct CollectArgs {
     campaign: PathBuf,
     #[arg(long, default_value = DEFAULT_DB)]
     db: PathBuf,
+    /// How the next wave's array runs (a campaign with [refine]).
+    #[command(flatten)]
+    batch: BatchArgs,
 }
 
 #[derive(Args)]
@@ -84,15 +109,14 @@ fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
         .with_context(|| format!("resolving {}", p.display()))
 }
 
-async fn open(campaign: &Path, db: &Path) -> anyhow::Result<(Campaign, Store, i64)> {
+async fn open(
+    campaign: &Path,
+    db: &Path,
+) -> anyhow::Result<(Campaign, Store, i64, FileColumns)> {
     let c = Campaign::from_file(campaign).map_err(|e| BadInput(e.to_string()))?;
-    let e = expand(&c).map_err(|e| BadInput(e.to_string()))?;
     let store = Store::open(db).await.map_err(store_error)?;
-    let reg = store
-        .register(&c, &e.jobs, false)
-        .await
-        .map_err(store_error)?;
-    Ok((c, store, reg.campaign_id))
+    let (reg, cols) = crate::cmd_sweep::register(&store, &c, false).await?;
+    Ok((c, store, reg.campaign_id, cols))
 }
 
 /// Asks Slurm and settles what it can; prints one line per settled task.
@@ -135,17 +159,41 @@ pub async fn submit(a: SubmitArgs) -> anyhow::Result<ExitCode> {
             BadInput("submit needs --slurm (the only batch system supported)".into()).into(),
         );
     }
-    let (c, store, id) = open(&a.campaign, &a.db).await?;
+    let (c, store, id, cols) = open(&a.campaign, &a.db).await?;
     let dir = absolute(&results_dir(&c, &a.db))?;
     if !a.dry_run {
         slurm::available().map_err(|e| anyhow::anyhow!("no Slurm here: {e}"))?;
         reconcile(&store, id, &dir).await?;
     }
-    let jobs = store
-        .submittable(id, a.max_failures.max(1))
+    let b = &a.batch;
+    let mut jobs = store
+        .submittable(id, b.max_failures.max(1))
         .await
         .map_err(store_error)?;
     let on_slurm = store.active_tasks(id).await.map_err(store_error)?.len();
+    if jobs.is_empty() && on_slurm == 0 && c.refine.is_some() {
+        if a.dry_run {
+            let rows = store.refine_state(id).await.map_err(store_error)?;
+            if let pfrac_sweep::refine::Next::Wave { number, jobs, .. } =
+                pfrac_sweep::refine::next(&c, &cols, &rows, b.max_failures.max(1), b.slots())
+                    .map_err(|e| BadInput(e.to_string()))?
+            {
+                eprintln!(
+                    "campaign {}: dry run, wave {number} of {} points would be derived and \
+                     submitted",
+                    c.name,
+                    jobs.len()
+                );
+            }
+        } else if let WaveStep::Added(_) =
+            next_wave(&store, &c, &cols, id, b.max_failures.max(1), b.slots()).await?
+        {
+            jobs = store
+                .submittable(id, b.max_failures.max(1))
+                .await
+                .map_err(store_error)?;
+        }
+    }
     if jobs.is_empty() {
         eprintln!(
             "campaign {}: nothing to submit ({on_slurm} jobs already on Slurm)",
@@ -154,6 +202,22 @@ pub async fn submit(a: SubmitArgs) -> anyhow::Result<ExitCode> {
         store.close().await;
         return Ok(ExitCode::SUCCESS);
     }
+    submit_array(&c, &store, &dir, &jobs, b, a.dry_run, on_slurm).await?;
+    store.close().await;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Writes the manifest and batch script of `jobs` and submits them as one array (with `dry_run`,
+/// prints the script instead and records nothing).
+async fn submit_array(
+    c: &Campaign,
+    store: &Store,
+    dir: &Path,
+    jobs: &[slurm::Submittable],
+    b: &BatchArgs,
+    dry_run: bool,
+    on_slurm: usize,
+) -> anyhow::Result<()> {
     let stamp = format!("{}-{}", chrono_stamp(), std::process::id());
     let manifest_path = dir.join(format!("array-{stamp}.json"));
     let script_path = dir.join(format!("array-{stamp}.sh"));
@@ -161,8 +225,8 @@ pub async fn submit(a: SubmitArgs) -> anyhow::Result<ExitCode> {
         format: slurm::MANIFEST_FORMAT.into(),
         version: 1,
         campaign: c.name.clone(),
-        results_dir: dir.clone(),
-        checkpoint_every_seconds: a.checkpoint_every,
+        results_dir: dir.to_path_buf(),
+        checkpoint_every_seconds: b.checkpoint_every,
         tasks: jobs
             .iter()
             .enumerate()
@@ -176,22 +240,21 @@ pub async fn submit(a: SubmitArgs) -> anyhow::Result<ExitCode> {
     };
     let opts = BatchOptions {
         job_name: format!("pfrac-{}", c.name),
-        partition: a.partition.clone(),
-        time: a.time.clone(),
-        max_parallel: a.max_parallel,
-        cpus_per_task: a.threads_per_job.max(1),
+        partition: b.partition.clone(),
+        time: b.time.clone(),
+        max_parallel: b.max_parallel,
+        cpus_per_task: b.threads_per_job.max(1),
         exe: std::env::current_exe().context("locating the pfrac binary")?,
     };
-    let script = slurm::batch_script(&manifest_path, &dir, jobs.len(), &opts);
-    if a.dry_run {
+    let script = slurm::batch_script(&manifest_path, dir, jobs.len(), &opts);
+    if dry_run {
         print!("{script}");
         eprintln!(
             "campaign {}: dry run, {} jobs would be submitted ({on_slurm} already on Slurm)",
             c.name,
             jobs.len()
         );
-        store.close().await;
-        return Ok(ExitCode::SUCCESS);
+        return Ok(());
     }
     output::write_atomic(
         &manifest_path,
@@ -206,7 +269,6 @@ pub async fn submit(a: SubmitArgs) -> anyhow::Result<ExitCode> {
         .record_submission(&slurm_id, &manifest_path, &ids)
         .await
         .map_err(store_error)?;
-    store.close().await;
     println!("{slurm_id}");
     eprintln!(
         "campaign {}: submitted {} jobs as Slurm array {slurm_id} ({}); results in {}",
@@ -215,7 +277,7 @@ pub async fn submit(a: SubmitArgs) -> anyhow::Result<ExitCode> {
         script_path.display(),
         dir.display()
     );
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }
 
 fn chrono_stamp() -> String {
@@ -226,9 +288,37 @@ fn chrono_stamp() -> String {
 }
 
 pub async fn collect(a: CollectArgs) -> anyhow::Result<ExitCode> {
-    let (c, store, id) = open(&a.campaign, &a.db).await?;
+    let (c, store, id, cols) = open(&a.campaign, &a.db).await?;
     let dir = absolute(&results_dir(&c, &a.db))?;
     let r = reconcile(&store, id, &dir).await?;
+    let b = &a.batch;
+    // A wave over (nothing on Slurm, nothing to run again): the next one goes out now.
+    let wave = if c.refine.is_some() && r.live == 0 {
+        match next_wave(&store, &c, &cols, id, b.max_failures.max(1), b.slots()).await? {
+            WaveStep::Added(_) => {
+                let jobs = store
+                    .submittable(id, b.max_failures.max(1))
+                    .await
+                    .map_err(store_error)?;
+                if !jobs.is_empty() {
+                    slurm::available().map_err(|e| anyhow::anyhow!("no Slurm here: {e}"))?;
+                    submit_array(&c, &store, &dir, &jobs, b, false, 0).await?;
+                }
+                jobs.len()
+            }
+            WaveStep::Unfinished(n) => {
+                eprintln!(
+                    "campaign {}: {n} jobs of this wave have no result yet; `sweep submit` sends \
+                     those not on Slurm",
+                    c.name
+                );
+                0
+            }
+            WaveStep::Done => 0,
+        }
+    } else {
+        0
+    };
     let counts = store.counts(id).await.map_err(store_error)?;
     store.close().await;
     eprintln!(
@@ -244,9 +334,14 @@ pub async fn collect(a: CollectArgs) -> anyhow::Result<ExitCode> {
     let finals = counts.get(pfrac_sweep::JobStatus::Completed)
         + counts.get(pfrac_sweep::JobStatus::Diverged);
     eprintln!(
-        "campaign {}: {finals} of {} jobs finished",
+        "campaign {}: {finals} of {} jobs finished{}",
         c.name,
-        counts.total()
+        counts.total(),
+        if wave > 0 {
+            format!("; the next wave's {wave} jobs submitted")
+        } else {
+            String::new()
+        }
     );
     Ok(ExitCode::SUCCESS)
 }

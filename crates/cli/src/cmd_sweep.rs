@@ -154,7 +154,7 @@ pub async fn register(
 
 /// What [`next_wave`] did.
 pub enum WaveStep {
-    /// Added a wave of this many jobs.
+    /// Added a wave (of this many jobs; none where another process stored it first).
     Added(usize),
     /// Jobs of the current wave can still run (elsewhere, or failed with retries left).
     Unfinished(usize),
@@ -366,7 +366,12 @@ async fn run(a: SweepRunArgs, resume: bool) -> anyhow::Result<ExitCode> {
         )
         .await?;
         match step {
-            WaveStep::Added(_) => waves += 1,
+            WaveStep::Added(n) => {
+                waves += 1;
+                if n == 0 {
+                    eprintln!("campaign {name}: another process stored this wave first");
+                }
+            }
             WaveStep::Done => break,
             WaveStep::Unfinished(n) => {
                 eprintln!(
