@@ -519,3 +519,85 @@ fn a_submission_made_before_an_upgrade_re_keyed_its_jobs_is_still_collected() {
     });
     assert_eq!(submissions, 2, "nothing was submitted again");
 }
+
+#[test]
+fn a_refining_campaign_goes_one_wave_per_array_and_equals_a_local_run() {
+    let Some(conf) = slurm() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // tests/refine.rs's threshold box: NH 24×12 ξ² at h = 0.25 to t = 50, about 1 s a job.
+    let camp = d.join("slurm-refine.toml");
+    std::fs::write(
+        &camp,
+        "name = \"slurm-refine\"\n[scene]\nlx = 24.0\nly = 12.0\nh = 0.25\nt_end = 50.0\n\
+         material = \"neo-hookean\"\ne_c = 0.1\n[scene.classify]\nmin_window_distance = 0.5\n\
+         v_arrest = 0.2\n[refine]\naxis = \"w_over_gamma0\"\nfrom = 0.6\nto = 1.8\nstart = 4\n\
+         tol = 0.1\n",
+    )
+    .unwrap();
+    let cs = camp.display().to_string();
+    ok(
+        pf(&conf, &["sweep", "run", &cs, "--db", "local.db", "--jobs", "2"], d),
+        "local run",
+    );
+    let jobs = stored(&d.join("local.db")).0.len();
+    assert!(jobs > 4, "the local run refined nothing");
+    let out = ok(
+        pf(
+            &conf,
+            &["sweep", "submit", &cs, "--db", "slurm.db", "--slurm", "--slots", "2"],
+            d,
+        ),
+        "submit",
+    );
+    assert!(out.contains("submitted 4 jobs"), "the start points: {out}");
+    let db = d.join("slurm.db");
+    let active = |db: &Path| -> i64 {
+        sql(db, |c| {
+            Box::pin(async move {
+                sqlx::query("SELECT COUNT(*) FROM slurm_tasks WHERE active = 1")
+                    .fetch_one(c)
+                    .await
+                    .unwrap()
+                    .get(0)
+            })
+        })
+    };
+    let t0 = Instant::now();
+    // Each collect that finds its wave complete submits the next.
+    while !(stored(&db).0.len() == jobs && active(&db) == 0) {
+        assert!(t0.elapsed() < Duration::from_secs(600), "timed out");
+        std::thread::sleep(Duration::from_millis(500));
+        ok(
+            pf(
+                &conf,
+                &["sweep", "collect", &cs, "--db", "slurm.db", "--slots", "2"],
+                d,
+            ),
+            "collect",
+        );
+    }
+    assert_same_results(&d.join("local.db"), &db, jobs);
+    // One array per wave, each holding that wave alone.
+    let (arrays, waves, mixed): (i64, i64, i64) = sql(&db, |c| {
+        Box::pin(async move {
+            let r = sqlx::query(
+                "SELECT (SELECT COUNT(DISTINCT slurm_job_id) FROM slurm_tasks), \
+                 (SELECT COUNT(DISTINCT wave) FROM jobs), \
+                 (SELECT COUNT(*) FROM (SELECT t.slurm_job_id FROM slurm_tasks t \
+                  JOIN jobs j ON j.id = t.job_id GROUP BY t.slurm_job_id \
+                  HAVING COUNT(DISTINCT j.wave) > 1))",
+            )
+            .fetch_one(c)
+            .await
+            .unwrap();
+            (r.get(0), r.get(1), r.get(2))
+        })
+    });
+    assert_eq!((arrays, mixed), (waves, 0), "arrays {arrays}, waves {waves}");
+    let again = ok(
+        pf(&conf, &["sweep", "collect", &cs, "--db", "slurm.db"], d),
+        "collect",
+    );
+    assert!(!again.contains("submitted"), "a finished campaign submits nothing: {again}");
+}

@@ -58,7 +58,7 @@ fn tiny_store(dir: &Path, name: &str, seeds: usize, t_end: f64) -> (PathBuf, Pat
     (c, db)
 }
 
-fn spawn(args: &[&str], dir: &Path, log: &str) -> Child {
+pub(crate) fn spawn(args: &[&str], dir: &Path, log: &str) -> Child {
     Command::new(pfrac())
         .args(args)
         .current_dir(dir)
@@ -69,7 +69,7 @@ fn spawn(args: &[&str], dir: &Path, log: &str) -> Child {
         .expect("spawn pfrac")
 }
 
-fn run(args: &[&str], dir: &Path) -> Output {
+pub(crate) fn run(args: &[&str], dir: &Path) -> Output {
     Command::new(pfrac())
         .args(args)
         .current_dir(dir)

@@ -1,6 +1,7 @@
 mod checkpoint;
 mod common;
 mod observe;
+mod refine;
 mod slurm;
 mod solver;
 mod sweep;
