@@ -434,7 +434,9 @@ fn an_upgrade_that_re_keys_an_interrupted_job_renames_its_checkpoint() {
 
     let old_of: BTreeMap<String, String> = sql_write(&db, |c| {
         Box::pin(async move {
-            sqlx::query("DELETE FROM _sqlx_migrations WHERE version >= 6")
+            // Migrations 6 and 7 only ask for an upgrade; 8 adds columns, which applying it again
+            // would refuse, and is kept.
+            sqlx::query("DELETE FROM _sqlx_migrations WHERE version BETWEEN 6 AND 7")
                 .execute(&mut *c)
                 .await
                 .unwrap();
@@ -673,8 +675,9 @@ fn processes_opening_a_store_that_needs_a_migration_at_once_all_succeed() {
     let (_, db) = tiny_store(d, "race", 1, 10.0);
     let dbs = db.to_str().unwrap();
     for round in 0..6 {
-        // A store from before migration 0005 (its scenes already hold the key: nothing to upgrade).
-        exec(&db, "DELETE FROM _sqlx_migrations WHERE version >= 5");
+        // A store from before migration 0005 (its scenes already hold the key: nothing to upgrade);
+        // 0008 adds columns, which applying it again would refuse, and is kept.
+        exec(&db, "DELETE FROM _sqlx_migrations WHERE version BETWEEN 5 AND 7");
         four_statuses_at_once(d, dbs, &format!("s{round}"));
         assert_eq!(
             one(
@@ -793,8 +796,9 @@ fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
                 .fetch_all(&mut *c)
                 .await
                 .unwrap();
-            // A store of then had migrations 1–3 only, and so no request to upgrade.
-            sqlx::query("DELETE FROM _sqlx_migrations WHERE version >= 4")
+            // A store of then had migrations 1–3 only, and so no request to upgrade (0008 adds
+            // columns, which applying it again would refuse, and is kept).
+            sqlx::query("DELETE FROM _sqlx_migrations WHERE version BETWEEN 4 AND 7")
                 .execute(&mut *c)
                 .await
                 .unwrap();

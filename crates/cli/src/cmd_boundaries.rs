@@ -11,8 +11,9 @@ use pfrac_sweep::Store;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// One record per boundary found in each column (a column is one combination of the campaign's
-/// other axes): the column's scene keys (material, e_c, ...), axis, below (the class at the
+/// The class boundaries a campaign located: one record per bracket of each column.
+///
+/// A column is one combination of the campaign's other axes. Each record has the column's scene keys (material, e_c, ...), axis, below (the class at the
 /// lower end), above, lo and hi (the bracket), width, state, runs (the column's jobs) and reused
 /// (of those, the ones that took another campaign's stored result).
 ///

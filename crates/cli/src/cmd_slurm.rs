@@ -114,8 +114,9 @@ async fn open(
     db: &Path,
 ) -> anyhow::Result<(Campaign, Store, i64, FileColumns)> {
     let c = Campaign::from_file(campaign).map_err(|e| BadInput(e.to_string()))?;
+    let expansion = crate::cmd_sweep::expand_noted(&c)?;
     let store = Store::open(db).await.map_err(store_error)?;
-    let (reg, cols) = crate::cmd_sweep::register(&store, &c, false).await?;
+    let (reg, cols) = crate::cmd_sweep::register(&store, &c, expansion, false).await?;
     Ok((c, store, reg.campaign_id, cols))
 }
 

@@ -9,7 +9,7 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use pfrac_sweep::refine::{self, FileColumns, Next};
 use pfrac_sweep::{
-    checkpoint_dir, expand, Campaign, Event, JobStatus, Registration, Runner, RunnerConfig, Split,
+    checkpoint_dir, expand, Campaign, Event, Expansion, JobStatus, Registration, Runner, RunnerConfig, Split,
     Store, StoreError, Summary,
 };
 use std::io::IsTerminal;
@@ -26,8 +26,17 @@ pub enum SweepCmd {
     /// Register a campaign file in the store (or check it against the stored one) and run every
     /// job that has no result yet.
     ///
-    /// A campaign file with a `[refine]` table (axis, from, to, start, tol) refines that axis to
-    /// the class boundaries instead of filling it as a grid: each column (one combination of the
+    /// A campaign file with a `[refine]` table refines one more axis to the class boundaries
+    /// instead of filling it as a grid:
+    ///
+    ///   [refine]
+    ///   axis = "w_over_gamma0"   # a numeric scene key (or gamma0_over_mu_xi) the [axes] do not name
+    ///   from = 1.0
+    ///   to = 6.0
+    ///   start = 6                # initial points per column, both ends included
+    ///   tol = 0.05               # stop when every bracket is at most this wide
+    ///
+    /// Each column (one combination of the
     /// other axes) starts with `start` evenly spaced points, then wave after wave cuts every
     /// bracket between neighbours of different classes (outcome with split kind) until it is at
     /// most `tol` wide. With more slots (--jobs) than open brackets a bracket gets several points
@@ -115,18 +124,25 @@ pub fn store_error(e: StoreError) -> anyhow::Error {
     }
 }
 
-/// Expands a campaign file and registers it with every job it holds (for a campaign that
-/// refines: its start points and the stored points of its waves, resolved through the file as it
-/// is now); the registration and the file's columns.
-pub async fn register(
-    store: &Store,
-    campaign: &Campaign,
-    must_exist: bool,
-) -> anyhow::Result<(Registration, FileColumns)> {
+/// A campaign file's expansion, with a note for each point that is another's job: checked before
+/// any store is opened, so that a bad campaign creates nothing.
+pub fn expand_noted(campaign: &Campaign) -> anyhow::Result<Expansion> {
     let expansion = expand(campaign).map_err(|e| BadInput(e.to_string()))?;
     for (dup, first) in &expansion.duplicates {
         eprintln!("note: {dup} is the same job as {first}; it runs once");
     }
+    Ok(expansion)
+}
+
+/// Registers a campaign with every job it holds (for a campaign that refines: its start points and
+/// the stored points of its waves, resolved through the file as it is now); the registration and
+/// the file's columns.
+pub async fn register(
+    store: &Store,
+    campaign: &Campaign,
+    expansion: Expansion,
+    must_exist: bool,
+) -> anyhow::Result<(Registration, FileColumns)> {
     let cols = refine::file_columns(campaign, &expansion);
     let refined = if campaign.refine.is_some() {
         store
@@ -243,8 +259,9 @@ fn add(total: &mut Summary, s: &Summary) {
 
 async fn run(a: SweepRunArgs, resume: bool) -> anyhow::Result<ExitCode> {
     let campaign = Campaign::from_file(&a.campaign).map_err(|e| BadInput(e.to_string()))?;
+    let expansion = expand_noted(&campaign)?;
     let store = Store::open(&a.db).await.map_err(store_error)?;
-    let (reg, cols) = register(&store, &campaign, resume).await?;
+    let (reg, cols) = register(&store, &campaign, expansion, resume).await?;
     let name = &campaign.name;
     if reg.created {
         eprintln!(

@@ -50,7 +50,6 @@ enum Command {
     Sweep(cmd_sweep::SweepCmd),
     /// One row per job of the store, with its parameters and observables.
     Query(cmd_query::QueryArgs),
-    /// The class boundaries a campaign located: one record per bracket of each column.
     Boundaries(cmd_boundaries::BoundariesArgs),
     /// The stability phase diagram of a campaign (Fig. 4), as SVG or PNG.
     Diagram(cmd_diagram::DiagramArgs),
