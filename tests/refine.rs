@@ -66,7 +66,15 @@ fn ok(args: &[&str], dir: &Path) -> String {
 fn sweep_run(c: &Path, db: &str, jobs: usize, dir: &Path) -> String {
     let j = jobs.to_string();
     ok(
-        &["sweep", "run", c.to_str().unwrap(), "--db", db, "--jobs", &j],
+        &[
+            "sweep",
+            "run",
+            c.to_str().unwrap(),
+            "--db",
+            db,
+            "--jobs",
+            &j,
+        ],
         dir,
     )
 }
@@ -135,7 +143,11 @@ fn stored(db: &Path, campaign: &str) -> (BTreeMap<(String, String), Stored>, i64
 
 /// The label refinement gives a stored job.
 fn label(s: &Stored) -> String {
-    match (s.status.as_str(), s.outcome.as_deref(), s.split_kind.as_deref()) {
+    match (
+        s.status.as_str(),
+        s.outcome.as_deref(),
+        s.split_kind.as_deref(),
+    ) {
         ("completed", Some(o), Some(k)) => format!("{o} ({k})"),
         ("completed", Some(o), None) => o.to_string(),
         ("completed", None, _) => "unclassified".into(),
@@ -145,7 +157,15 @@ fn label(s: &Stored) -> String {
 
 fn boundaries(db: &str, campaign: &str, dir: &Path) -> Vec<Value> {
     let out = run(
-        &["boundaries", "--db", db, "--campaign", campaign, "--format", "json"],
+        &[
+            "boundaries",
+            "--db",
+            db,
+            "--campaign",
+            campaign,
+            "--format",
+            "json",
+        ],
         dir,
     );
     assert!(out.status.success(), "{}", text(&out.stderr));
@@ -171,24 +191,26 @@ fn assert_consistent(records: &[Value], jobs: &BTreeMap<(String, String), Stored
         assert_eq!(label(at(num(r, "hi"))), r["above"].as_str().unwrap(), "{r}");
         let inside = jobs
             .keys()
-            .filter(|(e, w)| *e == e_c && {
-                let w: f64 = w.parse().unwrap();
-                w > num(r, "lo") && w < num(r, "hi")
+            .filter(|(e, w)| {
+                *e == e_c && {
+                    let w: f64 = w.parse().unwrap();
+                    w > num(r, "lo") && w < num(r, "hi")
+                }
             })
             .count();
         assert_eq!(inside, 0, "a stored point inside bracket {r}");
     }
     let mut columns: BTreeMap<&str, Vec<(f64, String)>> = BTreeMap::new();
     for ((e, w), s) in jobs {
-        columns.entry(e).or_default().push((w.parse().unwrap(), label(s)));
+        columns
+            .entry(e)
+            .or_default()
+            .push((w.parse().unwrap(), label(s)));
     }
     for (e, mut col) in columns {
         col.sort_by(|a, b| a.0.total_cmp(&b.0));
         let changes = col.windows(2).filter(|w| w[0].1 != w[1].1).count();
-        let here = records
-            .iter()
-            .filter(|r| column_of(r) == e)
-            .count();
+        let here = records.iter().filter(|r| column_of(r) == e).count();
         assert_eq!(changes, here, "column e_c={e}: {col:?}");
     }
 }
@@ -210,11 +232,7 @@ fn refinement_finds_the_arrested_to_propagating_threshold_and_reuses_a_uniform_g
     let c = write_campaign(
         d,
         "thr",
-        &format!(
-            "{}{}",
-            threshold_box(),
-            refine_table(0.6, 1.8, 4, 0.05)
-        ),
+        &format!("{}{}", threshold_box(), refine_table(0.6, 1.8, 4, 0.05)),
     );
     let err = sweep_run(&c, "t.db", 2, d);
     assert!(
@@ -280,11 +298,7 @@ fn k_section_gives_every_slot_a_point_while_brackets_are_fewer() {
     let c = write_campaign(
         d,
         "k",
-        &format!(
-            "{}{}",
-            threshold_box(),
-            refine_table(0.6, 1.8, 2, 0.05)
-        ),
+        &format!("{}{}", threshold_box(), refine_table(0.6, 1.8, 2, 0.05)),
     );
     sweep_run(&c, "k.db", 4, d);
     let (jobs, _) = stored(&d.join("k.db"), "k");
@@ -382,13 +396,7 @@ fn kill_9_at_random_moments_then_resume_goes_on_with_the_same_refinement() {
 fn a_finer_tol_runs_only_the_new_points() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let body = |tol: f64| {
-        format!(
-            "{}{}",
-            threshold_box(),
-            refine_table(0.6, 1.8, 4, tol)
-        )
-    };
+    let body = |tol: f64| format!("{}{}", threshold_box(), refine_table(0.6, 1.8, 4, tol));
     let c = write_campaign(d, "tol", &body(0.2));
     sweep_run(&c, "tol.db", 2, d);
     let (coarse, _) = stored(&d.join("tol.db"), "tol");
@@ -402,7 +410,11 @@ fn a_finer_tol_runs_only_the_new_points() {
     assert!(new > 0, "a finer tol adds points");
     assert!(err.contains(&format!("{new} started here")), "{err}");
     for (k, s) in &coarse {
-        assert_eq!(fine.get(k), Some(s), "the coarse run's job {k:?} was touched");
+        assert_eq!(
+            fine.get(k),
+            Some(s),
+            "the coarse run's job {k:?} was touched"
+        );
     }
     let last = coarse.values().map(|s| s.wave).max().unwrap();
     assert!(fine
@@ -436,7 +448,8 @@ fn a_column_with_inconclusive_points_brackets_them_from_both_sides() {
     assert!(err.contains("unresolved"), "{err}");
     let (jobs, _) = stored(&d.join("inc.db"), "inc");
     assert!(
-        jobs.values().any(|s| s.outcome.as_deref() == Some("inconclusive")),
+        jobs.values()
+            .any(|s| s.outcome.as_deref() == Some("inconclusive")),
         "the box gave no inconclusive point: {jobs:?}"
     );
     let b = boundaries("inc.db", "inc", d);
@@ -454,12 +467,24 @@ fn a_column_with_inconclusive_points_brackets_them_from_both_sides() {
         let no_class = [&r["below"], &r["above"]]
             .iter()
             .any(|c| c.as_str() == Some("inconclusive"));
-        assert_eq!(r["state"], if no_class { "unresolved" } else { "resolved" }, "{r}");
+        assert_eq!(
+            r["state"],
+            if no_class { "unresolved" } else { "resolved" },
+            "{r}"
+        );
         assert!(num(r, "width") <= 0.05 + 1e-9, "{r}");
     }
     // The diagram marks the unresolved brackets.
     let out = run(
-        &["diagram", "--db", "inc.db", "--campaign", "inc", "--out", "inc.svg"],
+        &[
+            "diagram",
+            "--db",
+            "inc.db",
+            "--campaign",
+            "inc",
+            "--out",
+            "inc.svg",
+        ],
         d,
     );
     assert!(out.status.success(), "{}", text(&out.stderr));
@@ -499,7 +524,10 @@ fn boundaries_json_gives_one_record_per_boundary_of_each_column() {
         for k in ["e_c", "axis", "below", "above", "lo", "hi", "runs"] {
             assert!(keys.contains(&k), "{k} missing from {r}");
         }
-        assert!(!keys.contains(&"w_over_gamma0"), "the axis is not a column key: {r}");
+        assert!(
+            !keys.contains(&"w_over_gamma0"),
+            "the axis is not a column key: {r}"
+        );
         assert_eq!(r["axis"], "w_over_gamma0");
         assert_eq!((num(r, "lo"), num(r, "hi")), (0.6, 1.2), "{r}");
         assert_eq!(r["runs"], 3);
@@ -509,12 +537,27 @@ fn boundaries_json_gives_one_record_per_boundary_of_each_column() {
     let (jobs, _) = stored(&d.join("bj.db"), "bj");
     assert_consistent(&b, &jobs);
     // The table and CSV carry the same records.
-    let out = run(&["boundaries", "--db", "bj.db", "--campaign", "bj", "--format", "csv"], d);
+    let out = run(
+        &[
+            "boundaries",
+            "--db",
+            "bj.db",
+            "--campaign",
+            "bj",
+            "--format",
+            "csv",
+        ],
+        d,
+    );
     let csv = text(&out.stdout);
     let mut lines = csv.lines();
     let head: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert!(head.contains(&"below") && head.contains(&"e_c"), "{csv}");
     assert_eq!(lines.count(), 2, "{csv}");
     let out = run(&["boundaries", "--db", "bj.db", "--campaign", "bj"], d);
-    assert!(text(&out.stdout).contains("arrested"), "{}", text(&out.stdout));
+    assert!(
+        text(&out.stdout).contains("arrested"),
+        "{}",
+        text(&out.stdout)
+    );
 }

@@ -537,7 +537,11 @@ fn a_refining_campaign_goes_one_wave_per_array_and_equals_a_local_run() {
     .unwrap();
     let cs = camp.display().to_string();
     ok(
-        pf(&conf, &["sweep", "run", &cs, "--db", "local.db", "--jobs", "2"], d),
+        pf(
+            &conf,
+            &["sweep", "run", &cs, "--db", "local.db", "--jobs", "2"],
+            d,
+        ),
         "local run",
     );
     let jobs = stored(&d.join("local.db")).0.len();
@@ -545,7 +549,9 @@ fn a_refining_campaign_goes_one_wave_per_array_and_equals_a_local_run() {
     let out = ok(
         pf(
             &conf,
-            &["sweep", "submit", &cs, "--db", "slurm.db", "--slurm", "--slots", "2"],
+            &[
+                "sweep", "submit", &cs, "--db", "slurm.db", "--slurm", "--slots", "2",
+            ],
             d,
         ),
         "submit",
@@ -594,10 +600,17 @@ fn a_refining_campaign_goes_one_wave_per_array_and_equals_a_local_run() {
             (r.get(0), r.get(1), r.get(2))
         })
     });
-    assert_eq!((arrays, mixed), (waves, 0), "arrays {arrays}, waves {waves}");
+    assert_eq!(
+        (arrays, mixed),
+        (waves, 0),
+        "arrays {arrays}, waves {waves}"
+    );
     let again = ok(
         pf(&conf, &["sweep", "collect", &cs, "--db", "slurm.db"], d),
         "collect",
     );
-    assert!(!again.contains("submitted"), "a finished campaign submits nothing: {again}");
+    assert!(
+        !again.contains("submitted"),
+        "a finished campaign submits nothing: {again}"
+    );
 }

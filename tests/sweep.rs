@@ -677,7 +677,10 @@ fn processes_opening_a_store_that_needs_a_migration_at_once_all_succeed() {
     for round in 0..6 {
         // A store from before migration 0005 (its scenes already hold the key: nothing to upgrade);
         // 0008 adds columns, which applying it again would refuse, and is kept.
-        exec(&db, "DELETE FROM _sqlx_migrations WHERE version BETWEEN 5 AND 7");
+        exec(
+            &db,
+            "DELETE FROM _sqlx_migrations WHERE version BETWEEN 5 AND 7",
+        );
         four_statuses_at_once(d, dbs, &format!("s{round}"));
         assert_eq!(
             one(

@@ -58,10 +58,7 @@ pub fn read_columns(
         let r = &spec["refine"];
         let axis = match (axis, r["axis"].as_str()) {
             (Some(a), Some(b)) if a != b => {
-                return Err(BadInput(format!(
-                    "--axis {a}: campaign {campaign} refines {b}"
-                ))
-                .into())
+                return Err(BadInput(format!("--axis {a}: campaign {campaign} refines {b}")).into())
             }
             (_, Some(b)) => b.to_string(),
             (Some(a), None) => a.to_string(),
@@ -80,7 +77,7 @@ pub fn refined_columns(db: &Path, campaign: &str) -> anyhow::Result<Option<(f64,
 }
 
 pub fn main(a: BoundariesArgs) -> anyhow::Result<ExitCode> {
-    if let Some(t) = a.tol.filter(|t| !(*t > 0.0)) {
+    if let Some(t) = a.tol.filter(|t| t.is_nan() || *t <= 0.0) {
         return Err(BadInput(format!("--tol {t}: must be > 0")).into());
     }
     let name = campaign_name(&a.campaign)?;

@@ -65,10 +65,7 @@ pub fn write_rows(
                 .iter()
                 .map(|r| {
                     serde_json::Value::Object(
-                        r.iter()
-                            .filter(|(k, _)| k != "params")
-                            .cloned()
-                            .collect(),
+                        r.iter().filter(|(k, _)| k != "params").cloned().collect(),
                     )
                 })
                 .collect();
@@ -131,7 +128,7 @@ pub fn write_rows(
                     .trim_end()
                     .to_string()
             };
-            writeln!(out, "{}", line(&cols))?;
+            writeln!(out, "{}", line(cols))?;
             for r in &cells {
                 writeln!(out, "{}", line(r))?;
             }

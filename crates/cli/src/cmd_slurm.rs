@@ -11,8 +11,8 @@ use anyhow::Context;
 use clap::Args;
 use pfrac_solver::simulation::CheckpointPolicy;
 use pfrac_solver::{output, RunOptions, Scene};
-use pfrac_sweep::slurm::{self, BatchOptions, Manifest, ManifestTask, WorkerResult};
 use pfrac_sweep::refine::FileColumns;
+use pfrac_sweep::slurm::{self, BatchOptions, Manifest, ManifestTask, WorkerResult};
 use pfrac_sweep::{Campaign, Store};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -109,10 +109,7 @@ fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
         .with_context(|| format!("resolving {}", p.display()))
 }
 
-async fn open(
-    campaign: &Path,
-    db: &Path,
-) -> anyhow::Result<(Campaign, Store, i64, FileColumns)> {
+async fn open(campaign: &Path, db: &Path) -> anyhow::Result<(Campaign, Store, i64, FileColumns)> {
     let c = Campaign::from_file(campaign).map_err(|e| BadInput(e.to_string()))?;
     let expansion = crate::cmd_sweep::expand_noted(&c)?;
     let store = Store::open(db).await.map_err(store_error)?;

@@ -9,8 +9,8 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use pfrac_sweep::refine::{self, FileColumns, Next};
 use pfrac_sweep::{
-    checkpoint_dir, expand, Campaign, Event, Expansion, JobStatus, Registration, Runner, RunnerConfig, Split,
-    Store, StoreError, Summary,
+    checkpoint_dir, expand, Campaign, Event, Expansion, JobStatus, Registration, Runner,
+    RunnerConfig, Split, Store, StoreError, Summary,
 };
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -197,7 +197,10 @@ pub async fn next_wave(
         Next::Unfinished(n) => WaveStep::Unfinished(n),
         Next::Done => {
             let r = campaign.refine.as_ref().expect("refines");
-            eprintln!("campaign {name}: {}", bracket_summary(&rows, r, max_failures));
+            eprintln!(
+                "campaign {name}: {}",
+                bracket_summary(&rows, r, max_failures)
+            );
             WaveStep::Done
         }
         Next::Wave {
@@ -227,7 +230,11 @@ pub async fn next_wave(
 }
 
 /// `3 boundaries resolved, 1 unresolved (an end without a class), 0 open, in 2 columns`.
-fn bracket_summary(rows: &[pfrac_sweep::RefineRow], r: &pfrac_sweep::Refine, max_failures: u32) -> String {
+fn bracket_summary(
+    rows: &[pfrac_sweep::RefineRow],
+    r: &pfrac_sweep::Refine,
+    max_failures: u32,
+) -> String {
     let cols = refine::columns(&r.axis, rows, max_failures);
     let mut n = [0usize; 3];
     for b in cols.iter().flat_map(|c| c.brackets()) {

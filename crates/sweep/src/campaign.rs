@@ -286,13 +286,17 @@ impl Campaign {
                     axis: name.clone(),
                     message: format!("[refine]: {message}"),
                 };
-                let r: Refine = v.try_into().map_err(|e: toml::de::Error| rerr(one_line(&e)))?;
+                let r: Refine = v
+                    .try_into()
+                    .map_err(|e: toml::de::Error| rerr(one_line(&e)))?;
                 r.check().map_err(rerr)?;
                 let stands_in = |a: &str, b: &str| {
                     (a == GAMMA0_AXIS && b == "e_c") || (a == "e_c" && b == GAMMA0_AXIS)
                 };
                 if swept.iter().any(|k| *k == r.axis || stands_in(k, &r.axis)) {
-                    return Err(rerr("is also one of the [axes]; refine an axis the grid does not fill".into()));
+                    return Err(rerr(
+                        "is also one of the [axes]; refine an axis the grid does not fill".into(),
+                    ));
                 }
                 Some(r)
             }
@@ -457,20 +461,44 @@ mod tests {
         )
         .unwrap();
         let r = c.refine.as_ref().unwrap();
-        let v: Vec<f64> = r.start_values().iter().map(|v| v.as_float().unwrap()).collect();
+        let v: Vec<f64> = r
+            .start_values()
+            .iter()
+            .map(|v| v.as_float().unwrap())
+            .collect();
         assert_eq!(v, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
         assert_eq!(c.size(), 12);
         for (bad, says) in [
-            ("axis = \"e_c\"\nfrom = 0.1\nto = 0.2\nstart = 3\ntol = 0.01", "also one of the [axes]"),
-            ("axis = \"gamma0_over_mu_xi\"\nfrom = 0.1\nto = 0.2\nstart = 3\ntol = 0.01", "also one"),
-            ("axis = \"w_over_gamma0\"\nfrom = 2\nto = 1\nstart = 3\ntol = 0.1", "from < to"),
-            ("axis = \"w_over_gamma0\"\nfrom = 1\nto = 2\nstart = 1\ntol = 0.1", "start"),
-            ("axis = \"w_over_gamma0\"\nfrom = 1\nto = 2\nstart = 3\ntol = 0", "tol"),
-            ("axis = \"w_over_gamma0\"\nfrom = 1\nto = 2\nstart = 3", "tol"),
+            (
+                "axis = \"e_c\"\nfrom = 0.1\nto = 0.2\nstart = 3\ntol = 0.01",
+                "also one of the [axes]",
+            ),
+            (
+                "axis = \"gamma0_over_mu_xi\"\nfrom = 0.1\nto = 0.2\nstart = 3\ntol = 0.01",
+                "also one",
+            ),
+            (
+                "axis = \"w_over_gamma0\"\nfrom = 2\nto = 1\nstart = 3\ntol = 0.1",
+                "from < to",
+            ),
+            (
+                "axis = \"w_over_gamma0\"\nfrom = 1\nto = 2\nstart = 1\ntol = 0.1",
+                "start",
+            ),
+            (
+                "axis = \"w_over_gamma0\"\nfrom = 1\nto = 2\nstart = 3\ntol = 0",
+                "tol",
+            ),
+            (
+                "axis = \"w_over_gamma0\"\nfrom = 1\nto = 2\nstart = 3",
+                "tol",
+            ),
         ] {
-            let e = parse(&format!("name = \"x\"\n[axes]\ne_c = [0.1]\n[refine]\n{bad}\n"))
-                .unwrap_err()
-                .to_string();
+            let e = parse(&format!(
+                "name = \"x\"\n[axes]\ne_c = [0.1]\n[refine]\n{bad}\n"
+            ))
+            .unwrap_err()
+            .to_string();
             assert!(e.contains(says) && e.contains("[refine]"), "{bad}: {e}");
         }
     }

@@ -59,9 +59,10 @@ impl Class {
             }),
             JobStatus::Diverged => Some(Class::NoClass("diverged")),
             JobStatus::Failed if failures >= max_failures as i64 => Some(Class::NoClass("failed")),
-            JobStatus::Failed | JobStatus::Pending | JobStatus::Running | JobStatus::Interrupted => {
-                None
-            }
+            JobStatus::Failed
+            | JobStatus::Pending
+            | JobStatus::Running
+            | JobStatus::Interrupted => None,
         }
     }
 
@@ -272,7 +273,9 @@ pub fn plan(columns: &[Column], tol: f64, width: usize) -> Vec<(usize, f64)> {
         for b in c.brackets().iter().filter(|b| b.is_open(tol)) {
             let w = b.width();
             // The fewest points that leave every sub-bracket at most tol wide.
-            let k_max = (((w / tol) * (1.0 - 1e-9)).ceil() as usize).saturating_sub(1).max(1);
+            let k_max = (((w / tol) * (1.0 - 1e-9)).ceil() as usize)
+                .saturating_sub(1)
+                .max(1);
             open.push(Open {
                 column: ci,
                 lo: b.lo,
@@ -300,8 +303,8 @@ pub fn plan(columns: &[Column], tol: f64, width: usize) -> Vec<(usize, f64)> {
         let have = &columns[o.column].samples;
         for i in 1..=o.k {
             let x = round_sig(o.lo + o.w * i as f64 / (o.k + 1) as f64, 12);
-            let taken = have.iter().any(|s| s.x == x)
-                || out.iter().any(|&(c, y)| c == o.column && y == x);
+            let taken =
+                have.iter().any(|s| s.x == x) || out.iter().any(|&(c, y)| c == o.column && y == x);
             if !taken {
                 out.push((o.column, x));
             }
@@ -332,8 +335,12 @@ pub fn file_columns(campaign: &Campaign, expansion: &Expansion) -> FileColumns {
     };
     let mut out = HashMap::new();
     for j in &expansion.jobs {
-        let point: Vec<(String, toml::Value)> =
-            j.point.iter().filter(|(k, _)| *k != r.axis).cloned().collect();
+        let point: Vec<(String, toml::Value)> = j
+            .point
+            .iter()
+            .filter(|(k, _)| *k != r.axis)
+            .cloned()
+            .collect();
         out.entry(column_id(&point)).or_insert(point);
     }
     out
@@ -521,17 +528,29 @@ mod tests {
         use JobStatus::*;
         let c = |st, o, k, f| Class::of(st, o, k, f, 3);
         assert_eq!(
-            c(Completed, Some("tip-split"), Some("asymmetric"), 0).unwrap().label(),
+            c(Completed, Some("tip-split"), Some("asymmetric"), 0)
+                .unwrap()
+                .label(),
             "tip-split (asymmetric)"
         );
         assert_ne!(
             c(Completed, Some("tip-split"), Some("asymmetric"), 0),
             c(Completed, Some("tip-split"), Some("symmetric"), 0)
         );
-        assert_eq!(c(Completed, Some("inconclusive"), None, 0), Some(Class::NoClass("inconclusive")));
-        assert_eq!(c(Completed, None, None, 0), Some(Class::NoClass("unclassified")));
+        assert_eq!(
+            c(Completed, Some("inconclusive"), None, 0),
+            Some(Class::NoClass("inconclusive"))
+        );
+        assert_eq!(
+            c(Completed, None, None, 0),
+            Some(Class::NoClass("unclassified"))
+        );
         assert_eq!(c(Diverged, None, None, 0), Some(Class::NoClass("diverged")));
-        assert_eq!(c(Failed, None, None, 2), None, "retries left: it can still run");
+        assert_eq!(
+            c(Failed, None, None, 2),
+            None,
+            "retries left: it can still run"
+        );
         assert_eq!(c(Failed, None, None, 3), Some(Class::NoClass("failed")));
         assert_eq!(c(Interrupted, None, None, 0), None);
     }
@@ -539,11 +558,23 @@ mod tests {
     #[test]
     fn bisection_when_brackets_outnumber_slots() {
         let cols = vec![
-            column(&[(1.0, Some("straight")), (2.0, Some("tip-split")), (3.0, Some("tip-split"))]),
-            column(&[(1.0, Some("arrested")), (2.0, Some("straight")), (3.0, Some("oscillatory"))]),
+            column(&[
+                (1.0, Some("straight")),
+                (2.0, Some("tip-split")),
+                (3.0, Some("tip-split")),
+            ]),
+            column(&[
+                (1.0, Some("arrested")),
+                (2.0, Some("straight")),
+                (3.0, Some("oscillatory")),
+            ]),
         ];
         let p = plan(&cols, 0.1, 2);
-        assert_eq!(p, vec![(0, 1.5), (1, 1.5), (1, 2.5)], "every open bracket is cut once");
+        assert_eq!(
+            p,
+            vec![(0, 1.5), (1, 1.5), (1, 2.5)],
+            "every open bracket is cut once"
+        );
     }
 
     #[test]
@@ -577,8 +608,14 @@ mod tests {
         ]);
         let b = c.brackets();
         assert_eq!(b.len(), 2);
-        assert_eq!((b[0].below.label(), b[0].above.label()), ("straight", "inconclusive"));
-        assert_eq!((b[1].below.label(), b[1].above.label()), ("inconclusive", "tip-split"));
+        assert_eq!(
+            (b[0].below.label(), b[0].above.label()),
+            ("straight", "inconclusive")
+        );
+        assert_eq!(
+            (b[1].below.label(), b[1].above.label()),
+            ("inconclusive", "tip-split")
+        );
         assert!(b.iter().all(|b| b.state(0.1) == BracketState::Unresolved));
         // Both sides are cut.
         assert_eq!(plan(&[c], 0.1, 1), vec![(0, 1.5), (0, 2.5)]);
@@ -586,7 +623,11 @@ mod tests {
         let c = column(&[(1.0, Some("inconclusive")), (2.0, Some("inconclusive"))]);
         assert!(c.brackets().is_empty());
         // Samples that can still run are passed over.
-        let c = column(&[(1.0, Some("straight")), (1.5, None), (2.0, Some("tip-split"))]);
+        let c = column(&[
+            (1.0, Some("straight")),
+            (1.5, None),
+            (2.0, Some("tip-split")),
+        ]);
         assert_eq!(c.brackets().len(), 1);
         assert_eq!(c.unfinished(), 1);
     }

@@ -1258,11 +1258,13 @@ async fn insert_jobs(
             .bind(from)
             .execute(&mut **tx)
             .await?;
-        sqlx::query("INSERT INTO tip_series (job_id, csv) SELECT ?, csv FROM tip_series WHERE job_id = ?")
-            .bind(id)
-            .bind(from)
-            .execute(&mut **tx)
-            .await?;
+        sqlx::query(
+            "INSERT INTO tip_series (job_id, csv) SELECT ?, csv FROM tip_series WHERE job_id = ?",
+        )
+        .bind(id)
+        .bind(from)
+        .execute(&mut **tx)
+        .await?;
         sqlx::query(
             "UPDATE jobs SET status = ?, host = ?, finished_at = ?, result_of = ? WHERE id = ?",
         )
