@@ -424,6 +424,12 @@ fn a_finer_tol_runs_only_the_new_points() {
     let b = boundaries("tol.db", "tol", d);
     assert!(b.iter().all(|r| num(r, "width") <= 0.05 + 1e-9), "{b:?}");
     assert_consistent(&b, &fine);
+    let out = run(&["sweep", "status", "tol", "--db", "tol.db"], d);
+    let st = text(&out.stdout);
+    assert!(
+        st.contains("refine:  w_over_gamma0 over [0.6, 1.8]") && st.contains("to tol 0.05"),
+        "{st}"
+    );
     // The coarse file again is the same campaign: nothing to run.
     write_campaign(d, "tol", &body(0.2));
     let err = sweep_run(&c, "tol.db", 2, d);

@@ -612,6 +612,18 @@ async fn status(a: SweepStatusArgs) -> anyhow::Result<ExitCode> {
         for (params, owner, age) in &n.running {
             println!("  running: {params} (by {owner}, heartbeat {age:.0} s ago)");
         }
+        let spec = store.spec(c.id).await.map_err(store_error)?;
+        if let Ok(r) = serde_json::from_value::<pfrac_sweep::Refine>(spec["refine"].clone()) {
+            let rows = store.refine_state(c.id).await.map_err(store_error)?;
+            let waves = rows.iter().map(|j| j.wave).max().unwrap_or(0);
+            println!(
+                "  refine:  {} over [{}, {}], {waves} waves after the start points; {}",
+                r.axis,
+                r.from,
+                r.to,
+                bracket_summary(&rows, &r, 0)
+            );
+        }
         for line in crate::cmd_slurm::status_lines(&store, c.id).await? {
             println!("{line}");
         }
