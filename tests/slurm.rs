@@ -17,8 +17,18 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-/// The slurm.conf to use, if a controller answers with it.
+/// The slurm.conf to use, if a controller answers with it. Where Slurm is required
+/// (`PFRAC_REQUIRE_SLURM=1`, which `.ci/run` sets after starting one) a missing or silent
+/// controller fails the test instead of skipping it.
 fn slurm() -> Option<String> {
+    let conf = find_slurm();
+    if conf.is_none() && std::env::var("PFRAC_REQUIRE_SLURM").as_deref() == Ok("1") {
+        panic!("PFRAC_REQUIRE_SLURM=1 but no Slurm controller answers (see the message above)");
+    }
+    conf
+}
+
+fn find_slurm() -> Option<String> {
     let dir = std::env::var("SLURM_TEST_DIR").unwrap_or_else(|_| "/tmp/slurm-local".into());
     let in_dir = Path::new(&dir).join("slurm.conf");
     let conf = std::env::var("SLURM_CONF")
