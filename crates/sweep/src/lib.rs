@@ -14,6 +14,8 @@ pub mod refine;
 pub mod runner;
 pub mod slurm;
 pub mod store;
+mod store_reclassify;
+mod store_slurm;
 pub mod wavelength;
 
 pub use campaign::{Axis, Campaign, CampaignError, Refine};

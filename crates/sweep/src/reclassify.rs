@@ -2,14 +2,13 @@
 //! and the split its run recorded: what keeps a store in step with a changed classifier (or with
 //! other thresholds) without rerunning the physics.
 
-use crate::store::{bind_result_columns, Store, StoreError, RESULT_COLUMNS};
+use crate::store::{Store, StoreError};
 use pfrac_solver::model::observing::ClassifyConfig;
 use pfrac_solver::model::scene::{parse_set_value, set_key};
 use pfrac_solver::observers::classify::classify_result;
 use pfrac_solver::output::parse_tip_csv;
 use pfrac_solver::{Observables, RunResult};
 use serde_json::Value;
-use sqlx::Row;
 
 /// What one job's class and measurements were and are now.
 #[derive(Clone, Debug, PartialEq)]
@@ -100,73 +99,48 @@ pub async fn reclassify(
 ) -> Result<Report, ReclassifyError> {
     let c = store.campaign(campaign).await?;
     override_config(&ClassifyConfig::default(), sets)?;
-    let mut tx = store
-        .pool
-        .begin_with("BEGIN IMMEDIATE")
-        .await
-        .map_err(store.db("reclassify"))?;
-    let rows = sqlx::query(
-        "SELECT j.id, j.key, j.params_json, r.result_json, t.csv FROM jobs j \
-         JOIN results r ON r.job_id = j.id LEFT JOIN tip_series t ON t.job_id = j.id \
-         WHERE j.campaign_id = ? ORDER BY j.ordinal",
-    )
-    .bind(c.id)
-    .fetch_all(&mut *tx)
-    .await
-    .map_err(store.db("reclassify"))?;
-    let update = format!(
-        "UPDATE results SET result_json = ?, {} WHERE job_id = ?",
-        RESULT_COLUMNS.map(|(c, _)| format!("{c} = ?")).join(", ")
-    );
     let mut report = Report::default();
-    for r in rows {
-        let (id, key): (i64, String) = (r.get(0), r.get(1));
-        report.examined += 1;
-        let mut result: RunResult = match serde_json::from_str(&r.get::<String, _>(3)) {
-            Ok(x) => x,
-            Err(e) => {
-                report.unreadable.push((key, format!("result.json: {e}")));
-                continue;
+    store
+        .rewrite_results(c.id, |stored| {
+            let key = stored.key;
+            report.examined += 1;
+            let mut result: RunResult = match serde_json::from_str(&stored.result_json) {
+                Ok(x) => x,
+                Err(e) => {
+                    report.unreadable.push((key, format!("result.json: {e}")));
+                    return Ok(None);
+                }
+            };
+            let tips = match stored.tips_csv.map(|t| parse_tip_csv(&t)) {
+                Some(Ok(t)) => t,
+                Some(Err(e)) => {
+                    report.unreadable.push((key, format!("tip series: {e}")));
+                    return Ok(None);
+                }
+                None => {
+                    report.unreadable.push((key, "no tip series".into()));
+                    return Ok(None);
+                }
+            };
+            let base = result.observables.classify.clone().unwrap_or_default();
+            let cfg = override_config(&base, sets)?;
+            let before = result.observables.clone();
+            classify_result(&cfg, &tips, &mut result);
+            let after = result.observables.clone();
+            if before == after {
+                return Ok(None);
             }
-        };
-        let tips = match r.get::<Option<String>, _>(4).map(|t| parse_tip_csv(&t)) {
-            Some(Ok(t)) => t,
-            Some(Err(e)) => {
-                report.unreadable.push((key, format!("tip series: {e}")));
-                continue;
+            if decided(&before) != decided(&after) {
+                report.changed.push(Change {
+                    job_key: key,
+                    params: serde_json::from_str(&stored.params_json).unwrap_or(Value::Null),
+                    before,
+                    after,
+                });
             }
-            None => {
-                report.unreadable.push((key, "no tip series".into()));
-                continue;
-            }
-        };
-        let base = result.observables.classify.clone().unwrap_or_default();
-        let cfg = override_config(&base, sets)?;
-        let before = result.observables.clone();
-        classify_result(&cfg, &tips, &mut result);
-        let after = result.observables.clone();
-        if before == after {
-            continue;
-        }
-        if !dry_run {
-            let v = serde_json::to_value(&result).expect("a result serialises");
-            let q = sqlx::query(&update).bind(v.to_string());
-            bind_result_columns(q, &v)
-                .bind(id)
-                .execute(&mut *tx)
-                .await
-                .map_err(store.db("reclassify"))?;
-        }
-        if decided(&before) != decided(&after) {
-            report.changed.push(Change {
-                job_key: key,
-                params: serde_json::from_str(&r.get::<String, _>(2)).unwrap_or(Value::Null),
-                before,
-                after,
-            });
-        }
-    }
-    tx.commit().await.map_err(store.db("reclassify"))?;
+            Ok::<_, ReclassifyError>((!dry_run).then_some(result))
+        })
+        .await?;
     Ok(report)
 }
 
