@@ -203,8 +203,8 @@ fn stop_with_sigterm(scene: &Path, dir: &Path) {
 
 /// SIGTERM (a batch system's time limit, `kill`) stops `pfrac run` at the next step with its
 /// checkpoint written, though none was due (checkpoints every 1000 minutes), and the same command
-/// resumes from it to the clean run's result. Before session 20 the signal killed the process and
-/// lost everything since the last periodic checkpoint.
+/// resumes from it to the clean run's result. Without that, the signal would kill the process and
+/// lose everything since the last periodic checkpoint.
 #[test]
 fn sigterm_writes_a_checkpoint_and_the_run_resumes_from_it() {
     let tmp = tempfile::tempdir().unwrap();

@@ -45,10 +45,9 @@ fn subcritical_seed_is_classified_arrested() {
     assert_eq!(r.observables.gamma_measured, None);
 }
 
-/// Γ(v) = W on a straight crack. With the clamped grips (the default since session 18) Γ/W = 0.709
-/// here at t = 100 (session 17's 40 × 20 run, unrelaxed, reached 0.872 by t = 200); with SPEC
-/// §4's sliding grips it was 0.63, the strip holding only ≈ 0.77 W. The bounds sit just outside
-/// what the scheme gives (the run is deterministic): a broken budget fails them, and so does a
+/// Γ(v) = W on a straight crack. With the clamped grips (the default) Γ/W = 0.709 here at
+/// t = 100; with SPEC §4's sliding grips it was 0.63, the strip holding only ≈ 0.77 W. The
+/// bounds sit just outside what the scheme gives (the run is deterministic): a broken budget fails them, and so does a
 /// return to the sliding strip's share.
 #[test]
 fn straight_crack_is_straight_and_its_gamma_is_w() {
@@ -108,7 +107,7 @@ fn straight_crack_is_straight_and_its_gamma_is_w() {
 /// reports what the same run taken on to t_end reports of the crack before the split: the class,
 /// the split, v_steady and the amplitude, bit for bit (the two are the same run up to the stop).
 /// Only the distance, the final time and the reason differ. 40 × 20 at W/Γ0 3.5 splits
-/// symmetrically at t ≈ 40 of 120 (measured, session 20).
+/// symmetrically at t ≈ 40 of 120 (measured).
 #[test]
 fn a_split_run_stops_after_the_split_and_keeps_its_class() {
     let scene = |stop: f64| {
@@ -173,7 +172,7 @@ fn a_split_run_stops_after_the_split_and_keeps_its_class() {
 
 /// A crack that runs into a grip ends the run there (completed, with the reason and a class),
 /// where without the check it runs on along the clamped edge and the run fails. 40 × 12 ξ², the
-/// seed 2.5 ξ above the axis with its last 3 ξ turned 30° up, W/Γ0 3 (measured, session 24:
+/// seed 2.5 ξ above the axis with its last 3 ξ turned 30° up, W/Γ0 3 (measured:
 /// broken material 1 ξ from the top edge at t ≈ 20.5; without the check the crack runs along the
 /// grip and the total energy blows up at t ≈ 27).
 #[test]

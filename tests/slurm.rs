@@ -387,8 +387,8 @@ fn a_submission_made_before_an_upgrade_re_keyed_its_jobs_is_still_collected() {
     // out, read as what old scenes meant) can come while a submission is out. Its manifest, and
     // so its workers' result files, keep the keys of then, while the store's jobs now have new
     // ones. Make that state from a real submission: run the campaign on Slurm with
-    // `stop_at_grip = 0` written out (keys K), then turn store and spool into what a pfrac of
-    // session 23 would have left: the key stripped from the stored and manifest scenes, jobs,
+    // `stop_at_grip = 0` written out (keys K), then turn store and spool into what a pfrac from
+    // before that key would have left: the key stripped from the stored and manifest scenes, jobs,
     // manifest tasks and result files keyed by the old form's hash, the upgrade pending.
     // `collect` upgrades the store (K again) and must still find every result, rerunning nothing.
     let Some(conf) = slurm() else { return };

@@ -630,10 +630,10 @@ fn least_j_of_any_cell(out: &pfrac_solver::RunOutput) -> f64 {
 
 #[test]
 fn inverted_broken_cells_stay_stable_with_any_regularisation_of_the_band() {
-    // The broken band's cells invert (det F < 0) as the crack opens. Until session 9 NH's J⁻²
-    // was continued below j_ext by a quadratic, whose tangent grew as 48|F|²: a bare mass floor
-    // (1e-4, no drag) let a light node run away and crush a cell within a few time units here,
-    // which is why SPEC §9 added the drag and we the 5% floor. On the tangent line the law stays
+    // The broken band's cells invert (det F < 0) as the crack opens. NH's J⁻² continued below
+    // j_ext by a quadratic, whose tangent grows as 48|F|², lets a light node run away under a bare
+    // mass floor (1e-4, no drag) and crush a cell within a few time units here, which is why
+    // SPEC §9 adds the drag and we the 5% floor. On the tangent line the law stays
     // as stiff as intact material at most (material.rs), and every choice runs through.
     let go = |extra: &[&str]| {
         let mut sets = vec!["t_end=20"];
@@ -800,8 +800,8 @@ fn kinetic_left_of(o: &pfrac_solver::RunOutput, x1: f64) -> f64 {
 
 #[test]
 fn sponge_absorbs_the_wake_and_books_it_as_leaving_the_box() {
-    // Sliding grips: their strip sheds P waves at every appended column (docs/validation.md,
-    // session 17), a loud wake for the layer to absorb; clamped grips leave a quieter one.
+    // Sliding grips: their strip sheds P waves at every appended column (docs/validation.md),
+    // a loud wake for the layer to absorb; clamped grips leave a quieter one.
     let base = ["w_over_gamma0=2.0", "t_end=60", "grips=\"sliding\""];
     let go = |extra: &[&str]| {
         let sets: Vec<&str> = base.iter().chain(extra).copied().collect();

@@ -414,8 +414,8 @@ fn checkpoint_keys(db: &Path) -> std::collections::BTreeSet<String> {
 /// the upgrade that re-keys the job: the file is renamed to the new key, and the job resumes and
 /// ends as an uninterrupted run does. The store is made old as in
 /// `an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given`, for
-/// `observe.stop_at_grip` (session 24): the campaign runs with the key at 0, is stopped with
-/// SIGINT, and then the key is stripped from its scenes, its jobs keyed by the old build's hash
+/// `observe.stop_at_grip`, a key older stores lack: the campaign runs with the key at 0, is
+/// stopped with SIGINT, and then the key is stripped from its scenes, its jobs keyed by the old build's hash
 /// and its checkpoints named by those keys.
 #[test]
 fn an_upgrade_that_re_keys_an_interrupted_job_renames_its_checkpoint() {
@@ -666,10 +666,9 @@ fn four_statuses_at_once(d: &Path, dbs: &str, tag: &str) {
 
 #[test]
 fn processes_opening_a_store_that_needs_a_migration_at_once_all_succeed() {
-    // The first open by a new build applies its migrations. Before session 20 two processes doing
-    // that at once raced (7 of 24 `sweep status` failed on a UNIQUE constraint of
-    // _sqlx_migrations, four at a time on a store from before migration 0005); each loser now
-    // finds the winner's migration applied and goes on.
+    // The first open by a new build applies its migrations. Two processes doing that at once
+    // race, and a loser that took its failure at face value would fail on a UNIQUE constraint of
+    // _sqlx_migrations; each loser must find the winner's migration applied and go on.
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let (_, db) = tiny_store(d, "race", 1, 10.0);
@@ -701,11 +700,10 @@ fn in_wal(db: &Path) -> bool {
 #[test]
 fn a_store_in_rollback_journal_mode_is_put_into_wal_by_processes_opening_it_at_once() {
     // Switching a file into WAL takes an exclusive lock that SQLite's busy timeout does not wait
-    // for: before session 23 every open asked for it, and a process that did so while another held
-    // the store open failed with "database is locked" (two runners on a new store, in CI). New
-    // stores are made in WAL before they are linked into place; one that is not (copied back
-    // from a rollback-journal backup, say) is switched by whichever opener gets the lock, and the
-    // others wait for it.
+    // for: an open that asked for it while another process held the store open would fail with
+    // "database is locked" (two runners on a new store). So new stores are made in WAL before
+    // they are linked into place; one that is not (copied back from a rollback-journal backup,
+    // say) is switched by whichever opener gets the lock, and the others wait for it.
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let (_, db) = tiny_store(d, "jm", 1, 10.0);
@@ -761,11 +759,11 @@ fn edited_campaign_is_refused_but_an_extended_axis_adds_points() {
 
 #[test]
 fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
-    // Before session 18 the canonical scene left `grips` out at its then default, sliding (the
-    // default is clamped now), before session 20 it had no `observe.stop_after_split` (runs went
-    // on after a split: 0; the default is 20 now) and before session 24 no `observe.stop_at_grip`
-    // (runs went on past a crack at a grip: 0; the default is 1 now), and before session 25 an
-    // SVK scene had no `svk_j_barrier` (the bare law: 0; the default is 0.6 now). Make such a
+    // An older store's canonical scenes lack four keys that pfrac now writes out: `grips` (left
+    // out at its then default, sliding; the default is clamped now), `observe.stop_after_split`
+    // (runs went on after a split: 0; the default is 20 now), `observe.stop_at_grip` (runs went
+    // on past a crack at a grip: 0; the default is 1 now) and, in an SVK scene, `svk_j_barrier`
+    // (the bare law: 0; the default is 0.6 now). Make such a
     // store: run a sliding SVK campaign, then strip the four keys from its stored scenes and give
     // the jobs the keys the old build hashed.
     let dir = tempfile::tempdir().unwrap();
