@@ -1,0 +1,165 @@
+//! Runs that stop and go on: kill -9 and resume, two runners on one store, Ctrl-C.
+
+use super::*;
+
+#[test]
+fn kill_9_twice_then_resume_loses_and_duplicates_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "kill", 8, 3000.0);
+    let c = c.to_str().unwrap();
+    let db = d.join("k.db");
+    let dbs = db.to_str().unwrap();
+    let args = ["--db", dbs, "--jobs", "2", "--threads-per-job", "1"];
+
+    let mut child = spawn(&[&["sweep", "run", c][..], &args].concat(), d, "run1");
+    wait_until("a first result", Duration::from_secs(120), || {
+        finished(&db) >= 1
+    });
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let (first, n1) = results(&db);
+    assert_eq!(first.len() as i64, n1);
+    assert!(n1 < 8, "the kill came too late to test anything");
+
+    let mut child = spawn(&[&["sweep", "resume", c][..], &args].concat(), d, "run2");
+    wait_until("two more results", Duration::from_secs(120), || {
+        finished(&db) >= n1 + 2
+    });
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let (second, n2) = results(&db);
+    assert!(n2 < 8, "the second kill came too late to test anything");
+    for (k, v) in &first {
+        assert_eq!(
+            second.get(k),
+            Some(v),
+            "result of {k} changed after the second run"
+        );
+    }
+
+    let out = run(&[&["sweep", "resume", c][..], &args].concat(), d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let err = text(&out.stderr);
+    assert!(err.contains("reclaimed"), "{err}");
+    let (last, n3) = results(&db);
+    assert_eq!(n3, 8);
+    assert_eq!(last.len(), 8);
+    for (k, v) in &second {
+        assert_eq!(last.get(k), Some(v), "finished job {k} was run again");
+    }
+    let s = statuses(&db);
+    assert_eq!(
+        s.get("completed").unwrap_or(&0) + s.get("diverged").unwrap_or(&0),
+        8,
+        "{s:?}"
+    );
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM tip_series"), 8);
+    assert_eq!(
+        one(&db, "SELECT COUNT(*) FROM jobs j LEFT JOIN results r ON r.job_id = j.id WHERE r.job_id IS NULL"),
+        0
+    );
+    // Both kills hit running jobs, which ran again.
+    assert!(one(&db, "SELECT SUM(attempts) FROM jobs") > 8);
+    // And a run on a finished campaign runs nothing.
+    let out = run(&["sweep", "run", c, "--db", dbs], d);
+    assert!(out.status.success());
+    assert!(
+        text(&out.stderr).contains("0 started"),
+        "{}",
+        text(&out.stderr)
+    );
+}
+
+#[test]
+fn two_runners_on_one_store_never_run_a_job_twice() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "pair", 10, 800.0);
+    let c = c.to_str().unwrap();
+    let db = d.join("pair.db");
+    let dbs = db.to_str().unwrap();
+    let args = [
+        "sweep",
+        "run",
+        c,
+        "--db",
+        dbs,
+        "--jobs",
+        "1",
+        "--threads-per-job",
+        "1",
+    ];
+    // Both start before the store exists: creating it is raced too.
+    let mut a = spawn(&args, d, "a");
+    let mut b = spawn(&args, d, "b");
+    let sa = a.wait().unwrap();
+    let sb = b.wait().unwrap();
+    let ea = std::fs::read_to_string(d.join("a.err")).unwrap();
+    let eb = std::fs::read_to_string(d.join("b.err")).unwrap();
+    assert!(sa.success(), "{ea}");
+    assert!(sb.success(), "{eb}");
+    for e in [&ea, &eb] {
+        assert!(!e.to_lowercase().contains("locked"), "{e}");
+    }
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 10);
+    assert_eq!(one(&db, "SELECT MAX(attempts) FROM jobs"), 1);
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM campaigns"), 1);
+    let started = |e: &str| -> usize {
+        e.lines()
+            .find_map(|l| {
+                l.split(" started here")
+                    .next()
+                    .filter(|_| l.contains(" started here"))
+            })
+            .and_then(|s| s.rsplit(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap()
+    };
+    assert_eq!(started(&ea) + started(&eb), 10, "{ea}\n{eb}");
+}
+
+#[test]
+fn ctrl_c_marks_running_jobs_interrupted_and_resume_finishes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "int", 6, 3000.0);
+    let c = c.to_str().unwrap();
+    let db = d.join("i.db");
+    let dbs = db.to_str().unwrap();
+    interrupt_with_two_running(c, &db, d);
+    let s = statuses(&db);
+    assert_eq!(s.get("running"), None, "{s:?}");
+    let interrupted = s.get("interrupted").copied().unwrap_or(0);
+    assert!(interrupted >= 1, "{s:?}");
+    // Each interrupted job left a checkpoint to resume from.
+    let ckpts = |dir: &Path| -> usize {
+        std::fs::read_dir(dir)
+            .map(|r| {
+                r.flatten()
+                    .filter(|e| e.path().extension().is_some_and(|x| x == "pfck"))
+                    .count()
+            })
+            .unwrap_or(0)
+    };
+    let ckpt_dir = d.join("i.db.checkpoints");
+    assert_eq!(ckpts(&ckpt_dir) as i64, interrupted);
+    let out = run(&["sweep", "resume", c, "--db", dbs], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(finished(&db), 6);
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 6);
+    assert_eq!(ckpts(&ckpt_dir), 0, "finished jobs keep no checkpoint");
+    // Resumed from their checkpoints, the interrupted jobs logged the same tip series as an
+    // uninterrupted run of the same campaign.
+    let fresh = d.join("fresh.db");
+    let out = run(&["sweep", "run", c, "--db", fresh.to_str().unwrap()], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(tip_series(&db), tip_series(&fresh));
+    let out = run(&["sweep", "status", "int", "--db", dbs], d);
+    assert!(out.status.success());
+    assert!(
+        text(&out.stdout).contains("completed 6"),
+        "{}",
+        text(&out.stdout)
+    );
+}

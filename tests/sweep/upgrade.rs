@@ -1,0 +1,244 @@
+//! Stores from an older pfrac: their old defaults read back, their jobs re-keyed, and their
+//! checkpoints renamed with them.
+
+use super::*;
+
+/// The checkpoints (`.pfck` stems: job keys) in a store's checkpoint folder.
+fn checkpoint_keys(db: &Path) -> std::collections::BTreeSet<String> {
+    std::fs::read_dir(pfrac_sweep::checkpoint_dir(db))
+        .map(|r| {
+            r.flatten()
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|x| x == "pfck"))
+                .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// An interrupted job of a store written before a default changed keeps its checkpoint through
+/// the upgrade that re-keys the job: the file is renamed to the new key, and the job resumes and
+/// ends as an uninterrupted run does. The store is made old as in
+/// `an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given`, for
+/// `observe.stop_at_grip`, a key older stores lack: the campaign runs with the key at 0, is
+/// stopped with SIGINT, and then the key is stripped from its scenes, its jobs keyed by the old build's hash
+/// and its checkpoints named by those keys.
+#[test]
+fn an_upgrade_that_re_keys_an_interrupted_job_renames_its_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "rk", 4, 3000.0);
+    let plain = std::fs::read_to_string(&c).unwrap();
+    let as_then = plain.replace("[scene.observe]\n", "[scene.observe]\nstop_at_grip = 0\n");
+    std::fs::write(&c, &as_then).unwrap();
+    let cs = c.to_str().unwrap();
+    let db = d.join("rk.db");
+    let dbs = db.to_str().unwrap();
+    interrupt_with_two_running(cs, &db, d);
+    let keys_now = checkpoint_keys(&db);
+    assert!(!keys_now.is_empty(), "an interrupted job left a checkpoint");
+
+    let old_of: BTreeMap<String, String> = sql_write(&db, |c| {
+        Box::pin(async move {
+            // Migrations 6 and 7 only ask for an upgrade; 8 adds columns, which applying it again
+            // would refuse, and is kept.
+            sqlx::query("DELETE FROM _sqlx_migrations WHERE version BETWEEN 6 AND 7")
+                .execute(&mut *c)
+                .await
+                .unwrap();
+            let rows = sqlx::query("SELECT id, scene_json, solver_version, key FROM jobs")
+                .fetch_all(&mut *c)
+                .await
+                .unwrap();
+            let mut old_of = BTreeMap::new();
+            for r in rows {
+                let (id, json, version, key): (i64, String, String, String) =
+                    (r.get(0), r.get(1), r.get(2), r.get(3));
+                let old = json.replace("\"stop_at_grip\":0.0,", "");
+                assert!(!old.contains("stop_at_grip"), "{old}");
+                let old_key = JobKey::of_canonical(&old, &version).0;
+                sqlx::query("UPDATE jobs SET scene_json = ?, key = ? WHERE id = ?")
+                    .bind(&old)
+                    .bind(&old_key)
+                    .bind(id)
+                    .execute(&mut *c)
+                    .await
+                    .unwrap();
+                old_of.insert(key, old_key);
+            }
+            old_of
+        })
+    });
+    let ck = pfrac_sweep::checkpoint_dir(&db);
+    for k in &keys_now {
+        std::fs::rename(
+            ck.join(format!("{k}.pfck")),
+            ck.join(format!("{}.pfck", old_of[k])),
+        )
+        .unwrap();
+    }
+    let old_keys: std::collections::BTreeSet<String> =
+        keys_now.iter().map(|k| old_of[k].clone()).collect();
+    assert!(
+        old_keys.is_disjoint(&keys_now),
+        "the old build's keys are other keys"
+    );
+    assert_eq!(checkpoint_keys(&db), old_keys);
+
+    // Opening the store (here for its status) upgrades the scenes and renames the checkpoints.
+    let out = run(&["sweep", "status", "rk", "--db", dbs], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(checkpoint_keys(&db), keys_now);
+    let out = run(&["sweep", "resume", cs, "--db", dbs], d);
+    let err = text(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        !err.contains("starting from scratch"),
+        "a checkpoint was refused: {err}"
+    );
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 4);
+    assert!(
+        checkpoint_keys(&db).is_empty(),
+        "finished jobs keep no checkpoint"
+    );
+    let fresh = run_into(&c, d, "fresh.db");
+    assert_eq!(tip_series(&db), tip_series(&fresh));
+}
+
+#[test]
+fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
+    // An older store's canonical scenes lack four keys that pfrac now writes out: `grips` (left
+    // out at its then default, sliding; the default is clamped now), `observe.stop_after_split`
+    // (runs went on after a split: 0; the default is 20 now), `observe.stop_at_grip` (runs went
+    // on past a crack at a grip: 0; the default is 1 now) and, in an SVK scene, `svk_j_barrier`
+    // (the bare law: 0; the default is 0.6 now). Make such a
+    // store: run a sliding SVK campaign, then strip the four keys from its stored scenes and give
+    // the jobs the keys the old build hashed.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "old", 2, 10.0);
+    let cs = c.to_str().unwrap();
+    let plain = std::fs::read_to_string(&c).unwrap().replace(
+        "[scene]\n",
+        "[scene]\nmaterial = \"saint-venant-kirchhoff\"\n",
+    );
+    let sliding = plain.replace("[scene]\n", "[scene]\ngrips = \"sliding\"\n");
+    let as_then = sliding
+        .replace("[scene]\n", "[scene]\nsvk_j_barrier = 0\n")
+        .replace(
+            "[scene.observe]\n",
+            "[scene.observe]\nstop_after_split = 0\nstop_at_grip = 0\n",
+        );
+    std::fs::write(&c, &sliding).unwrap();
+    let db = run_into(&c, d, "old.db");
+    let dbs = db.to_str().unwrap();
+    std::fs::write(&c, &as_then).unwrap();
+    let keys_then: Vec<String> = expand(&Campaign::from_file(&c).unwrap())
+        .unwrap()
+        .jobs
+        .iter()
+        .map(|j| j.key.0.clone())
+        .collect();
+    sql_write(&db, |c| {
+        Box::pin(async move {
+            let rows = sqlx::query("SELECT id, scene_json, solver_version FROM jobs")
+                .fetch_all(&mut *c)
+                .await
+                .unwrap();
+            // A store of then had migrations 1–3 only, and so no request to upgrade (0008 adds
+            // columns, which applying it again would refuse, and is kept).
+            sqlx::query("DELETE FROM _sqlx_migrations WHERE version BETWEEN 4 AND 7")
+                .execute(&mut *c)
+                .await
+                .unwrap();
+            for r in rows {
+                let (id, json, version): (i64, String, String) = (r.get(0), r.get(1), r.get(2));
+                let old = json
+                    .replace("\"grips\":\"sliding\",", "")
+                    .replace("\"stop_after_split\":20.0,", "")
+                    .replace("\"stop_at_grip\":1.0,", "")
+                    .replace("\"svk_j_barrier\":0.6,", "");
+                assert!(!old.contains("svk_j_barrier"), "{old}");
+                assert!(!old.contains("grips"), "{old}");
+                assert!(!old.contains("stop_after_split"), "{old}");
+                assert!(!old.contains("stop_at_grip"), "{old}");
+                sqlx::query("UPDATE jobs SET scene_json = ?, key = ? WHERE id = ?")
+                    .bind(&old)
+                    .bind(JobKey::of_canonical(&old, &version).0)
+                    .bind(id)
+                    .execute(&mut *c)
+                    .await
+                    .unwrap();
+            }
+        })
+    });
+
+    // The file as it was written then (neither key) now means clamped grips and stopping after
+    // a split: refused, with both cures.
+    std::fs::write(&c, &plain).unwrap();
+    let out = run(&["sweep", "resume", cs, "--db", dbs], d);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("add grips = \"sliding\""), "{err}");
+    assert!(
+        err.contains("add stop_after_split = 0 under the scene's [observe]"),
+        "{err}"
+    );
+    assert!(
+        err.contains("add stop_at_grip = 0 under the scene's [observe]"),
+        "{err}"
+    );
+    assert!(
+        err.contains("add svk_j_barrier = 0 to the file's scene"),
+        "{err}"
+    );
+    // Opening the store upgraded its scenes and keys to what the explicit keys expand to, once.
+    assert_eq!(
+        one(
+            &db,
+            "SELECT COUNT(*) FROM meta WHERE key = 'upgrade_scenes'"
+        ),
+        0
+    );
+    assert_eq!(
+        one(
+            &db,
+            "SELECT COUNT(*) FROM jobs WHERE scene_json LIKE '%\"grips\":\"sliding\"%' \
+             AND scene_json LIKE '%\"stop_after_split\":0.0%' \
+             AND scene_json LIKE '%\"stop_at_grip\":0.0%' \
+             AND scene_json LIKE '%\"svk_j_barrier\":0.0%'"
+        ),
+        2
+    );
+    let mut stored: Vec<String> = sql(&db, |c| {
+        Box::pin(async move {
+            sqlx::query("SELECT key FROM jobs")
+                .fetch_all(&mut *c)
+                .await
+                .unwrap()
+                .iter()
+                .map(|r| r.get::<String, _>(0))
+                .collect()
+        })
+    });
+    let mut want = keys_then.clone();
+    stored.sort();
+    want.sort();
+    assert_eq!(stored, want);
+
+    // With grips given but not the stop, only the stop's cure is asked for.
+    std::fs::write(&c, &sliding).unwrap();
+    let out = run(&["sweep", "resume", cs, "--db", dbs], d);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(!err.contains("add grips"), "{err}");
+    assert!(err.contains("add stop_after_split = 0"), "{err}");
+
+    // With both keys given, the campaign resumes: nothing added, nothing run again.
+    std::fs::write(&c, &as_then).unwrap();
+    let out = run(&["sweep", "resume", cs, "--db", dbs], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM jobs"), 2);
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 2);
+    assert_eq!(one(&db, "SELECT MAX(attempts) FROM jobs"), 1);
+}
