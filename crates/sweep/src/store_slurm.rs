@@ -114,7 +114,10 @@ impl Store {
     }
 
     /// Unfinished jobs of a campaign: (id, key).
-    pub(crate) async fn unfinished(&self, campaign_id: i64) -> Result<Vec<(i64, String)>, StoreError> {
+    pub(crate) async fn unfinished(
+        &self,
+        campaign_id: i64,
+    ) -> Result<Vec<(i64, String)>, StoreError> {
         let rows = sqlx::query(
             "SELECT id, key FROM jobs WHERE campaign_id = ? \
              AND status NOT IN ('completed', 'diverged') ORDER BY ordinal",
