@@ -1,9 +1,11 @@
 //! pfrac-sweep: campaigns. A campaign file ([`campaign`]) expands into jobs ([`job`]) whose
-//! identity is a content hash; the [`store`] (SQLite) keeps them, their results and tip series;
-//! the [`runner`] runs them concurrently and survives being killed; [`query`], [`diagram`] and
+//! identity is a content hash; the [`store`] (SQLite) keeps them, their results and tip series,
+//! with its Slurm and reclassification SQL in `store_slurm.rs` and `store_reclassify.rs`; the
+//! [`runner`] runs them concurrently and survives being killed; [`query`], [`diagram`] and
 //! [`wavelength`] read the results back (the table, Fig. 4, Fig. 2); [`reclassify`] classifies
-//! them again from the stored tip series; [`slurm`] runs them as Slurm
-//! job arrays; [`refine`] places a refining campaign's next wave inside its class boundaries. No clap, no plotting: those are the CLI's.
+//! them again from the stored tip series; [`slurm`] runs them as Slurm job arrays; [`refine`]
+//! places a refining campaign's next wave inside its class boundaries. No clap, no plotting:
+//! those are the CLI's.
 
 pub mod campaign;
 pub mod diagram;
