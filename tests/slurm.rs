@@ -436,7 +436,7 @@ fn a_submission_made_before_an_upgrade_re_keyed_its_jobs_is_still_collected() {
     let old_form = |json: &str| {
         let old = json.replace("\"stop_at_grip\":0.0,", "");
         assert!(!old.contains("stop_at_grip"), "{old}");
-        let key = pfrac_sweep::JobKey::of_canonical(&old, pfrac_solver::SOLVER_VERSION).0;
+        let key = pfrac_sweep::JobKey::of_canonical(&old, pfrac_solver::RESULTS_VERSION).0;
         (old, key)
     };
     let mut renamed = 0;

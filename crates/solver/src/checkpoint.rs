@@ -24,7 +24,9 @@ pub enum CheckpointError {
     /// The keys whose values differ, `key: checkpoint → this run`.
     #[error("checkpoint is of another scene ({0})")]
     OtherScene(String),
-    #[error("checkpoint was written by solver {0}, this is {1}")]
+    #[error(
+        "checkpoint was written by a solver whose results are those of version {0}; this one's are {1}'s"
+    )]
     OtherSolver(String, String),
     #[error("checkpoint does not fit this scene: {0}")]
     Shape(String),

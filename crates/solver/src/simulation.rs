@@ -20,8 +20,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-/// The solver's version, part of every job's identity.
+/// The solver's version, the crate's: written into every result and every stored campaign, and
+/// bumped when a default changes ([`crate::model::upgrade::CHANGED_DEFAULTS`]).
 pub const SOLVER_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// The version of what a canonical scene computes: part of every job's key and every
+/// checkpoint's identity, so that a result or a checkpoint is reused only by a build that would
+/// compute the same from the same scene. It changes when the numerics or the observers do (the
+/// same canonical scene would give another result), and not when a default does: a changed
+/// default changes the canonical form of the scenes that leave the key out, and the stored
+/// forms of before say what they meant ([`crate::Scene::upgrade_canonical`]), so a store's
+/// campaigns resume across such a version. Every pfrac so far computes what 0.1.0 did.
+pub const RESULTS_VERSION: &str = "0.1.0";
 
 /// How to run (not what): threads, cancellation, progress.
 #[derive(Default)]
@@ -338,9 +348,9 @@ impl<M: Material> Simulation<M> {
         std::mem::take(&mut self.observers)
     }
 
-    /// Identity of the run a checkpoint belongs to: the canonical scene and the solver version.
+    /// Identity of the run a checkpoint belongs to: the canonical scene and [`RESULTS_VERSION`].
     fn identity(scene: &Scene) -> String {
-        format!("{}\n{}", scene.canonical_json(), SOLVER_VERSION)
+        format!("{}\n{}", scene.canonical_json(), RESULTS_VERSION)
     }
 
     /// The full state as a checkpoint file (see [`crate::checkpoint`]).
@@ -761,10 +771,10 @@ fn check_identity(
     r: &mut crate::checkpoint::Reader<'_>,
 ) -> Result<(), CheckpointError> {
     let (their_scene, their_version) = read_identity(r)?;
-    if their_version != SOLVER_VERSION {
+    if their_version != RESULTS_VERSION {
         return Err(CheckpointError::OtherSolver(
             their_version,
-            SOLVER_VERSION.into(),
+            RESULTS_VERSION.into(),
         ));
     }
     let (theirs, ours) = (

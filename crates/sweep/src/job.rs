@@ -5,18 +5,20 @@
 
 use crate::campaign::{Campaign, CampaignError, GAMMA0_AXIS};
 use pfrac_solver::model::scene::set_key;
-use pfrac_solver::{Scene, Setup, SOLVER_VERSION};
+use pfrac_solver::{Scene, Setup, RESULTS_VERSION};
 use std::collections::HashMap;
 use std::fmt;
 
-/// A job's identity: blake3 of `SOLVER_VERSION`, a newline and `Scene::canonical_json()`, in hex.
+/// A job's identity: blake3 of [`RESULTS_VERSION`] (the version of what a canonical scene
+/// computes, which a changed default leaves alone), a newline and `Scene::canonical_json()`, in
+/// hex. The store keeps that version as the job's `solver_version`.
 /// Writing `3e6` or `3000000`, or keys in another order, gives the same key.
 #[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct JobKey(pub String);
 
 impl JobKey {
     pub fn of(scene: &Scene) -> JobKey {
-        JobKey::of_canonical(&scene.canonical_json(), SOLVER_VERSION)
+        JobKey::of_canonical(&scene.canonical_json(), RESULTS_VERSION)
     }
 
     pub fn of_canonical(canonical_json: &str, solver_version: &str) -> JobKey {

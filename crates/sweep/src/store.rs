@@ -10,6 +10,7 @@
 
 use crate::campaign::Campaign;
 use crate::job::{toml_to_json, Job, JobKey};
+use pfrac_solver::model::upgrade::CHANGED_DEFAULTS;
 use pfrac_solver::{RunResult, Scene, SOLVER_VERSION};
 use serde_json::{json, Value};
 use sqlx::sqlite::{
@@ -38,6 +39,23 @@ pub const FORMAT_VERSION: u32 = 1;
 pub const BUSY_TIMEOUT: Duration = Duration::from_secs(60);
 
 static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("../../migrations");
+
+/// The migrations whose text changed after stores applied them (their comments only; the SQL is
+/// the same), by version, with the SHA-384 checksum of the text those stores applied
+/// ([`Store::reword_migrations`]).
+pub(crate) const REWORDED_MIGRATIONS: &[(i64, &str)] = &[
+    (4, "9f48d1288eaf10cb1577c76a388dae20d672c128b7ef68e107126d1595733f5820c28f26ac1285dee7d74518f2fa1b6b"),
+    (5, "59f47999b52f8d6abb0872979c8caee5a41bb8dedf35757d00c26f1d23e6426a95bc4dfc8248d9bc8fc3f2c813c18f7e"),
+    (6, "c55bfa02d87b7fa80b3490ab66b8fd2e52b0f218139a0d353872323375ac4a7729ceb1e03f47a8ab4533d36d5e039881"),
+    (7, "0e6f8039917d6807eeaa2bf30e93fd9181a59aefa93cfc9b93b5c537bdf906ab1b31f90e2bb507abf30d81fef3548ca6"),
+];
+
+/// Bytes from hex digits (the checksums above).
+fn hex_bytes(hex: &str) -> Vec<u8> {
+    (0..hex.len() / 2)
+        .map(|i| u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).expect("hex digits"))
+        .collect()
+}
 
 const NOW: &str = "strftime('%Y-%m-%dT%H:%M:%fZ', 'now')";
 /// A job submitted to Slurm and not yet settled by `collect` is not for a local runner.
@@ -356,10 +374,11 @@ impl Store {
             path: path.into(),
         };
         store.ensure_wal().await?;
+        store.reword_migrations().await?;
         // Processes opening a store that lacks a migration at the same moment race to apply it
         // (SQLite's migrator takes no lock): the loser's transaction fails on the version row the
-        // winner committed and is rolled back whole, and a second pass finds it applied. 7 of 24
-        // opens failed so before, four processes at a time on a store from before migration 0005.
+        // winner committed and is rolled back whole, and a second pass finds it applied (a test
+        // opens one old store from four processes at once).
         let mut attempt = 0;
         loop {
             match MIGRATOR.run(&store.pool).await {
@@ -387,6 +406,42 @@ impl Store {
         }
         store.upgrade_scenes().await?;
         Ok(store)
+    }
+
+    /// Brings the checksums of migrations whose comments were reworded to their current text's,
+    /// before the migrator compares them: sqlx checksums each migration's SQL text and refuses a
+    /// store that applied a text with another checksum, so without this every store that
+    /// applied the old text would be refused. Only a checksum of a known old text
+    /// ([`REWORDED_MIGRATIONS`]) is replaced: a migration applied from any other text is still
+    /// refused by the migrator.
+    async fn reword_migrations(&self) -> Result<(), StoreError> {
+        let applied: Option<i64> = sqlx::query(
+            "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = '_sqlx_migrations'",
+        )
+        .fetch_optional(&self.pool)
+        .await
+        .map_err(self.db("open"))?
+        .map(|r| r.get(0));
+        if applied.is_none() {
+            return Ok(());
+        }
+        for &(version, old) in REWORDED_MIGRATIONS {
+            let Some(now) = MIGRATOR.iter().find(|m| m.version == version) else {
+                continue;
+            };
+            let old = hex_bytes(old);
+            if *now.checksum == old[..] {
+                continue;
+            }
+            sqlx::query("UPDATE _sqlx_migrations SET checksum = ? WHERE version = ? AND checksum = ?")
+                .bind(&*now.checksum)
+                .bind(version)
+                .bind(&old)
+                .execute(&self.pool)
+                .await
+                .map_err(self.db("open"))?;
+        }
+        Ok(())
     }
 
     /// Puts a store found in another journal mode (a rollback-journal copy, say: every store a
@@ -427,26 +482,19 @@ impl Store {
     }
 
     /// Brings every stored scene to this build's canonical form ([`Scene::upgrade_canonical`]) and
-    /// re-keys its job: scenes stored before session 18 left `grips` out and meant "sliding", the
-    /// default then (the default is "clamped" now, and the key is always written); scenes stored
-    /// before session 20 have no `observe.stop_after_split` and ran on after a split (0), those
-    /// before session 24 no `observe.stop_at_grip` and ran on past a crack at a grip (0), SVK
-    /// scenes before session 25 no `svk_j_barrier` and ran the bare law (0). Their
-    /// keys become blake3 of the job's own solver version and the upgraded form, the key a
-    /// campaign file with `grips = "sliding"` (or `observe.stop_after_split = 0`, `stop_at_grip =
-    /// 0`, `svk_j_barrier = 0`) expands to, so such a campaign resumes; the same file without the key now means the new
-    /// default and is refused as changed ([`StoreError::CampaignChanged`] says why). It runs once
-    /// per new key: migrations 0004–0007 leave `meta.upgrade_scenes`, deleted in the same transaction, so a
-    /// store without that row is only read one row of. A re-keyed job's checkpoint in
-    /// [`checkpoint_dir`] is renamed to its new key inside the transaction (no runner can claim
-    /// the job meanwhile), so an interrupted job resumes where it was. Returns the jobs re-keyed.
+    /// re-keys its job: a key that stored forms of before left out takes the value it meant
+    /// there (the table [`CHANGED_DEFAULTS`]: sliding grips, no stop after a split or at a grip,
+    /// SVK's bare law, neo-Hookean's Gauss points). Their keys become blake3 of the job's own
+    /// `solver_version` and the upgraded form, the key a campaign file that gives the old value
+    /// (`grips = "sliding"`, ...) expands to, so such a campaign resumes; the same file without
+    /// the key now means the new default and is refused as changed
+    /// ([`StoreError::CampaignChanged`] says why). It runs once per migration of the table's:
+    /// each leaves `meta.upgrade_scenes`, deleted in the same transaction, so a store without
+    /// that row is only read one row of. A re-keyed job's checkpoint in [`checkpoint_dir`] is
+    /// renamed to its new key inside the transaction (no runner can claim the job meanwhile), so
+    /// an interrupted job resumes where it was. Returns the jobs re-keyed.
     pub async fn upgrade_scenes(&self) -> Result<usize, StoreError> {
         const PENDING: &str = "SELECT 1 FROM meta WHERE key = 'upgrade_scenes'";
-        const OLD: &str = "SELECT id, scene_json, solver_version, key FROM jobs \
-             WHERE scene_json NOT LIKE '%\"grips\":%' OR scene_json NOT LIKE '%\"stop_after_split\":%' \
-             OR scene_json NOT LIKE '%\"stop_at_grip\":%' \
-             OR (scene_json LIKE '%\"material\":\"saint-venant-kirchhoff\"%' \
-                 AND scene_json NOT LIKE '%\"svk_j_barrier\":%')";
         let pending = sqlx::query(PENDING)
             .fetch_optional(&self.pool)
             .await
@@ -454,21 +502,36 @@ impl Store {
         if pending.is_none() {
             return Ok(0);
         }
+        // The forms that lack one of the keys stored forms of before left out; which of them
+        // hold it is the table's to say (upgrade_canonical leaves the others unchanged).
+        let lacking: Vec<String> = CHANGED_DEFAULTS
+            .iter()
+            .filter(|c| c.migration.is_some())
+            .map(|c| format!("scene_json NOT LIKE '%\"{}\":%'", c.leaf()))
+            .collect();
+        let old = format!(
+            "SELECT id, scene_json, solver_version, key FROM jobs WHERE {}",
+            lacking.join(" OR ")
+        );
         let mut tx = self
             .pool
             .begin_with("BEGIN IMMEDIATE")
             .await
             .map_err(self.db("upgrade scenes"))?;
-        let rows = sqlx::query(OLD)
+        let rows = sqlx::query(&old)
             .fetch_all(&mut *tx)
             .await
             .map_err(self.db("upgrade scenes"))?;
         let ck = checkpoint_dir(&self.path);
-        let mut moved = 0;
+        let (mut upgraded, mut moved) = (0, 0);
         for r in &rows {
             let (id, old, version): (i64, String, String) = (r.get(0), r.get(1), r.get(2));
             let old_key: String = r.get(3);
             let new = Scene::upgrade_canonical(&old);
+            if new == old {
+                continue;
+            }
+            upgraded += 1;
             let key = JobKey::of_canonical(&new, &version);
             if key.0 != old_key
                 && rekey_checkpoint(
@@ -491,14 +554,20 @@ impl Store {
             .await
             .map_err(self.db("upgrade scenes"))?;
         tx.commit().await.map_err(self.db("upgrade scenes"))?;
-        if !rows.is_empty() {
+        if upgraded > 0 {
+            let meant: Vec<String> = CHANGED_DEFAULTS
+                .iter()
+                .filter(|c| c.migration.is_some())
+                .map(|c| format!("{} = {}", c.key, c.old))
+                .collect();
             tracing::info!(
-                "{}: {} stored scenes brought to this build's form (grips = \"sliding\" where `grips` was left out, observe.stop_after_split = 0, observe.stop_at_grip = 0 and an SVK scene's svk_j_barrier = 0 where they did not exist: what they meant); {moved} checkpoints renamed to their jobs' new keys",
+                "{}: {upgraded} stored scenes brought to this build's form (where a key was left \
+                 out, what it meant: {}); {moved} checkpoints renamed to their jobs' new keys",
                 self.path.display(),
-                rows.len()
+                meant.join(", ")
             );
         }
-        Ok(rows.len())
+        Ok(upgraded)
     }
 
     pub fn path(&self) -> &Path {
@@ -623,11 +692,12 @@ impl Store {
                         .collect();
                     if !new_jobs.is_empty() || !changes.is_empty() {
                         sqlx::query(&format!(
-                            "UPDATE campaigns SET source_path = ?, source_text = ?, spec_json = ?, updated_at = {NOW} WHERE id = ?"
+                            "UPDATE campaigns SET source_path = ?, source_text = ?, spec_json = ?, solver_version = ?, updated_at = {NOW} WHERE id = ?"
                         ))
                         .bind(source_path(campaign))
                         .bind(&campaign.text)
                         .bind(&spec_text)
+                        .bind(SOLVER_VERSION)
                         .bind(id)
                         .execute(&mut *tx)
                         .await
@@ -667,7 +737,7 @@ impl Store {
                 .bind(s.dt_factor)
                 .bind(s.lx)
                 .bind(s.ly)
-                .bind(SOLVER_VERSION)
+                .bind(pfrac_solver::RESULTS_VERSION)
                 .execute(&mut *tx)
                 .await
                 .map_err(self.db("register"))?;
@@ -1335,66 +1405,42 @@ pub(crate) fn rekey_checkpoint(from: &Path, to: &Path) -> Result<bool, StoreErro
 }
 
 /// What a campaign file written before a default changed needs to resume its stored jobs: for
-/// each key whose old value a stored job holds (found by `pattern` in its scene) and none of the
-/// file's jobs has, the line that names the key to add.
+/// each changed default ([`CHANGED_DEFAULTS`]) whose old value a stored job holds and none of the
+/// file's jobs does, the line that names the key to add.
 async fn changed_defaults(
     tx: &mut sqlx::Transaction<'_, sqlx::Sqlite>,
     campaign_id: i64,
     jobs: &[Job],
 ) -> Vec<String> {
-    let defaults: [(&str, bool, &str); 4] = [
-        (
-            "%\"grips\":\"sliding\"%",
-            jobs.iter()
-                .all(|j| j.scene.grips == pfrac_solver::model::discretisation::Grips::Clamped),
-            "its stored jobs ran with sliding grips, the default before session 18, and the file now \
-             means clamped ones: add grips = \"sliding\" to the file's scene to resume them",
-        ),
-        (
-            // The comma (tip_every follows in the sorted form): 0.05 is not 0.
-            "%\"stop_after_split\":0.0,%",
-            jobs.iter().all(|j| j.scene.observe.stop_after_split > 0.0),
-            "its stored jobs ran on to t_end after a split, as every run did before session 20, and the \
-             file now means stopping observe.stop_after_split = 20 ξ/c_s after one: add \
-             stop_after_split = 0 under the scene's [observe] ([scene.observe] in the campaign \
-             file) to resume them",
-        ),
-        (
-            "%\"stop_at_grip\":0.0,%",
-            jobs.iter().all(|j| j.scene.observe.stop_at_grip > 0.0),
-            "its stored jobs ran on after a crack reached a grip, as every run did before session \
-             24, and the file now means stopping there (observe.stop_at_grip = 1 ξ): add \
-             stop_at_grip = 0 under the scene's [observe] ([scene.observe] in the campaign file) \
-             to resume them",
-        ),
-        (
-            // t_end follows in the sorted form; only SVK scenes hold the key.
-            "%\"svk_j_barrier\":0.0,%",
-            jobs.iter().all(|j| {
-                j.scene.material != pfrac_solver::model::material::MaterialKind::SaintVenantKirchhoff
-                    || j.scene.svk_j_barrier > 0.0
-            }),
-            "its stored SVK jobs ran the bare law, as every SVK run did before session 25, and the \
-             file now means SVK with its compression barrier below J = 0.6: add svk_j_barrier = 0 \
-             to the file's scene to resume them",
-        ),
-    ];
+    let forms: Vec<Value> = jobs
+        .iter()
+        .map(|j| serde_json::from_str(&j.scene.canonical_json()).unwrap_or(Value::Null))
+        .collect();
     let mut hints = Vec::new();
-    for (pattern, file_has_new, hint) in defaults {
-        if !file_has_new {
+    for c in CHANGED_DEFAULTS {
+        let old = c.old_value();
+        let file_has_old = forms
+            .iter()
+            .filter_map(Value::as_object)
+            .any(|f| c.value_in(f) == Some(&old));
+        if file_has_old {
             continue;
         }
-        let stored_old: Option<i64> =
-            sqlx::query("SELECT 1 FROM jobs WHERE campaign_id = ? AND scene_json LIKE ? LIMIT 1")
-                .bind(campaign_id)
-                .bind(pattern)
-                .fetch_optional(&mut **tx)
-                .await
-                .ok()
-                .flatten()
-                .map(|r| r.get(0));
+        let [last, inner] = c.old_patterns();
+        let stored_old: Option<i64> = sqlx::query(
+            "SELECT 1 FROM jobs WHERE campaign_id = ? AND (scene_json LIKE ? OR scene_json LIKE ?) \
+             LIMIT 1",
+        )
+        .bind(campaign_id)
+        .bind(last)
+        .bind(inner)
+        .fetch_optional(&mut **tx)
+        .await
+        .ok()
+        .flatten()
+        .map(|r| r.get(0));
         if stored_old.is_some() {
-            hints.push(hint.to_string());
+            hints.push(c.hint());
         }
     }
     hints

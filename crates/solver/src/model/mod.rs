@@ -11,3 +11,4 @@ pub mod observing;
 pub mod phasefield;
 pub mod scene;
 pub mod setup;
+pub mod upgrade;

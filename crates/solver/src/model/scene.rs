@@ -55,7 +55,9 @@ pub struct Scene {
     pub ly: f64,
     /// Grid spacing h in ξ. Range [0.02, 0.5].
     pub h: f64,
-    /// End time in ξ/c_s.
+    /// End time in ξ/c_s. The default 200 gives a final window (`classify.window_fraction` of it)
+    /// of 50, in which a crack faster than 0.52 c_s covers `classify.min_window_distance`, so the
+    /// default scene (v ≈ 0.93) ends in a class.
     pub t_end: f64,
     /// Seed of the symmetry-breaking perturbation.
     pub seed: u64,
@@ -134,14 +136,14 @@ pub struct Scene {
     /// of the canonical form at its default, so stores made before the key existed still resume.
     #[serde(skip_serializing_if = "Element::is_q1")]
     pub element: Element,
-    /// How a cell's energy is integrated: "gauss" (2×2 Gauss points in every cell, the default)
-    /// or "expanded" (acts for neo-Hookean on Q1; the other laws and P1 take the Gauss points
-    /// and keep the Gauss scene's identity): in the quiet cells, where φ = 1 and J varies
-    /// across the cell by less than √τ = 10⁻³ (the far field), the same Gauss sum expanded about
-    /// the cell's centre, one evaluation of the law per cell instead of four, the dropped terms
-    /// ≲ 10⁻¹¹ of the energy per area (its speed: docs/performance.md). Left out of the canonical
-    /// form at its default.
-    #[serde(skip_serializing_if = "Quadrature::is_gauss")]
+    /// How a cell's energy is integrated: "expanded" (the default; acts for neo-Hookean on Q1,
+    /// the other laws and P1 take the Gauss points) or "gauss" (2×2 Gauss points in every
+    /// cell). Expanded: in the quiet cells, where φ = 1 and J varies across the cell by less
+    /// than √τ = 10⁻³ (the far field), the same Gauss sum expanded about the cell's centre, one
+    /// evaluation of the law per cell instead of four, the dropped terms ≲ 10⁻¹¹ of the energy
+    /// per area (its speed: docs/performance.md). Only a neo-Hookean Q1 scene's canonical form
+    /// holds the key, always; a stored one without it was written when "gauss" was the default,
+    /// and means "gauss" ([`Scene::upgrade_canonical`]).
     pub quadrature: Quadrature,
     /// The top and bottom edges: "clamped" (u_x = 0 there as well as u_y = ±ε₀L_y/2, fixed
     /// grips; the default) or "sliding" (zero shear traction, as SPEC §4 is written). With sliding
@@ -181,7 +183,7 @@ impl Default for Scene {
             lx: 80.0,
             ly: 40.0,
             h: 0.25,
-            t_end: 100.0,
+            t_end: 200.0,
             seed: 1,
             dt: Dt::default(),
             dt_factor: 0.65,
@@ -205,7 +207,7 @@ impl Default for Scene {
             mass_mix: 0.0,
             mass_scaling: true,
             element: Element::Q1,
-            quadrature: Quadrature::Gauss,
+            quadrature: Quadrature::Expanded,
             grips: Grips::Clamped,
             relax_time: 0.0,
             treadmill: true,
@@ -296,21 +298,13 @@ impl Scene {
     }
 
     /// The canonical form hashed into a job's identity: JSON with sorted keys, every default filled,
-    /// numbers as parsed (so `3e6` and `3000000` agree).
-    /// `svk_j_barrier` is left out unless the law is SVK, so the other laws' identities do not
-    /// depend on a key they never read.
+    /// numbers as parsed (so `3e6` and `3000000` agree). A key that only some scenes read
+    /// (`svk_j_barrier`: SVK; `quadrature`: neo-Hookean on Q1) is left out of the others, so
+    /// their identities do not depend on it ([`crate::model::upgrade::Holders`]).
     pub fn canonical_json(&self) -> String {
         let mut v = serde_json::to_value(self).expect("a scene always serialises");
-        if self.material != MaterialKind::SaintVenantKirchhoff {
-            if let Some(m) = v.as_object_mut() {
-                m.remove("svk_j_barrier");
-            }
-        }
-        if !self.expands() {
-            // The Gauss points run either way: one scene, one identity.
-            if let Some(m) = v.as_object_mut() {
-                m.remove("quadrature");
-            }
+        if let Some(m) = v.as_object_mut() {
+            crate::model::upgrade::drop_unheld(m);
         }
         serde_json::to_string(&v).expect("json")
     }
@@ -331,40 +325,18 @@ impl Scene {
         }
     }
 
-    /// A canonical form written by an earlier pfrac, brought to this one's. A key an earlier pfrac
-    /// did not write takes the value that reproduces what that pfrac ran: `grips` "sliding" (it
-    /// was left out at that default), `observe.stop_after_split` 0 (runs went on to t_end after a
-    /// split), `observe.stop_at_grip` 0 (runs went on past a crack at a grip), and for SVK scenes
-    /// `svk_j_barrier` 0 (the bare law).
-    /// Forms that already hold every key come back unchanged; text that is not a JSON object
-    /// comes back as it is.
+    /// A canonical form written by an earlier pfrac, brought to this one's: a key that the forms
+    /// of before left out takes the value that reproduces what that pfrac ran (the table
+    /// [`crate::model::upgrade::CHANGED_DEFAULTS`]: `grips` "sliding", `observe.stop_after_split`
+    /// and `observe.stop_at_grip` 0, an SVK scene's `svk_j_barrier` 0, a neo-Hookean Q1 scene's
+    /// `quadrature` "gauss"). Forms that already hold every key come back unchanged; text that
+    /// is not a JSON object comes back as it is.
     pub fn upgrade_canonical(json: &str) -> String {
         use serde_json::Value;
         let Ok(Value::Object(mut m)) = serde_json::from_str::<Value>(json) else {
             return json.to_string();
         };
-        let mut changed = false;
-        if !m.contains_key("grips") {
-            m.insert("grips".into(), Value::String("sliding".into()));
-            changed = true;
-        }
-        let svk = m.get("material").and_then(Value::as_str)
-            == Some(MaterialKind::SaintVenantKirchhoff.name());
-        if svk && !m.contains_key("svk_j_barrier") {
-            m.insert("svk_j_barrier".into(), Value::from(0.0));
-            changed = true;
-        }
-        if let Some(Value::Object(o)) = m.get_mut("observe") {
-            if !o.contains_key("stop_after_split") {
-                o.insert("stop_after_split".into(), Value::from(0.0));
-                changed = true;
-            }
-            if !o.contains_key("stop_at_grip") {
-                o.insert("stop_at_grip".into(), Value::from(0.0));
-                changed = true;
-            }
-        }
-        if changed {
+        if crate::model::upgrade::upgrade_form(&mut m) {
             serde_json::to_string(&m).expect("json")
         } else {
             json.to_string()
