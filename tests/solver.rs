@@ -996,3 +996,24 @@ fn bench_prints_one_line_per_case_and_never_times_a_stopped_run() {
     assert!(err.contains("the run stopped at t = 1.2 (t_end)"), "{err}");
     assert!(out.stdout.is_empty(), "no figure for a stopped run");
 }
+
+#[test]
+fn a_scene_with_every_default_ends_in_a_class() {
+    // An empty scene file is the default scene. Its final window (window_fraction of t_end)
+    // must hold min_window_distance of propagation at the speed the default crack runs, or the
+    // classifier can only say inconclusive (t_end = 100 gave 22 ξ < 26).
+    let scene = Scene::from_toml_with_sets("", &[]).unwrap();
+    assert_eq!(scene, Scene::default());
+    let out = run(&scene, RunOptions::default(), vec![]).unwrap();
+    let r = &out.result;
+    assert_eq!(r.status, Status::Completed, "{:?}", r.reason);
+    let outcome = r.observables.outcome.as_deref();
+    assert!(
+        matches!(
+            outcome,
+            Some("arrested" | "straight" | "oscillatory" | "tip-split")
+        ),
+        "{outcome:?}: {:?}",
+        r.observables.outcome_reason
+    );
+}

@@ -890,6 +890,93 @@ fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
     assert_eq!(one(&db, "SELECT MAX(attempts) FROM jobs"), 1);
 }
 
+/// The campaign that made tests/fixtures/store-0.1.0.sql, as written then.
+const THEN: &str = "name = \"then\"\n[scene]\nlx = 16\nly = 8\nh = 0.5\nt_end = 5\nfreeze_phi = true\n\
+                    g_floor = 1e-4\ndrag_gamma = 20\n[scene.observe]\ntip_every = 100\n[axes]\n\
+                    material = [\"nh\", \"svk\"]\n";
+
+#[test]
+fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
+    // A real store of pfrac 0.1.0: its migrations 0004-0007 were applied from their old texts
+    // (sqlx refuses a store whose applied checksum differs from the text's, unless the store
+    // brings them to the reworded texts' first), and its neo-Hookean scene has no `quadrature`,
+    // which meant the Gauss points then and means the expanded quadrature now.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let db = d.join("then.db");
+    let dump = include_str!("fixtures/store-0.1.0.sql");
+    let path = db.clone();
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap()
+        .block_on(async move {
+            let mut c = SqliteConnectOptions::new()
+                .filename(&path)
+                .create_if_missing(true)
+                .connect()
+                .await
+                .unwrap();
+            sqlx::raw_sql(dump).execute(&mut c).await.unwrap();
+        });
+    assert_eq!(one(&db, "SELECT MAX(version) FROM _sqlx_migrations"), 7);
+    let c = d.join("then.toml");
+    let (cs, dbs) = (c.to_str().unwrap(), db.to_str().unwrap());
+
+    // The file as it was written then now means the expanded quadrature for the NH job: refused,
+    // with the cure, the version and the one job it concerns.
+    std::fs::write(&c, THEN).unwrap();
+    let out = run(&["sweep", "resume", cs, "--db", dbs], d);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("add quadrature = \"gauss\" to the file's scene"), "{err}");
+    assert!(err.contains("before pfrac 0.2.0"), "{err}");
+    assert!(err.contains("1 of its 2 stored jobs"), "{err}");
+    assert!(!err.contains("add svk_j_barrier"), "{err}");
+    // Opened: the reworded migrations were accepted, the new one applied, and the NH scene
+    // holds what it meant.
+    assert_eq!(one(&db, "SELECT MAX(version) FROM _sqlx_migrations"), 9);
+    assert_eq!(
+        one(&db, "SELECT COUNT(*) FROM meta WHERE key = 'upgrade_scenes'"),
+        0
+    );
+    assert_eq!(
+        one(
+            &db,
+            "SELECT COUNT(*) FROM jobs WHERE material = 'neo-hookean' \
+             AND scene_json LIKE '%\"quadrature\":\"gauss\"%'"
+        ),
+        1
+    );
+    assert_eq!(
+        one(&db, "SELECT COUNT(*) FROM jobs WHERE scene_json LIKE '%quadrature%'"),
+        1
+    );
+
+    // With the key given, the campaign resumes: nothing added, nothing run again; the solver
+    // version is noted once and then stored.
+    let gauss = THEN.replace("[scene]\n", "[scene]\nquadrature = \"gauss\"\n");
+    std::fs::write(&c, &gauss).unwrap();
+    let out = run(&["sweep", "resume", cs, "--db", dbs], d);
+    let err = text(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("solver version 0.1.0 → 0.2.0"), "{err}");
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM jobs"), 2);
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 2);
+    assert_eq!(one(&db, "SELECT MAX(attempts) FROM jobs"), 1);
+    let out = run(&["sweep", "resume", cs, "--db", dbs], d);
+    let err = text(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("solver version"), "{err}");
+
+    // An extended axis runs its new point with this build's defaults beside the old results.
+    let more = gauss.replace("[\"nh\", \"svk\"]", "[\"nh\", \"svk\", \"linear\"]");
+    std::fs::write(&c, &more).unwrap();
+    let out = run(&["sweep", "resume", cs, "--db", dbs], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 3);
+}
+
 fn two_material_campaign(d: &Path) -> PathBuf {
     let p = d.join("dia.toml");
     std::fs::write(

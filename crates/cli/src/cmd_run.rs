@@ -18,7 +18,7 @@ use std::process::ExitCode;
 ///   beta            φ kinetic coefficient β = τc_s/ξ, (0,100]                               [0.3]
 ///   lx, ly          box in ξ, ≥ 8                                                           [80, 40]
 ///   h               grid spacing in ξ, [0.02, 0.5]                                          [0.25]
-///   t_end           end time in ξ/c_s                                                       [100]
+///   t_end           end time in ξ/c_s                                                       [200]
 ///   seed            seed of the symmetry-breaking noise                                     [1]
 ///   dt              "auto" or a fixed Δt ≤ the stability limit                              ["auto"]
 ///   dt_factor       fraction of the stability limit with dt = "auto", (0,1]                 [0.65]
@@ -39,13 +39,13 @@ use std::process::ExitCode;
 ///   mass_mix        α: a step from the lumped towards the consistent mass (an experiment)      [0]
 ///   element         "q1" or "p1-alternating" (triangles, diagonals alternating by row:
 ///                   the grid-orientation check of docs/validation.md)                       ["q1"]
-///   quadrature      "gauss" (2×2 Gauss points in every cell) or "expanded" (acts for
-///                   neo-hookean on q1, other laws keep the Gauss points: the quiet far field's
-///                   cells by the Gauss sum expanded about their centre, one law evaluation per
-///                   cell: ≈ 1.13× per step at 1000², docs/convergence.md)              ["gauss"]
+///   quadrature      "expanded" (acts for neo-hookean on q1, other laws keep the Gauss points:
+///                   the quiet far field's cells by the Gauss sum expanded about their centre,
+///                   one law evaluation per cell, docs/performance.md) or "gauss" (2×2 Gauss
+///                   points in every cell)                                           ["expanded"]
 ///   grips           "clamped" (u_x = 0 on the top and bottom edges too: the strip holds all
 ///                   of W) or "sliding" (zero shear traction there, SPEC §4 as written: the
-///                   strip holds ≈ 0.77 W, docs/validation.md, session 17)              ["clamped"]
+///                   strip holds ≈ 0.77 W, docs/validation.md)                         ["clamped"]
 ///   relax_time      damped relaxation with φ frozen before t = 0, ξ/c_s                     [0]
 ///   energy_growth_tol   total-energy growth within 50 ξ/c_s, relative to the initial total,
 ///                       that counts as a blow-up                                            [0.2]

@@ -1,6 +1,8 @@
 //! The `pfrac` command: parses arguments, maps errors to exit codes (0 ok, 1 failure, 2 bad input),
 //! and hands each subcommand to its module.
 
+#![forbid(unsafe_code)]
+
 mod cmd_bench;
 mod cmd_diagram;
 mod cmd_material;

@@ -6,7 +6,7 @@
 
 use crate::font::ensure_font;
 use pfrac_solver::observers::ell::{cell_maps, CellMaps};
-use pfrac_solver::observers::observe::{Observer, Schedule, TipSample, View};
+use pfrac_solver::observers::observe::{Observer, ObserverError, Schedule, TipSample, View};
 use pfrac_solver::RunResult;
 use plotters::element::BitMapElement;
 use plotters::prelude::*;
@@ -160,6 +160,14 @@ impl Frame<'_> {
             window: Some(w),
             ..*self
         })
+    }
+}
+
+/// A picture's error as an observer's, for `map_err`.
+fn drawing(path: &Path) -> impl FnOnce(String) -> ObserverError + '_ {
+    move |why| ObserverError::Render {
+        path: path.to_path_buf(),
+        why,
     }
 }
 
@@ -327,19 +335,17 @@ impl SnapshotObserver {
             count: 0,
         }
     }
-    fn shoot(&mut self, view: &View<'_>, tag: &str) -> Result<(), String> {
-        std::fs::create_dir_all(&self.dir).map_err(|e| e.to_string())?;
+    fn shoot(&mut self, view: &View<'_>, tag: &str) -> Result<(), ObserverError> {
+        std::fs::create_dir_all(&self.dir).map_err(ObserverError::io(&self.dir))?;
         let maps = maps_of(view);
         let fr = frame_of(view, &maps);
         let close = fr.tip_window(view.tips.last().map_or(f64::NAN, |s| s.y_tip));
         for f in Field::ALL {
-            render(f, &fr, &self.dir.join(format!("{}_{tag}.png", f.as_str())))?;
+            let p = self.dir.join(format!("{}_{tag}.png", f.as_str()));
+            render(f, &fr, &p).map_err(drawing(&p))?;
             if let Some(c) = &close {
-                render(
-                    f,
-                    c,
-                    &self.dir.join(format!("{}_tip_{tag}.png", f.as_str())),
-                )?;
+                let p = self.dir.join(format!("{}_tip_{tag}.png", f.as_str()));
+                render(f, c, &p).map_err(drawing(&p))?;
             }
         }
         Ok(())
@@ -353,7 +359,7 @@ impl Observer for SnapshotObserver {
     fn schedule(&self) -> Schedule {
         Schedule::Time(self.every)
     }
-    fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
+    fn observe(&mut self, view: &View<'_>) -> Result<(), ObserverError> {
         let tag = format!("{:04}", self.count);
         self.count += 1;
         self.shoot(view, &tag)
@@ -373,9 +379,10 @@ impl Observer for SnapshotObserver {
         }
         Ok(())
     }
-    fn finish(&mut self, view: &View<'_>, _r: &mut RunResult) -> Result<(), String> {
+    fn finish(&mut self, view: &View<'_>, _r: &mut RunResult) -> Result<(), ObserverError> {
         self.shoot(view, "final")?;
-        crate::snapshot::trace_plot(view.tips, &self.dir.join("trace.png"))
+        let p = self.dir.join("trace.png");
+        crate::snapshot::trace_plot(view.tips, &p).map_err(drawing(&p))
     }
 }
 
@@ -470,14 +477,11 @@ impl Observer for MovieObserver {
     fn schedule(&self) -> Schedule {
         Schedule::Time(self.every)
     }
-    fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
-        std::fs::create_dir_all(&self.dir).map_err(|e| e.to_string())?;
+    fn observe(&mut self, view: &View<'_>) -> Result<(), ObserverError> {
+        std::fs::create_dir_all(&self.dir).map_err(ObserverError::io(&self.dir))?;
         let maps = maps_of(view);
-        render(
-            self.field,
-            &frame_of(view, &maps),
-            &self.frame_path(self.frames),
-        )?;
+        let p = self.frame_path(self.frames);
+        render(self.field, &frame_of(view, &maps), &p).map_err(drawing(&p))?;
         self.frames += 1;
         Ok(())
     }
@@ -491,12 +495,13 @@ impl Observer for MovieObserver {
         self.frames = r.u64()?;
         Ok(())
     }
-    fn finish(&mut self, _view: &View<'_>, _r: &mut RunResult) -> Result<(), String> {
+    fn finish(&mut self, _view: &View<'_>, _r: &mut RunResult) -> Result<(), ObserverError> {
         if self.frames == 0 {
             return Ok(());
         }
         let frames: Vec<PathBuf> = (0..self.frames).map(|k| self.frame_path(k)).collect();
-        write_gif(&frames, &self.dir.join("movie.gif"), 1)
+        let p = self.dir.join("movie.gif");
+        write_gif(&frames, &p, 1).map_err(drawing(&p))
     }
 }
 

@@ -4,7 +4,7 @@
 //! cells, and the largest undegraded strain energy e/e_c of the intact cells within 2 ξ of the tip.
 //! Usage: `tip_front EVERY FROM [--set key=value ...]` (scene from the sets alone).
 use pfrac_solver::observers::ell::cell_maps;
-use pfrac_solver::observers::observe::{Observer, Schedule, View};
+use pfrac_solver::observers::observe::{Observer, ObserverError, Schedule, View};
 use pfrac_solver::{run, RunOptions, Scene};
 
 use std::sync::{Arc, Mutex};
@@ -57,7 +57,7 @@ impl Observer for Front {
     fn schedule(&self) -> Schedule {
         Schedule::Time(self.every)
     }
-    fn observe(&mut self, v: &View<'_>) -> Result<(), String> {
+    fn observe(&mut self, v: &View<'_>) -> Result<(), ObserverError> {
         let s = v.state;
         let Some(tip) = v.tips.last() else {
             return Ok(());

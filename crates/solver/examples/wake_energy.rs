@@ -18,7 +18,7 @@
 //! a tip that moves smoothly, set against a free tip at the same v (issue 8).
 use pfrac_solver::model::material::Material;
 use pfrac_solver::model::phasefield::{g, BandProfile};
-use pfrac_solver::observers::observe::{Observer, Schedule, View};
+use pfrac_solver::observers::observe::{Observer, ObserverError, Schedule, View};
 use pfrac_solver::simulation::{Control, Simulation};
 use pfrac_solver::Mat2;
 use pfrac_solver::{run, RunOptions, RunResult, Scene, Setup};
@@ -155,7 +155,7 @@ impl Observer for Wake {
     fn schedule(&self) -> Schedule {
         Schedule::Time(self.every)
     }
-    fn observe(&mut self, v: &View<'_>) -> Result<(), String> {
+    fn observe(&mut self, v: &View<'_>) -> Result<(), ObserverError> {
         let Some(tip) = v.tips.last() else {
             return Ok(());
         };

@@ -125,19 +125,22 @@ impl crate::observers::observe::Observer for TipStream {
     fn schedule(&self) -> crate::observers::observe::Schedule {
         crate::observers::observe::Schedule::Steps(self.every)
     }
-    fn observe(&mut self, view: &crate::observers::observe::View<'_>) -> Result<(), String> {
+    fn observe(
+        &mut self,
+        view: &crate::observers::observe::View<'_>,
+    ) -> Result<(), crate::observers::observe::ObserverError> {
+        use crate::observers::observe::ObserverError;
         if self.file.is_none() {
-            let mut f = std::fs::File::create(&self.path)
-                .map_err(|e| format!("{}: {e}", self.path.display()))?;
-            writeln!(f, "{}", TipSample::CSV_HEADER).map_err(|e| e.to_string())?;
+            let mut f = std::fs::File::create(&self.path).map_err(ObserverError::io(&self.path))?;
+            writeln!(f, "{}", TipSample::CSV_HEADER).map_err(ObserverError::io(&self.path))?;
             self.file = Some(std::io::BufWriter::new(f));
         }
         let f = self.file.as_mut().expect("opened above");
         for s in &view.tips[self.written..] {
-            writeln!(f, "{}", s.csv_row()).map_err(|e| e.to_string())?;
+            writeln!(f, "{}", s.csv_row()).map_err(ObserverError::io(&self.path))?;
         }
         self.written = view.tips.len();
-        f.flush().map_err(|e| e.to_string())
+        f.flush().map_err(ObserverError::io(&self.path))
     }
 }
 

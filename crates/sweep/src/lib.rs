@@ -5,6 +5,8 @@
 //! them again from the stored tip series; [`slurm`] runs them as Slurm
 //! job arrays. No clap, no plotting: those are the CLI's.
 
+#![forbid(unsafe_code)]
+
 pub mod campaign;
 pub mod diagram;
 pub mod job;

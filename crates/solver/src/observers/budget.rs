@@ -15,7 +15,7 @@ use crate::model::material::Material;
 use crate::model::phasefield::g;
 use crate::numerics::grid::{Grid, Quadrature};
 use crate::numerics::state::State;
-use crate::observers::observe::{Observer, Schedule, View};
+use crate::observers::observe::{Observer, ObserverError, Schedule, View};
 use crate::observers::result::{EnergyBudget, RunResult};
 use crate::tensor::Mat2;
 
@@ -182,7 +182,7 @@ impl Observer for BudgetObserver {
             .collect::<Result<_, crate::checkpoint::CheckpointError>>()?;
         Ok(())
     }
-    fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
+    fn observe(&mut self, view: &View<'_>) -> Result<(), ObserverError> {
         // The tip sample of this step was taken before the treadmill moved: its surface still
         // holds the columns dropped just now, so C uses the dropped total from before them.
         let before = self.dropped_surface + self.dropped_broken;
@@ -208,7 +208,7 @@ impl Observer for BudgetObserver {
         }
         Ok(())
     }
-    fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), String> {
+    fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), ObserverError> {
         let t0 = crate::observers::analysis::window_start(
             view.tips,
             view.scene.classify.window_fraction,

@@ -21,7 +21,7 @@
 use crate::model::observing::ClassifyConfig;
 use crate::numerics::grid::Grid;
 use crate::observers::analysis::{analyze_trace, TraceAnalysis};
-use crate::observers::observe::{Observer, Schedule, TipSample, View};
+use crate::observers::observe::{Observer, ObserverError, Schedule, TipSample, View};
 use crate::observers::result::{RunResult, Split, SplitEvent, Status};
 use serde::{Deserialize, Serialize};
 
@@ -384,7 +384,7 @@ impl Observer for SplitObserver {
             .map_err(|_| crate::checkpoint::CheckpointError::Corrupt)?;
         Ok(())
     }
-    fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
+    fn observe(&mut self, view: &View<'_>) -> Result<(), ObserverError> {
         self.look(view.state);
         Ok(())
     }
@@ -397,7 +397,7 @@ impl Observer for SplitObserver {
             )
         })
     }
-    fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), String> {
+    fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), ObserverError> {
         self.look(view.state);
         result.observables.split = self.first;
         Ok(())
@@ -424,10 +424,10 @@ impl Observer for ClassifyObserver {
     fn schedule(&self) -> Schedule {
         Schedule::Steps(0)
     }
-    fn observe(&mut self, _view: &View<'_>) -> Result<(), String> {
+    fn observe(&mut self, _view: &View<'_>) -> Result<(), ObserverError> {
         Ok(())
     }
-    fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), String> {
+    fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), ObserverError> {
         classify_result(&self.cfg, view.tips, result);
         Ok(())
     }

@@ -14,7 +14,7 @@
 use crate::model::material::{Law, Material};
 use crate::numerics::grid::{Grid, Quadrature};
 use crate::numerics::state::{Fields, State};
-use crate::observers::observe::{Observer, Schedule, View};
+use crate::observers::observe::{Observer, ObserverError, Schedule, View};
 use crate::observers::result::RunResult;
 use crate::observers::tip::find_tip;
 use crate::tensor::Mat2;
@@ -269,7 +269,7 @@ impl Observer for EllObserver {
         self.samples = out;
         Ok(())
     }
-    fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
+    fn observe(&mut self, view: &View<'_>) -> Result<(), ObserverError> {
         let t0 = (1.0 - view.scene.classify.window_fraction) * view.scene.t_end;
         if view.state.t >= t0 {
             if let Some(s) = measure_ell(view.scene.law(), view.state, self.params) {
@@ -278,7 +278,7 @@ impl Observer for EllObserver {
         }
         Ok(())
     }
-    fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), String> {
+    fn finish(&mut self, view: &View<'_>, result: &mut RunResult) -> Result<(), ObserverError> {
         if self.samples.is_empty() {
             if let Some(s) = measure_ell(view.scene.law(), view.state, self.params) {
                 self.samples.push(s);

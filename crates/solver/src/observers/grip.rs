@@ -2,7 +2,7 @@
 //! cuts the strip has ended the experiment (the load no longer passes through any tip).
 
 use crate::numerics::state::State;
-use crate::observers::observe::{Observer, Schedule, View};
+use crate::observers::observe::{Observer, ObserverError, Schedule, View};
 
 /// Where broken material first came within reach of a grip.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -69,7 +69,7 @@ impl Observer for GripObserver {
     fn schedule(&self) -> Schedule {
         Schedule::Steps(self.every)
     }
-    fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
+    fn observe(&mut self, view: &View<'_>) -> Result<(), ObserverError> {
         if self.hit.is_none() {
             self.hit = grip_hit(view.state, self.reach);
         }

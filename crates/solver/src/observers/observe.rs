@@ -127,11 +127,40 @@ pub enum Schedule {
     Time(f64),
 }
 
-/// A measurement on a schedule. Errors are I/O or similar, never physics: the run records them.
+/// Why an observer could not take or write what it measures. Never physics: the run goes on,
+/// and the driver logs the error with the observer's name.
+#[derive(Debug, thiserror::Error)]
+pub enum ObserverError {
+    /// A file the observer writes (the streamed tip log, a picture) could not be written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A picture could not be drawn or encoded.
+    #[error("{}: {why}", path.display())]
+    Render {
+        path: std::path::PathBuf,
+        why: String,
+    },
+}
+
+impl ObserverError {
+    /// The error of an I/O call on `path`, for `map_err`.
+    pub fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> ObserverError + '_ {
+        move |source| ObserverError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// A measurement on a schedule. Errors are I/O or similar, never physics ([`ObserverError`]).
 pub trait Observer: Send {
     fn name(&self) -> &'static str;
     fn schedule(&self) -> Schedule;
-    fn observe(&mut self, view: &View<'_>) -> Result<(), String>;
+    fn observe(&mut self, view: &View<'_>) -> Result<(), ObserverError>;
     /// Writes the observer's state into a checkpoint (observers that keep samples must, so that a
     /// resumed run ends bit for bit as an uninterrupted one).
     fn save(&self, _w: &mut crate::checkpoint::Writer) {}
@@ -148,7 +177,7 @@ pub trait Observer: Send {
         None
     }
     /// Called once at the end; fills the fields of the result the observer owns.
-    fn finish(&mut self, _view: &View<'_>, _result: &mut RunResult) -> Result<(), String> {
+    fn finish(&mut self, _view: &View<'_>, _result: &mut RunResult) -> Result<(), ObserverError> {
         Ok(())
     }
 }

@@ -10,26 +10,54 @@ fn defaults_round_trip_through_toml() {
 }
 
 #[test]
-fn the_default_quadrature_stays_out_of_the_canonical_form_and_expanded_acts_for_nh_only() {
-    let gauss = Scene::from_toml_with_sets("", &[]).unwrap();
-    assert!(!gauss.canonical_json().contains("quadrature"));
-    let exp = Scene::from_toml_with_sets("quadrature = \"expanded\"\n", &[]).unwrap();
-    assert!(exp.canonical_json().contains("\"quadrature\":\"expanded\""));
+fn a_neo_hookean_q1_form_always_holds_its_quadrature_and_the_others_never() {
+    let exp = Scene::from_toml_with_sets("", &[]).unwrap();
+    assert_eq!(exp.quadrature, Quadrature::Expanded);
     assert!(exp.expands());
+    assert!(exp.canonical_json().contains("\"quadrature\":\"expanded\""));
+    let gauss = Scene::from_toml_with_sets("quadrature = \"gauss\"\n", &[]).unwrap();
+    assert!(!gauss.expands());
+    assert!(gauss.canonical_json().contains("\"quadrature\":\"gauss\""));
     // Where it does not act, the scene is the Gauss one, identity and all.
     for other in ["linear", "saint-venant-kirchhoff", "truncated-neo-hookean"] {
         let law = format!("material=\"{other}\"");
-        let g = Scene::from_toml_with_sets("", std::slice::from_ref(&law)).unwrap();
-        let sets = [law, "quadrature=\"expanded\"".into()];
-        let e = Scene::from_toml_with_sets("", &sets).unwrap();
+        let e = Scene::from_toml_with_sets("", std::slice::from_ref(&law)).unwrap();
+        let sets = [law, "quadrature=\"gauss\"".into()];
+        let g = Scene::from_toml_with_sets("", &sets).unwrap();
         assert!(!e.expands());
+        assert!(!e.canonical_json().contains("quadrature"), "{other}");
         assert_eq!(e.canonical_json(), g.canonical_json(), "{other}");
     }
     let p1 = "element = \"p1-alternating\"\n";
-    let g = Scene::from_toml_with_sets(p1, &[]).unwrap();
-    let e = Scene::from_toml_with_sets(&format!("{p1}quadrature = \"expanded\"\n"), &[]).unwrap();
+    let e = Scene::from_toml_with_sets(p1, &[]).unwrap();
+    let g = Scene::from_toml_with_sets(&format!("{p1}quadrature = \"gauss\"\n"), &[]).unwrap();
     assert!(!e.expands());
     assert_eq!(e.canonical_json(), g.canonical_json());
+}
+
+#[test]
+fn old_neo_hookean_q1_forms_without_quadrature_took_the_gauss_points() {
+    // A stored NH Q1 form without the key was written when "gauss" was the default: it reads
+    // as "gauss", never as the default. Forms of the other laws and of P1 never hold the key
+    // and pass unchanged.
+    let gauss = Scene::from_toml_with_sets("quadrature = \"gauss\"\n", &[]).unwrap();
+    let mut old: serde_json::Value = serde_json::from_str(&gauss.canonical_json()).unwrap();
+    assert!(old.as_object_mut().unwrap().remove("quadrature").is_some());
+    let old = serde_json::to_string(&old).unwrap();
+    assert_eq!(Scene::upgrade_canonical(&old), gauss.canonical_json());
+    assert_eq!(Scene::from_canonical_json(&old).unwrap(), gauss);
+    assert_ne!(
+        Scene::upgrade_canonical(&old),
+        Scene::default().canonical_json()
+    );
+    for sets in [
+        vec!["material=\"saint-venant-kirchhoff\"".to_string()],
+        vec!["material=\"linear\"".to_string()],
+        vec!["element=\"p1-alternating\"".to_string()],
+    ] {
+        let json = Scene::from_toml_with_sets("", &sets).unwrap().canonical_json();
+        assert_eq!(Scene::upgrade_canonical(&json), json, "{sets:?}");
+    }
 }
 
 #[test]
