@@ -225,7 +225,7 @@ impl Observer for Wake {
                 .create(true)
                 .append(true)
                 .open(&path)
-                .map_err(|e| e.to_string())?;
+                .map_err(ObserverError::io(path.as_ref()))?;
             let mut line = format!("{},{}", s.t, s.shift);
             let rows: Vec<usize> = upper_rows(gr).collect();
             for i in 0..gr.nx {
@@ -238,7 +238,7 @@ impl Observer for Wake {
                     .sum();
                 line.push_str(&format!(",{}", sum / rows.len().max(1) as f64));
             }
-            writeln!(f, "{line}").map_err(|e| e.to_string())?;
+            writeln!(f, "{line}").map_err(ObserverError::io(path.as_ref()))?;
         }
         let dump_from = std::env::var("WAKE_DUMP_FROM")
             .ok()

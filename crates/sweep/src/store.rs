@@ -425,6 +425,15 @@ impl Store {
         if applied.is_none() {
             return Ok(());
         }
+        // A store of a newer pfrac is the migrator's to refuse, untouched.
+        let newest: i64 = sqlx::query("SELECT COALESCE(MAX(version), 0) FROM _sqlx_migrations")
+            .fetch_one(&self.pool)
+            .await
+            .map_err(self.db("open"))?
+            .get(0);
+        if MIGRATOR.iter().all(|m| m.version < newest) {
+            return Ok(());
+        }
         for &(version, old) in REWORDED_MIGRATIONS {
             let Some(now) = MIGRATOR.iter().find(|m| m.version == version) else {
                 continue;
