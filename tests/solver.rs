@@ -960,14 +960,19 @@ fn bench_prints_one_line_per_case_and_never_times_a_stopped_run() {
         .map(|l| serde_json::from_str(l).expect("a JSON line"))
         .collect();
     assert_eq!(lines.len(), 2);
-    for (l, m) in lines.iter().zip(["neo-hookean", "linear"]) {
+    // The default expansion is named where it acts (NH on Q1), and only there.
+    for ((l, m), q) in lines
+        .iter()
+        .zip(["neo-hookean", "linear"])
+        .zip(["expanded", "gauss"])
+    {
         assert_eq!(l["material"], m);
+        assert_eq!(l["quadrature"], q, "the default, {m}");
         assert_eq!(
             (l["threads"].as_u64(), l["nx"].as_u64()),
             (Some(1), Some(33))
         );
         assert_eq!((l["ny"].as_u64(), l["steps"].as_u64()), (Some(33), Some(5)));
-        assert_eq!(l["quadrature"], "gauss", "the default");
         let (s, rate) = (
             l["seconds"].as_f64().unwrap(),
             l["mcells_per_s"].as_f64().unwrap(),
@@ -977,18 +982,14 @@ fn bench_prints_one_line_per_case_and_never_times_a_stopped_run() {
             "{l}"
         );
     }
-    // The expansion is named where it acts, and only there.
-    let out = bench(&["--set", "quadrature=expanded"]);
+    // The Gauss points on request, for every law.
+    let out = bench(&["--set", "quadrature=gauss"]);
     assert!(out.status.success(), "{}", crate::common::text(&out.stderr));
     let q: Vec<String> = crate::common::text(&out.stdout)
         .lines()
         .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["quadrature"].to_string())
         .collect();
-    assert_eq!(
-        q,
-        ["\"expanded\"", "\"gauss\""],
-        "NH expands, linear does not"
-    );
+    assert_eq!(q, ["\"gauss\"", "\"gauss\""]);
     // t_end inside the timed steps: refused, with when and why.
     let out = bench(&["--set", "t_end=1.2"]);
     let err = crate::common::text(&out.stderr);

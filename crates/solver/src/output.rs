@@ -33,51 +33,37 @@ pub fn tip_csv(tips: &[TipSample]) -> String {
     s
 }
 
-/// Reads a tip log back from its CSV text (the inverse of [`tip_csv`]). Columns are found by the
-/// header's names, so a log written before a column was added reads with that column at zero;
-/// `t`, `x_tip`, `y_tip` and `v` must be there.
+/// Reads a tip log back from its CSV text (the inverse of [`tip_csv`]), with `csv` and serde:
+/// columns are found by the header's names, so a log written before a column was added reads
+/// with that column at zero ([`TipSample`]'s serde defaults); `t`, `x_tip`, `y_tip` and `v` must
+/// be there. The writer stays [`tip_csv`]'s own: csv's serde writes floats in their shortest
+/// form (`1e-13`) where a run's log holds Rust's (`0.0000000000001`), and every stored log and
+/// the bit-identity checks compare those bytes.
 pub fn parse_tip_csv(text: &str) -> Result<Vec<TipSample>, String> {
-    let mut lines = text.lines();
-    let head: Vec<&str> = lines.next().ok_or("an empty tip log")?.split(',').collect();
-    let col = |name: &str| head.iter().position(|h| *h == name);
-    for need in ["t", "x_tip", "y_tip", "v"] {
-        col(need).ok_or(format!("the tip log has no `{need}` column"))?;
+    if text.trim().is_empty() {
+        return Err("an empty tip log".into());
     }
-    lines
-        .enumerate()
-        .map(|(n, l)| {
-            let f: Vec<&str> = l.split(',').collect();
-            let bad = |name: &str| format!("line {}: `{name}` is not a number", n + 2);
-            let real = |name: &str| -> Result<f64, String> {
-                col(name).map_or(Ok(0.0), |i| {
-                    f.get(i)
-                        .and_then(|s| s.parse().ok())
-                        .ok_or_else(|| bad(name))
-                })
-            };
-            let int = |name: &str| -> Result<u64, String> {
-                col(name).map_or(Ok(0), |i| {
-                    f.get(i)
-                        .and_then(|s| s.parse().ok())
-                        .ok_or_else(|| bad(name))
-                })
-            };
-            Ok(TipSample {
-                t: real("t")?,
-                x_tip: real("x_tip")?,
-                y_tip: real("y_tip")?,
-                v: real("v")?,
-                shift: int("shift")?,
-                elastic: real("elastic")?,
-                kinetic: real("kinetic")?,
-                surface: real("surface")?,
-                dissipated: real("dissipated")?,
-                drag: real("drag")?,
-                dropped: real("dropped")?,
-                injected: real("injected")?,
-                total: real("total")?,
-                min_j: real("min_j")?,
-                healed: int("healed")?,
+    let mut r = csv::Reader::from_reader(text.as_bytes());
+    let head = r.headers().map_err(|e| e.to_string())?.clone();
+    for need in ["t", "x_tip", "y_tip", "v"] {
+        if !head.iter().any(|h| h == need) {
+            return Err(format!("the tip log has no `{need}` column"));
+        }
+    }
+    r.deserialize::<TipSample>()
+        .map(|row| {
+            row.map_err(|e| {
+                let line = e.position().map_or(0, |p| p.line());
+                match e.kind() {
+                    csv::ErrorKind::Deserialize { err, .. } => {
+                        let name = err
+                            .field()
+                            .and_then(|i| head.get(i as usize))
+                            .unwrap_or("a field");
+                        format!("line {line}: `{name}` is not a number")
+                    }
+                    _ => format!("line {line}: {e}"),
+                }
             })
         })
         .collect()

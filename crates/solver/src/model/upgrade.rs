@@ -267,17 +267,20 @@ pub fn changelog() -> String {
                     "Stored scenes left the key out and meant {}: store migration {m:04} writes \
                      that into them and re-keys their jobs, and a checkpoint or Slurm manifest \
                      without it reads the same.",
-                    c.old
+                    toml_text(c.old)
                 ),
                 None => format!(
                     "Stored scenes hold the key with its value; a campaign file that left it out \
                      now means {} (add {} to resume a campaign stored before).",
-                    c.new, c.cure
+                    toml_text(c.new),
+                    c.cure
                 ),
             };
             out.push_str(&format!(
                 "- `{}`{whose}: default {} (was {}). {carried}\n",
-                c.key, c.new, c.old
+                c.key,
+                toml_text(c.new),
+                toml_text(c.old)
             ));
         }
         out.push('\n');
@@ -354,7 +357,8 @@ mod tests {
                 .lines()
                 .find(|l| l.starts_with(&format!("- `{}`", c.key)))
                 .unwrap_or_else(|| panic!("{}: no line in\n{log}", c.key));
-            assert!(line.contains(c.new) && line.contains(c.old), "{line}");
+            let (new, old) = (toml_text(c.new), toml_text(c.old));
+            assert!(line.contains(&format!("default {new} (was {old})")), "{line}");
             let section = if c.version == "0.2.0" { &log[v2..v1] } else { &log[v1..] };
             assert!(section.contains(line), "{}: under the wrong version", c.key);
         }

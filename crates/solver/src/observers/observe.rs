@@ -9,28 +9,40 @@ use crate::observers::result::RunResult;
 use serde::{Deserialize, Serialize};
 
 /// One row of the tip log (`tip.csv`): lab-frame positions in ξ, time in ξ/c_s, energies in μξ².
+/// Every column after `v` reads as zero where a log lacks it (one written before it existed).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TipSample {
     pub t: f64,
     pub x_tip: f64,
     pub y_tip: f64,
     pub v: f64,
+    #[serde(default)]
     pub shift: u64,
+    #[serde(default)]
     pub elastic: f64,
+    #[serde(default)]
     pub kinetic: f64,
+    #[serde(default)]
     pub surface: f64,
     /// Cumulative energy dissipated by the φ dynamics (plus the surface energy of dropped columns).
+    #[serde(default)]
     pub dissipated: f64,
     /// Cumulative energy taken by the drag on nearly massless nodes.
+    #[serde(default)]
     pub drag: f64,
     /// Cumulative energy (elastic + surface + kinetic) of the columns the treadmill dropped.
+    #[serde(default)]
     pub dropped: f64,
     /// Cumulative elastic energy of the pre-strained columns the treadmill appended (W·h each).
+    #[serde(default)]
     pub injected: f64,
     /// elastic + kinetic + surface + dissipated + drag + dropped − injected: conserved up to the
     /// discretisation error (no boundary does work).
+    #[serde(default)]
     pub total: f64,
+    #[serde(default)]
     pub min_j: f64,
+    #[serde(default)]
     pub healed: u64,
 }
 

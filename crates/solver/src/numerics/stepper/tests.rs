@@ -206,7 +206,7 @@ fn expanded_quadrature_is_the_gauss_sum_to_fourth_order() {
     }
 }
 
-/// Two identical NH runs (W/Γ0 3, a 24 × `ly` ξ² box), to step side by side.
+/// Two identical NH runs (W/Γ0 3, a 24 × `ly` ξ² box, the Gauss points), to step side by side.
 fn two_nh_runs(
     ly: f64,
 ) -> (
@@ -216,7 +216,7 @@ fn two_nh_runs(
     use crate::model::material::NeoHookean;
     use crate::simulation::Simulation;
     use crate::{Scene, Setup};
-    let sets = ["w_over_gamma0=3.0", "lx=24.0", "t_end=1000.0"]
+    let sets = ["w_over_gamma0=3.0", "lx=24.0", "t_end=1000.0", "quadrature=\"gauss\""]
         .map(String::from)
         .into_iter()
         .chain([format!("ly={ly}")])
