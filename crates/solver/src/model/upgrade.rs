@@ -31,7 +31,7 @@ impl Holders {
                 law(k)
                     && form
                         .get("element")
-                        .map_or(true, |e| e.as_str() == Some("q1"))
+                        .is_none_or(|e| e.as_str() == Some("q1"))
             }
         }
     }
