@@ -960,14 +960,19 @@ fn bench_prints_one_line_per_case_and_never_times_a_stopped_run() {
         .map(|l| serde_json::from_str(l).expect("a JSON line"))
         .collect();
     assert_eq!(lines.len(), 2);
-    for (l, m) in lines.iter().zip(["neo-hookean", "linear"]) {
+    // The default expansion is named where it acts (NH on Q1), and only there.
+    for ((l, m), q) in lines
+        .iter()
+        .zip(["neo-hookean", "linear"])
+        .zip(["expanded", "gauss"])
+    {
         assert_eq!(l["material"], m);
+        assert_eq!(l["quadrature"], q, "the default, {m}");
         assert_eq!(
             (l["threads"].as_u64(), l["nx"].as_u64()),
             (Some(1), Some(33))
         );
         assert_eq!((l["ny"].as_u64(), l["steps"].as_u64()), (Some(33), Some(5)));
-        assert_eq!(l["quadrature"], "gauss", "the default");
         let (s, rate) = (
             l["seconds"].as_f64().unwrap(),
             l["mcells_per_s"].as_f64().unwrap(),
@@ -977,22 +982,39 @@ fn bench_prints_one_line_per_case_and_never_times_a_stopped_run() {
             "{l}"
         );
     }
-    // The expansion is named where it acts, and only there.
-    let out = bench(&["--set", "quadrature=expanded"]);
+    // The Gauss points on request, for every law.
+    let out = bench(&["--set", "quadrature=gauss"]);
     assert!(out.status.success(), "{}", crate::common::text(&out.stderr));
     let q: Vec<String> = crate::common::text(&out.stdout)
         .lines()
         .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["quadrature"].to_string())
         .collect();
-    assert_eq!(
-        q,
-        ["\"expanded\"", "\"gauss\""],
-        "NH expands, linear does not"
-    );
+    assert_eq!(q, ["\"gauss\"", "\"gauss\""]);
     // t_end inside the timed steps: refused, with when and why.
     let out = bench(&["--set", "t_end=1.2"]);
     let err = crate::common::text(&out.stderr);
     assert!(!out.status.success(), "{err}");
     assert!(err.contains("the run stopped at t = 1.2 (t_end)"), "{err}");
     assert!(out.stdout.is_empty(), "no figure for a stopped run");
+}
+
+#[test]
+fn a_scene_with_every_default_ends_in_a_class() {
+    // An empty scene file is the default scene. Its final window (window_fraction of t_end)
+    // must hold min_window_distance of propagation at the speed the default crack runs, or the
+    // classifier can only say inconclusive (t_end = 100 gave 22 ξ < 26).
+    let scene = Scene::from_toml_with_sets("", &[]).unwrap();
+    assert_eq!(scene, Scene::default());
+    let out = run(&scene, RunOptions::default(), vec![]).unwrap();
+    let r = &out.result;
+    assert_eq!(r.status, Status::Completed, "{:?}", r.reason);
+    let outcome = r.observables.outcome.as_deref();
+    assert!(
+        matches!(
+            outcome,
+            Some("arrested" | "straight" | "oscillatory" | "tip-split")
+        ),
+        "{outcome:?}: {:?}",
+        r.observables.outcome_reason
+    );
 }

@@ -65,7 +65,7 @@ pub const TOP: &[Key] = &[
         "[0.02, 0.5], ξ",
         "grid spacing (docs/convergence.md says what it costs in accuracy)",
     ),
-    key(&["t_end"], &["100.0"], "(0, 1e6], ξ/c_s", "end time"),
+    key(&["t_end"], &["200.0"], "(0, 1e6], ξ/c_s", "end time"),
     key(
         &["seed"],
         &["1"],
@@ -183,13 +183,13 @@ pub const TOP: &[Key] = &[
     ),
     key(
         &["quadrature"],
-        &["\"gauss\""],
-        "`\"gauss\"`, `\"expanded\"`",
-        "2×2 Gauss points in every cell, or, for NH on q1 (other laws and p1 keep the Gauss \
-         points and their identity), the same Gauss sum expanded about the centre of each quiet \
-         cell (φ = 1, J varying across it by < 10⁻³): one law evaluation per cell instead of \
-         four (the speed: docs/performance.md), results within the run's own sensitivity \
-         (docs/convergence.md)",
+        &["\"expanded\""],
+        "`\"expanded\"`, `\"gauss\"`",
+        "for NH on q1, the 2×2 Gauss sum expanded about the centre of each quiet cell (φ = 1, \
+         J varying across it by < 10⁻³): one law evaluation per cell instead of four (the \
+         speed: docs/performance.md), results within the run's own sensitivity \
+         (docs/convergence.md); other laws and p1 keep the Gauss points and their identity. \
+         Or 2×2 Gauss points in every cell",
     ),
     key(
         &["grips"],

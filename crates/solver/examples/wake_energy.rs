@@ -18,7 +18,7 @@
 //! a tip that moves smoothly, set against a free tip at the same v (issue 8).
 use pfrac_solver::model::material::Material;
 use pfrac_solver::model::phasefield::{g, BandProfile};
-use pfrac_solver::observers::observe::{Observer, Schedule, View};
+use pfrac_solver::observers::observe::{Observer, ObserverError, Schedule, View};
 use pfrac_solver::simulation::{Control, Simulation};
 use pfrac_solver::Mat2;
 use pfrac_solver::{run, RunOptions, RunResult, Scene, Setup};
@@ -155,7 +155,7 @@ impl Observer for Wake {
     fn schedule(&self) -> Schedule {
         Schedule::Time(self.every)
     }
-    fn observe(&mut self, v: &View<'_>) -> Result<(), String> {
+    fn observe(&mut self, v: &View<'_>) -> Result<(), ObserverError> {
         let Some(tip) = v.tips.last() else {
             return Ok(());
         };
@@ -225,7 +225,7 @@ impl Observer for Wake {
                 .create(true)
                 .append(true)
                 .open(&path)
-                .map_err(|e| e.to_string())?;
+                .map_err(ObserverError::io(path.as_ref()))?;
             let mut line = format!("{},{}", s.t, s.shift);
             let rows: Vec<usize> = upper_rows(gr).collect();
             for i in 0..gr.nx {
@@ -238,7 +238,7 @@ impl Observer for Wake {
                     .sum();
                 line.push_str(&format!(",{}", sum / rows.len().max(1) as f64));
             }
-            writeln!(f, "{line}").map_err(|e| e.to_string())?;
+            writeln!(f, "{line}").map_err(ObserverError::io(path.as_ref()))?;
         }
         let dump_from = std::env::var("WAKE_DUMP_FROM")
             .ok()

@@ -7,6 +7,8 @@
 //! places a refining campaign's next wave inside its class boundaries. No clap, no plotting:
 //! those are the CLI's.
 
+#![forbid(unsafe_code)]
+
 pub mod campaign;
 pub mod diagram;
 pub mod job;

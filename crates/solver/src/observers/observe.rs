@@ -9,28 +9,40 @@ use crate::observers::result::RunResult;
 use serde::{Deserialize, Serialize};
 
 /// One row of the tip log (`tip.csv`): lab-frame positions in ξ, time in ξ/c_s, energies in μξ².
+/// Every column after `v` reads as zero where a log lacks it (one written before it existed).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TipSample {
     pub t: f64,
     pub x_tip: f64,
     pub y_tip: f64,
     pub v: f64,
+    #[serde(default)]
     pub shift: u64,
+    #[serde(default)]
     pub elastic: f64,
+    #[serde(default)]
     pub kinetic: f64,
+    #[serde(default)]
     pub surface: f64,
     /// Cumulative energy dissipated by the φ dynamics (plus the surface energy of dropped columns).
+    #[serde(default)]
     pub dissipated: f64,
     /// Cumulative energy taken by the drag on nearly massless nodes.
+    #[serde(default)]
     pub drag: f64,
     /// Cumulative energy (elastic + surface + kinetic) of the columns the treadmill dropped.
+    #[serde(default)]
     pub dropped: f64,
     /// Cumulative elastic energy of the pre-strained columns the treadmill appended (W·h each).
+    #[serde(default)]
     pub injected: f64,
     /// elastic + kinetic + surface + dissipated + drag + dropped − injected: conserved up to the
     /// discretisation error (no boundary does work).
+    #[serde(default)]
     pub total: f64,
+    #[serde(default)]
     pub min_j: f64,
+    #[serde(default)]
     pub healed: u64,
 }
 
@@ -127,11 +139,40 @@ pub enum Schedule {
     Time(f64),
 }
 
-/// A measurement on a schedule. Errors are I/O or similar, never physics: the run records them.
+/// Why an observer could not take or write what it measures. Never physics: the run goes on,
+/// and the driver logs the error with the observer's name.
+#[derive(Debug, thiserror::Error)]
+pub enum ObserverError {
+    /// A file the observer writes (the streamed tip log, a picture) could not be written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A picture could not be drawn or encoded.
+    #[error("{}: {why}", path.display())]
+    Render {
+        path: std::path::PathBuf,
+        why: String,
+    },
+}
+
+impl ObserverError {
+    /// The error of an I/O call on `path`, for `map_err`.
+    pub fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> ObserverError + '_ {
+        move |source| ObserverError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// A measurement on a schedule. Errors are I/O or similar, never physics ([`ObserverError`]).
 pub trait Observer: Send {
     fn name(&self) -> &'static str;
     fn schedule(&self) -> Schedule;
-    fn observe(&mut self, view: &View<'_>) -> Result<(), String>;
+    fn observe(&mut self, view: &View<'_>) -> Result<(), ObserverError>;
     /// Writes the observer's state into a checkpoint (observers that keep samples must, so that a
     /// resumed run ends bit for bit as an uninterrupted one).
     fn save(&self, _w: &mut crate::checkpoint::Writer) {}
@@ -148,7 +189,7 @@ pub trait Observer: Send {
         None
     }
     /// Called once at the end; fills the fields of the result the observer owns.
-    fn finish(&mut self, _view: &View<'_>, _result: &mut RunResult) -> Result<(), String> {
+    fn finish(&mut self, _view: &View<'_>, _result: &mut RunResult) -> Result<(), ObserverError> {
         Ok(())
     }
 }
