@@ -290,7 +290,10 @@ impl<M: Material> Simulation<M> {
         relax: bool,
     ) -> Self {
         let start = Instant::now();
-        let grid = crate::numerics::grid::Grid::new(setup.nx, setup.ny, scene.h);
+        let grid = match &setup.rows {
+            None => crate::numerics::grid::Grid::new(setup.nx, setup.ny, scene.h),
+            Some(y) => crate::numerics::grid::Grid::with_rows(setup.nx, scene.h, y.clone()),
+        };
         let mut state = State::initial(&scene, grid, setup.eps0);
         let mut stepper = Stepper::new(mat, step_params(&scene, &setup), grid);
         stepper.sponge = sponge_profile(&scene, grid);
@@ -532,7 +535,7 @@ impl<M: Material> Simulation<M> {
         let root = st.stiffening.max(1.0).sqrt();
         let target = match scene.dt {
             crate::model::scene::Dt::Auto(_) => setup.dt_base / root,
-            crate::model::scene::Dt::Fixed(dt) => dt.min(0.9 * grid.h / setup.wave_factor / root),
+            crate::model::scene::Dt::Fixed(dt) => dt.min(0.9 * grid.h_min() / setup.wave_factor / root),
         };
         let dt_next = if target < dt_taken {
             target

@@ -4,6 +4,13 @@
 use crate::model::error::SceneError;
 use serde::{Deserialize, Serialize};
 
+/// The default of [`ObserveConfig::band_margin`] (ξ).
+pub const DEFAULT_BAND_MARGIN: f64 = 3.0;
+
+fn is_default_band_margin(v: &f64) -> bool {
+    *v == DEFAULT_BAND_MARGIN
+}
+
 /// Schedules and switches of the observers (`[observe]` in a scene file).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -25,6 +32,12 @@ pub struct ObserveConfig {
     /// what follows is the grip's, not the crack's (SVK runs that go on fail there).
     /// 0 runs on. Scenes stored before the key existed ran on: they read as 0.
     pub stop_at_grip: f64,
+    /// Distance (ξ) from the fine band's edge (`fine_band`, graded rows only) at which broken
+    /// material (φ < ½: the crack, a branch) ends the run (completed, the reason names the
+    /// band), so that no crack runs on into cells coarser than h. Range (0, 100]. Left out of
+    /// the canonical form at its default.
+    #[serde(skip_serializing_if = "is_default_band_margin")]
+    pub band_margin: f64,
     /// Time (ξ/c_s) between samples of ℓ over the final window; 0 switches ℓ off.
     pub ell_every: f64,
     /// Half-side (ξ) of the square around the tip where the nonlinear region of ℓ is sought.
@@ -43,6 +56,7 @@ impl Default for ObserveConfig {
             split_every: 5.0,
             stop_after_split: 20.0,
             stop_at_grip: 1.0,
+            band_margin: DEFAULT_BAND_MARGIN,
             ell_every: 2.0,
             ell_radius: 50.0,
             ell_seed_radius: 2.0,
@@ -52,7 +66,15 @@ impl Default for ObserveConfig {
 }
 
 impl ObserveConfig {
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn validate(&self) -> Result<(), SceneError> {
+        if !(self.band_margin > 0.0 && self.band_margin <= 100.0) {
+            return Err(crate::model::error::range_error(
+                "observe.band_margin",
+                self.band_margin,
+                "0 < band_margin ≤ 100 (ξ)",
+            ));
+        }
         if !(self.tip_every >= 1 && self.tip_every <= 100_000) {
             return Err(crate::model::error::range_error(
                 "observe.tip_every",

@@ -12,6 +12,20 @@ use std::fmt;
 /// The scene format version written into every `scene.toml`.
 pub const SCENE_SCHEMA_VERSION: u32 = 1;
 
+/// The defaults of the grading keys ([`Scene::fine_band`], [`Scene::grading`]; `h_far`'s is 0).
+pub const DEFAULT_FINE_BAND: f64 = 20.0;
+pub const DEFAULT_GRADING: f64 = 1.1;
+
+fn is_default_fine_band(v: &f64) -> bool {
+    *v == DEFAULT_FINE_BAND
+}
+fn is_default_h_far(v: &f64) -> bool {
+    *v == 0.0
+}
+fn is_default_grading(v: &f64) -> bool {
+    *v == DEFAULT_GRADING
+}
+
 /// A user-given time step or the automatic one.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -55,6 +69,22 @@ pub struct Scene {
     pub ly: f64,
     /// Grid spacing h in ξ. Range [0.02, 0.5].
     pub h: f64,
+    /// Half-width (ξ) of the band |y| ≤ fine_band around the crack line whose rows keep the
+    /// spacing h when the rows are graded (`h_far` > h); rounded to whole rows. Read only then;
+    /// range: observe.band_margin + |seed_offset| < fine_band ≤ ly/2 − 4·h_far. Broken material
+    /// within observe.band_margin of the band's edge ends the run. Left out of the canonical
+    /// form at its default.
+    #[serde(skip_serializing_if = "is_default_fine_band")]
+    pub fine_band: f64,
+    /// The largest row spacing (ξ), reached beyond the fine band and kept out to the grips:
+    /// 0 (the default) or h gives the uniform grid; h < h_far ≤ ly/16 grades the rows. Columns
+    /// stay at h. Left out of the canonical form at its default.
+    #[serde(skip_serializing_if = "is_default_h_far")]
+    pub h_far: f64,
+    /// The largest ratio of neighbouring row spacings between the fine band and h_far. Range
+    /// (1, 1.25]. Left out of the canonical form at its default.
+    #[serde(skip_serializing_if = "is_default_grading")]
+    pub grading: f64,
     /// End time in ξ/c_s.
     pub t_end: f64,
     /// Seed of the symmetry-breaking perturbation.
@@ -181,6 +211,9 @@ impl Default for Scene {
             lx: 80.0,
             ly: 40.0,
             h: 0.25,
+            fine_band: DEFAULT_FINE_BAND,
+            h_far: 0.0,
+            grading: DEFAULT_GRADING,
             t_end: 100.0,
             seed: 1,
             dt: Dt::default(),
@@ -321,6 +354,30 @@ impl Scene {
         self.quadrature == Quadrature::Expanded
             && self.material == MaterialKind::NeoHookean
             && self.element == Element::Q1
+    }
+
+    /// Whether the rows are graded (`h_far` > h).
+    pub fn graded(&self) -> bool {
+        self.h_far > self.h
+    }
+
+    /// The node rows' y when graded ([`crate::model::grading::graded_rows`]); `None` for the
+    /// uniform grid.
+    pub fn graded_rows(&self) -> Option<Vec<f64>> {
+        self.graded().then(|| {
+            crate::model::grading::graded_rows(
+                self.h,
+                self.ly,
+                self.fine_band,
+                self.h_far,
+                self.grading,
+            )
+        })
+    }
+
+    /// |y| of the fine band's edge (ξ): fine_band rounded to whole rows.
+    pub fn band_edge(&self) -> f64 {
+        (self.fine_band / self.h).round() * self.h
     }
 
     /// The constitutive law with its parameters, as the stepping loop evaluates it.
@@ -599,8 +656,60 @@ impl Scene {
                 "energy_growth_tol > 0",
             ));
         }
+        self.validate_grading()?;
         self.observe.validate()?;
         self.classify.validate()?;
+        Ok(())
+    }
+
+    /// The grading keys: ranges, and what a graded grid does not support.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    fn validate_grading(&self) -> Result<(), SceneError> {
+        if !(self.grading > 1.0 && self.grading <= 1.25) {
+            return Err(range_error("grading", self.grading, "1 < grading ≤ 1.25"));
+        }
+        if !(self.h_far == 0.0 || (self.h_far >= self.h && self.h_far <= self.ly / 16.0)) {
+            return Err(range_error(
+                "h_far",
+                self.h_far,
+                format!(
+                    "0 (uniform) or h ≤ h_far ≤ ly/16 = {} (ξ)",
+                    self.ly / 16.0
+                ),
+            ));
+        }
+        if !(self.fine_band >= 0.0 && self.fine_band.is_finite()) {
+            return Err(range_error("fine_band", self.fine_band, "fine_band ≥ 0 (ξ)"));
+        }
+        if !self.graded() {
+            return Ok(());
+        }
+        let lo = self.observe.band_margin + self.seed_offset.abs();
+        let hi = 0.5 * self.ly - 4.0 * self.h_far;
+        if !(self.fine_band > lo && self.fine_band <= hi) {
+            return Err(range_error(
+                "fine_band",
+                self.fine_band,
+                format!(
+                    "observe.band_margin + |seed_offset| = {lo} < fine_band ≤ ly/2 − 4·h_far = {hi} \
+                     (ξ) with graded rows"
+                ),
+            ));
+        }
+        if self.element != Element::Q1 {
+            return Err(range_error(
+                "element",
+                "p1-alternating",
+                "\"q1\" with graded rows (h_far > h)",
+            ));
+        }
+        if self.mass_mix != 0.0 {
+            return Err(range_error(
+                "mass_mix",
+                self.mass_mix,
+                "0 with graded rows (h_far > h; the mixing stencil is the uniform grid's)",
+            ));
+        }
         Ok(())
     }
 }

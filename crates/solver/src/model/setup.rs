@@ -18,6 +18,12 @@ pub struct Setup {
     /// Nodes along x and y.
     pub nx: usize,
     pub ny: usize,
+    /// The node rows' y of a graded grid (`None`: uniform rows at h).
+    #[serde(skip)]
+    pub rows: Option<Vec<f64>>,
+    /// The smallest cell side (ξ), which sets the stability limits: h, or a graded grid's
+    /// smallest row spacing where that is smaller.
+    pub h_min: f64,
     /// Gradient coefficient κ = 2 e_c ξ².
     pub kappa: f64,
     /// Phase-field mobility χ = 1/(2 e_c β).
@@ -74,7 +80,14 @@ impl Setup {
                 )
             })?;
         let nx = (scene.lx / scene.h).round() as usize + 1;
-        let ny = (scene.ly / scene.h).round() as usize + 1;
+        let rows = scene.graded_rows();
+        let (ny, h_min) = match &rows {
+            None => ((scene.ly / scene.h).round() as usize + 1, scene.h),
+            Some(y) => (
+                y.len(),
+                y.windows(2).fold(scene.h, |m, w| m.min(w[1] - w[0])),
+            ),
+        };
         let kappa = 2.0 * scene.e_c;
         let chi = 1.0 / (2.0 * scene.e_c * scene.beta);
         let h0 = Mat2::new(0.0, 0.0, 0.0, eps0);
@@ -88,7 +101,8 @@ impl Setup {
         // consistent one lightens the checkerboard by 1 + 8α/9.
         let wave_factor = (0.25 * scene.element.omega2_bound()).sqrt()
             * (1.0 + 8.0 * scene.mass_mix / 9.0).sqrt();
-        let dt_limit = scene.h / (wave_factor * stiffening);
+        // A cell h × dy has ω² ∝ 1/h² + 1/dy², below the square's of side min(h, dy).
+        let dt_limit = h_min / (wave_factor * stiffening);
         let dt = match scene.dt {
             Dt::Auto(_) => scene.dt_factor * dt_limit,
             Dt::Fixed(dt) => {
@@ -96,18 +110,18 @@ impl Setup {
                     return Err(crate::model::error::range_error(
                         "dt",
                         dt,
-                        format!("dt ≤ {dt_limit:.5} (the wave stability limit h/({wave_factor:.4}·{stiffening:.3}) for h = {})", scene.h),
+                        format!("dt ≤ {dt_limit:.5} (the wave stability limit h/({wave_factor:.4}·{stiffening:.3}) for h = {h_min})"),
                     ));
                 }
                 dt
             }
         };
         let dt_base = match scene.dt {
-            Dt::Auto(_) => scene.dt_factor * scene.h / wave_factor,
+            Dt::Auto(_) => scene.dt_factor * h_min / wave_factor,
             Dt::Fixed(dt) => dt,
         };
         let dt_phi_max =
-            0.9 * 2.0 / scene.element.laplacian_bound() * scene.h * scene.h * scene.beta;
+            0.9 * 2.0 / scene.element.laplacian_bound() * h_min * h_min * scene.beta;
         let n_sub = if scene.freeze_phi {
             1
         } else {
@@ -118,6 +132,8 @@ impl Setup {
             gamma0: scene.gamma0(),
             nx,
             ny,
+            rows,
+            h_min,
             kappa,
             chi,
             dt,

@@ -95,7 +95,7 @@ pub(super) fn points<M: Material>(
     } else {
         corner_loads(&f.phi, ny, c, r, n, 1.0)
     };
-    let hq = gradients(k, &ux, &uy);
+    let hq = gradients(k, k.row(r).iy, &ux, &uy);
     // Spelled out: as a loop over q, LLVM vectorises across the four points with scatters.
     let (e0, p0) = mat.energy_stress_lanes(hq[0]);
     let (e1, p1) = mat.energy_stress_lanes(hq[1]);
@@ -246,8 +246,9 @@ pub(super) fn cell_block<M: Material, const FULL: bool, const MEASURE: bool, con
     let p = &k.p;
     let ncell = ny - 1;
     let phi_on = !p.freeze_phi;
-    let w = k.w;
-    let wq = &if P1 { k.wq[r & 1] } else { [V::splat(w); 4] };
+    let geo = k.row(r);
+    let w = geo.w;
+    let wq = &if P1 { k.wq[r & 1] } else { [w; 4] };
     let dstride = ny + PAD;
     let n = if FULL { LANES } else { ncell - r };
     let valid = Mask::first(n);
@@ -279,7 +280,11 @@ pub(super) fn cell_block<M: Material, const FULL: bool, const MEASURE: bool, con
     if intact {
         wg = *wq;
         gsum = V::splat(4.0);
-        mass = k.m_intact[if P1 { r & 1 } else { 0 }];
+        mass = if k.graded {
+            scatter::<P1>(k, wq)
+        } else {
+            k.m_intact[if P1 { r & 1 } else { 0 }]
+        };
         if let (true, Some((ca, st))) = (MEASURE, meas.as_mut()) {
             measure_block::<P1>(k, c, r, n, &pts, &wg, None, ca, st);
         }
@@ -293,7 +298,7 @@ pub(super) fn cell_block<M: Material, const FULL: bool, const MEASURE: bool, con
             pos = scatter::<P1>(k, &gd);
         }
     } else {
-        let phase = phase_points::<P1>(k, &ph);
+        let phase = phase_points::<P1>(k, geo.iy, &ph);
         let (pc, gq, dx, dy) = phase;
         wg = [wq[0] * gq[0], wq[1] * gq[1], wq[2] * gq[2], wq[3] * gq[3]];
         gsum = gq[0] + gq[1] + gq[2] + gq[3];
@@ -316,8 +321,13 @@ pub(super) fn cell_block<M: Material, const FULL: bool, const MEASURE: bool, con
             );
             // κ w Σ_q ∇φ_q·∇N_a: ∂ₓφ is the same at both points of a Gauss row (P1: the row's
             // weights sum to 2w too, as do a column's).
-            let kw2 = 2.0 * kap * w;
-            let diff = scatter_grad(k, [kw2 * dx[0], kw2 * dx[1]], [kw2 * dy[0], kw2 * dy[1]]);
+            let kw2 = (2.0 * kap) * w;
+            let diff = scatter_grad(
+                k,
+                geo.ry,
+                [kw2 * dx[0], kw2 * dx[1]],
+                [kw2 * dy[0], kw2 * dy[1]],
+            );
             res = [
                 diff[0] + react[0],
                 diff[1] + react[1],
@@ -342,11 +352,13 @@ pub(super) fn cell_block<M: Material, const FULL: bool, const MEASURE: bool, con
     );
     let fx = scatter_grad(
         k,
+        geo.ry,
         [s0.xx + s1.xx, s2.xx + s3.xx],
         [s0.xy + s2.xy, s1.xy + s3.xy],
     );
     let fy = scatter_grad(
         k,
+        geo.ry,
         [s0.yx + s1.yx, s2.yx + s3.yx],
         [s0.yy + s2.yy, s1.yy + s3.yy],
     );
@@ -399,7 +411,7 @@ pub(super) fn measure_block<const P1: bool>(
     let (wq, on) = if P1 {
         (k.wq[r & 1], k.on[r & 1])
     } else {
-        ([V::splat(k.w); 4], [Mask::splat(true); 4])
+        ([k.row(r).w; 4], [Mask::splat(true); 4])
     };
     let valid = Mask::first(n);
     let Points { hq, e, pk, .. } = pts;
@@ -485,6 +497,10 @@ pub(super) fn quiet_expanded<M: Material, const MEASURE: bool>(
     let CellCol {
         mat, k, f, ny, c, ..
     } = *cols;
+    // The expansion is written for square cells; stretched ones take the Gauss points.
+    if k.graded && !k.row(r).ry.eq(V::splat(1.0)).all() {
+        return false;
+    }
     let ux = corner_loads(&f.ux, ny, c, r, LANES, 0.0);
     let uy = corner_loads(&f.uy, ny, c, r, LANES, 0.0);
     let centre = centre_of(k, &ux, &uy);

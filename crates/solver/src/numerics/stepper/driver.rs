@@ -134,6 +134,8 @@ impl<M: Material> Stepper<M> {
         };
         let w = 0.25 * self.grid.h * self.grid.h;
         let mut k = Consts {
+            rows: self.grid.rows(),
+            graded: self.grid.graded(),
             n0,
             n1: 1.0 - n0,
             ih: 1.0 / self.grid.h,

@@ -5,6 +5,7 @@ use super::params::StepParams;
 use super::quiet::Quiet;
 use super::{NQ, PAD};
 use crate::lanes::{Mask, LANES, M2, V};
+use crate::numerics::grid::Rows;
 use crate::numerics::state::Fields;
 
 /// What one column of cells gives its corners: one array per quantity and corner, offset by one
@@ -47,9 +48,15 @@ impl Corners {
 }
 
 /// The constants of the cell kernel: the 1D Gauss weights n0 = (1 − 1/√3)/2 (far) and n1 = 1 − n0
-/// (near), 1/h, the quadrature weight w = h²/4 and the step's parameters.
+/// (near), 1/h, the quadrature weight w = h²/4 of a square cell, the rows' geometry and the
+/// step's parameters.
 #[derive(Clone, Copy)]
 pub(super) struct Consts {
+    /// The grid's rows: per cell row 1/dy, h/dy and h·dy/4 ([`Consts::row`]).
+    pub(super) rows: &'static Rows,
+    /// Whether the rows are graded (else every row is a square cell's, and [`Consts::row`]
+    /// gives 1/h, 1 and w in every lane).
+    pub(super) graded: bool,
     pub(super) n0: f64,
     pub(super) n1: f64,
     pub(super) ih: f64,
@@ -65,6 +72,28 @@ pub(super) struct Consts {
     /// The mass an intact cell gives each corner, Σ_q w_q N_a(x_q), as the general path computes
     /// it, by the same parity.
     pub(super) m_intact: [[V; 4]; 2],
+}
+
+/// The geometry of cell rows r..r+LANES: 1/dy, h/dy (the y-terms' scale against the x-terms',
+/// which carry 1/h), and the quadrature weight h·dy/4. On a uniform grid 1/h, exactly 1, and w,
+/// so the kernel's uniform bits are those of the scalar constants.
+#[derive(Clone, Copy)]
+pub(super) struct RowGeom {
+    pub(super) iy: V,
+    pub(super) ry: V,
+    pub(super) w: V,
+}
+
+impl Consts {
+    #[inline(always)]
+    pub(super) fn row(&self, r: usize) -> RowGeom {
+        let rows = self.rows;
+        RowGeom {
+            iy: V::load(&rows.inv_dy, r),
+            ry: V::load(&rows.ratio_y, r),
+            w: V::load(&rows.w, r),
+        }
+    }
 }
 
 /// P1's values at the four points, the centroid of the triangle at corner q: ⅓ of f at its three
@@ -85,7 +114,11 @@ pub(super) fn centroids(f: &[V; 4]) -> [V; 4] {
 /// corners (0 bottom-left, 1 bottom-right, 2 top-left, 3 top-right), with ∂/∂x at the two
 /// Gauss rows b and ∂/∂y at the two Gauss columns a (Q1: ∂ₓ depends on y only, ∂ᵧ on x only).
 #[inline(always)]
-pub(super) fn interp<const P1: bool>(k: &Consts, f: &[V; 4]) -> ([V; 4], [V; 2], [V; 2]) {
+pub(super) fn interp<const P1: bool>(
+    k: &Consts,
+    iy: V,
+    f: &[V; 4],
+) -> ([V; 4], [V; 2], [V; 2]) {
     let (n0, n1) = (k.n0, k.n1);
     let l = [n1 * f[0] + n0 * f[2], n0 * f[0] + n1 * f[2]];
     let r = [n1 * f[1] + n0 * f[3], n0 * f[1] + n1 * f[3]];
@@ -101,7 +134,7 @@ pub(super) fn interp<const P1: bool>(k: &Consts, f: &[V; 4]) -> ([V; 4], [V; 2],
     };
     let dx = [(r[0] - l[0]) * k.ih, (r[1] - l[1]) * k.ih];
     let (dl, dr) = (f[2] - f[0], f[3] - f[1]);
-    let dy = [(n1 * dl + n0 * dr) * k.ih, (n0 * dl + n1 * dr) * k.ih];
+    let dy = [(n1 * dl + n0 * dr) * iy, (n0 * dl + n1 * dr) * iy];
     (q, dx, dy)
 }
 
@@ -109,10 +142,10 @@ pub(super) fn interp<const P1: bool>(k: &Consts, f: &[V; 4]) -> ([V; 4], [V; 2],
 /// gives them: what the forces and the measurements both need of a cell that is not intact.
 pub(super) type PhasePoints = ([V; 4], [V; 4], [V; 2], [V; 2]);
 
-/// [`PhasePoints`] from the corner values of φ.
+/// [`PhasePoints`] from the corner values of φ, `iy` = 1/dy of the block's rows.
 #[inline(always)]
-pub(super) fn phase_points<const P1: bool>(k: &Consts, ph: &[V; 4]) -> PhasePoints {
-    let (pv, dx, dy) = interp::<P1>(k, ph);
+pub(super) fn phase_points<const P1: bool>(k: &Consts, iy: V, ph: &[V; 4]) -> PhasePoints {
+    let (pv, dx, dy) = interp::<P1>(k, iy, ph);
     let pc = [
         pv[0].clamp01(),
         pv[1].clamp01(),
@@ -162,12 +195,16 @@ pub(super) fn scatter<const P1: bool>(k: &Consts, q: &[V; 4]) -> [V; 4] {
 
 /// The divergence part of a scatter: corner a gets Σ_q (X_q ∂ₓN_a + Y_q ∂ᵧN_a) where X varies
 /// with the Gauss row only after summing over a (`xs[b]` = Σ_a X(a, b)) and Y with the Gauss column
-/// (`ys[a]` = Σ_b Y(a, b)).
+/// (`ys[a]` = Σ_b Y(a, b)). ∂ₓN carries 1/h and ∂ᵧN 1/dy = (h/dy)/h: `ry` = h/dy of the block's
+/// rows (exactly 1 on a uniform grid, where the product changes no bit).
 #[inline(always)]
-pub(super) fn scatter_grad(k: &Consts, xs: [V; 2], ys: [V; 2]) -> [V; 4] {
+pub(super) fn scatter_grad(k: &Consts, ry: V, xs: [V; 2], ys: [V; 2]) -> [V; 4] {
     let (n0, n1) = (k.n0, k.n1);
     let a = [n1 * xs[0] + n0 * xs[1], n0 * xs[0] + n1 * xs[1]];
-    let b = [n1 * ys[0] + n0 * ys[1], n0 * ys[0] + n1 * ys[1]];
+    let b = [
+        (n1 * ys[0] + n0 * ys[1]) * ry,
+        (n0 * ys[0] + n1 * ys[1]) * ry,
+    ];
     [
         (-a[0] - b[0]) * k.ih,
         (a[0] - b[1]) * k.ih,
@@ -176,14 +213,14 @@ pub(super) fn scatter_grad(k: &Consts, xs: [V; 2], ys: [V; 2]) -> [V; 4] {
     ]
 }
 
-/// ∂ₓ at the two Gauss rows and ∂ᵧ at the two Gauss columns of a bilinear field.
+/// ∂ₓ at the two Gauss rows and ∂ᵧ at the two Gauss columns of a bilinear field (`iy` = 1/dy).
 #[inline(always)]
-pub(super) fn grad_parts(k: &Consts, f: &[V; 4]) -> ([V; 2], [V; 2]) {
+pub(super) fn grad_parts(k: &Consts, iy: V, f: &[V; 4]) -> ([V; 2], [V; 2]) {
     let (n0, n1, ih) = (k.n0, k.n1, k.ih);
     let (b, t, l, r) = (f[1] - f[0], f[3] - f[2], f[2] - f[0], f[3] - f[1]);
     (
         [(n1 * b + n0 * t) * ih, (n0 * b + n1 * t) * ih],
-        [(n1 * l + n0 * r) * ih, (n0 * l + n1 * r) * ih],
+        [(n1 * l + n0 * r) * iy, (n0 * l + n1 * r) * iy],
     )
 }
 
@@ -213,9 +250,9 @@ impl<'a> Gather<'a> {
 
 /// H at the four Gauss points from the corner displacements.
 #[inline(always)]
-pub(super) fn gradients(k: &Consts, ux: &[V; 4], uy: &[V; 4]) -> [M2; 4] {
-    let (xx, xy) = grad_parts(k, ux);
-    let (yx, yy) = grad_parts(k, uy);
+pub(super) fn gradients(k: &Consts, iy: V, ux: &[V; 4], uy: &[V; 4]) -> [M2; 4] {
+    let (xx, xy) = grad_parts(k, iy, ux);
+    let (yx, yy) = grad_parts(k, iy, uy);
     [
         M2::new(xx[0], xy[0], yx[0], yy[0]),
         M2::new(xx[0], xy[1], yx[0], yy[1]),

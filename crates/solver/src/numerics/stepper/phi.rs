@@ -31,7 +31,7 @@ pub(super) fn drive_rows<M: Material>(
         let n = (ncell - r).min(LANES);
         let ux = corner_loads(&f.ux, ny, c, r, n, 0.0);
         let uy = corner_loads(&f.uy, ny, c, r, n, 0.0);
-        let hq = gradients(k, &ux, &uy);
+        let hq = gradients(k, k.row(r).iy, &ux, &uy);
         let mut e = [V::ZERO; 4];
         for q in 0..4 {
             e[q] = mat.energy_stress_lanes(hq[q]).0;
@@ -118,11 +118,12 @@ pub(super) fn phi_cell_column_on<const P1: bool>(
 ) {
     let ncell = ny - 1;
     let dstride = ny + PAD;
-    let kw2 = 2.0 * k.p.kappa * k.w;
     let mut r = rows.0;
     while r < rows.1 {
         let n = (ncell - r).min(LANES);
-        let wq = &if P1 { k.wq[r & 1] } else { [V::splat(k.w); 4] };
+        let geo = k.row(r);
+        let kw2 = (2.0 * k.p.kappa) * geo.w;
+        let wq = &if P1 { k.wq[r & 1] } else { [geo.w; 4] };
         let ph = corner_loads(phi, ny, c, r, n, 1.0);
         let d = [
             V::load(ds, r),
@@ -130,7 +131,7 @@ pub(super) fn phi_cell_column_on<const P1: bool>(
             V::load(ds, 2 * dstride + r),
             V::load(ds, 3 * dstride + r),
         ];
-        let (pv, dx, dy) = interp::<P1>(k, &ph);
+        let (pv, dx, dy) = interp::<P1>(k, geo.iy, &ph);
         let pc = [
             pv[0].clamp01(),
             pv[1].clamp01(),
@@ -148,7 +149,12 @@ pub(super) fn phi_cell_column_on<const P1: bool>(
                 wq[3] * (g1[3] * d[3]),
             ],
         );
-        let diff = scatter_grad(k, [kw2 * dx[0], kw2 * dx[1]], [kw2 * dy[0], kw2 * dy[1]]);
+        let diff = scatter_grad(
+            k,
+            geo.ry,
+            [kw2 * dx[0], kw2 * dx[1]],
+            [kw2 * dy[0], kw2 * dy[1]],
+        );
         let gd = [
             wq[0] * (g2[0] * d[0]).pos_part(),
             wq[1] * (g2[1] * d[1]).pos_part(),
