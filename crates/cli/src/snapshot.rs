@@ -205,11 +205,18 @@ pub fn render(field: Field, fr: &Frame<'_>, path: &Path) -> Result<(), String> {
     let (pw, ph) = chart.plotting_area().dim_in_pixel();
     let m = fr.maps;
     let mut buf = vec![0u8; (pw * ph * 3) as usize];
-    // The cell under each pixel centre.
+    // The cell under each pixel centre: the pixels are square in ξ, so graded rows are
+    // resampled, each pixel row taking the cell row its centre lies in.
     let (cw, chh) = (fr.lx / m.cells_x as f64, fr.ly / m.cells_y as f64);
     for py in 0..ph {
         let y = y1 - (py as f64 + 0.5) * (y1 - y0) / ph as f64;
-        let r = (((y + 0.5 * fr.ly) / chh).floor().max(0.0) as usize).min(m.cells_y - 1);
+        let r = match &m.rows_y {
+            None => (((y + 0.5 * fr.ly) / chh).floor().max(0.0) as usize).min(m.cells_y - 1),
+            Some(ys) => ys
+                .partition_point(|&v| v <= y)
+                .saturating_sub(1)
+                .min(m.cells_y - 1),
+        };
         for px in 0..pw {
             let x = x0 + (px as f64 + 0.5) * (x1 - x0) / pw as f64;
             let c = (((x - fr.x0) / cw).floor().max(0.0) as usize).min(m.cells_x - 1);
@@ -652,6 +659,7 @@ mod tests {
                 .collect(),
             phi: vec![1.0; n],
             j: vec![1.0; n],
+            rows_y: None,
         };
         let fr = Frame {
             maps: &maps,

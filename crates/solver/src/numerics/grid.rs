@@ -183,6 +183,24 @@ impl Grid {
         let ys = &self.rows.y;
         ys.partition_point(|&v| v <= y).saturating_sub(1).min(self.ny - 2)
     }
+    /// The Q1 geometry of every cell row (one entry for a uniform grid, whose rows are all
+    /// alike): index it with [`Grid::quad_row`].
+    pub fn row_quadratures(&self) -> Vec<Quadrature> {
+        if self.rows.graded {
+            self.rows.dy.iter().map(|&d| Quadrature::cell(self.h, d)).collect()
+        } else {
+            vec![Quadrature::new(self.h)]
+        }
+    }
+    /// The entry of [`Grid::row_quadratures`] for cell row r.
+    #[inline]
+    pub fn quad_row(qs: &[Quadrature], r: usize) -> &Quadrature {
+        if qs.len() == 1 {
+            &qs[0]
+        } else {
+            &qs[r]
+        }
+    }
     pub fn lx(&self) -> f64 {
         (self.nx - 1) as f64 * self.h
     }

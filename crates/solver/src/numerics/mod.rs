@@ -4,3 +4,6 @@
 pub mod grid;
 pub mod state;
 pub mod stepper;
+
+#[cfg(test)]
+mod graded_tests;

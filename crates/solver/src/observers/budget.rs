@@ -13,7 +13,7 @@
 
 use crate::model::material::Material;
 use crate::model::phasefield::g;
-use crate::numerics::grid::{Grid, Quadrature};
+use crate::numerics::grid::Grid;
 use crate::numerics::state::State;
 use crate::observers::observe::{Observer, Schedule, View};
 use crate::observers::result::{EnergyBudget, RunResult};
@@ -28,10 +28,11 @@ pub fn surface_parts(
     c0: usize,
     c1: usize,
 ) -> (f64, f64) {
-    let q = Quadrature::new(grid.h);
+    let qs = grid.row_quadratures();
     let (mut grad, mut deg) = (0.0, 0.0);
     for c in c0..c1.min(grid.nx - 1) {
         for r in 0..grid.ny - 1 {
+            let q = Grid::quad_row(&qs, r);
             let a0 = grid.idx(c, r);
             let ph = [
                 phi[a0],
@@ -62,7 +63,7 @@ pub fn surface_parts(
 pub fn broken_energy<M: Material>(mat: &M, state: &State, c0: usize, c1: usize) -> f64 {
     let grid = state.grid;
     let f = &state.f;
-    let q = Quadrature::new(grid.h);
+    let qs = grid.row_quadratures();
     let ny = grid.ny;
     let broken_rows = |i: usize| {
         let col = &f.phi[i * ny..(i + 1) * ny];
@@ -83,6 +84,7 @@ pub fn broken_energy<M: Material>(mat: &M, state: &State, c0: usize, c1: usize) 
             (Some(a), Some(b)) => (a.0.min(b.0), a.1.max(b.1)),
         };
         for r in cells.0.saturating_sub(1)..=cells.1.min(ny - 2) {
+            let q = Grid::quad_row(&qs, r);
             let a0 = grid.idx(c, r);
             let ids = [a0, a0 + grid.ny, a0 + 1, a0 + grid.ny + 1];
             if ids.iter().all(|&a| f.phi[a] >= 0.5) {

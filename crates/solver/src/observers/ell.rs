@@ -2,7 +2,7 @@
 //! r = ‖∂e_nl/∂H‖/‖∂e_le/∂H‖ ≥ a threshold (0.5, and 0.3 as in Fig. S2), counted over intact
 //! material (φ ≥ ½). Also the per-cell fields e(H), r(H) and φ that snapshots draw.
 //!
-//! How it is measured: every 2×2 Gauss point of a cell is a sub-cell of area h²/4 with its own H
+//! How it is measured: every 2×2 Gauss point of a cell is a sub-cell of area h·dy/4 with its own H
 //! and φ. Within a square of half-side `ell_radius` around the tip, the sub-cells with r ≥ the
 //! threshold and φ ≥ `ell_phi_min` (½ by default, SPEC §3; the damaged shoulders of a wide-open
 //! band have φ > ½ and huge strains, so a larger value keeps them out) that are connected (4-neighbours) to one within `ell_seed_radius` of the
@@ -73,15 +73,24 @@ pub fn nonlinear_areas<M: Material>(
     if M::IS_LINEAR {
         return thresholds.iter().map(|_| Some(0.0)).collect();
     }
-    let q = Quadrature::new(grid.h);
+    let qs = grid.row_quadratures();
     let h = grid.h;
     let cells_x = grid.nx - 1;
     let cells_y = grid.ny - 1;
     let c_lo = (((tip.0 - radius) / h).floor().max(0.0) as usize).min(cells_x - 1);
     let c_hi = (((tip.0 + radius) / h).ceil().max(0.0) as usize).min(cells_x - 1);
-    let y0 = grid.y(0);
-    let r_lo = (((tip.1 - radius - y0) / h).floor().max(0.0) as usize).min(cells_y - 1);
-    let r_hi = (((tip.1 + radius - y0) / h).ceil().max(0.0) as usize).min(cells_y - 1);
+    let (r_lo, r_hi) = if grid.graded() {
+        (
+            grid.cell_row(tip.1 - radius),
+            grid.cell_row(tip.1 + radius),
+        )
+    } else {
+        let y0 = grid.y(0);
+        (
+            (((tip.1 - radius - y0) / h).floor().max(0.0) as usize).min(cells_y - 1),
+            (((tip.1 + radius - y0) / h).ceil().max(0.0) as usize).min(cells_y - 1),
+        )
+    };
     let (w, hgt) = (2 * (c_hi - c_lo + 1), 2 * (r_hi - r_lo + 1));
     // r at every sub-cell of the square, NaN where broken (φ < ½).
     let s = 1.0 / 3.0f64.sqrt();
@@ -94,9 +103,10 @@ pub fn nonlinear_areas<M: Material>(
                 let (kx, ky) = (k % 2, k / 2);
                 let (sx, sy) = (2 * (c - c_lo) + kx, 2 * (r - r_lo) + ky);
                 let id = sy * w + sx;
-                pos[id] = (grid.x(c) + pts[kx] * h, grid.y(r) + pts[ky] * h);
-                if phi_at(grid, &q, f, c, r, k) >= p.phi_min {
-                    rv[id] = mat.nonlinearity(gradient(grid, &q, f, c, r, k));
+                pos[id] = (grid.x(c) + pts[kx] * h, grid.y(r) + pts[ky] * grid.dy(r));
+                let q = Grid::quad_row(&qs, r);
+                if phi_at(grid, q, f, c, r, k) >= p.phi_min {
+                    rv[id] = mat.nonlinearity(gradient(grid, q, f, c, r, k));
                 }
             }
         }
@@ -115,8 +125,13 @@ pub fn nonlinear_areas<M: Material>(
                 }
             }
             let (mut count, mut edge) = (0usize, false);
+            // Graded rows: the sub-cells' own areas h·dy/4 (uniform: count × h²/4).
+            let mut graded_area = 0.0;
             while let Some(id) = stack.pop() {
                 count += 1;
+                if grid.graded() {
+                    graded_area += 0.25 * h * grid.dy(r_lo + id / w / 2);
+                }
                 let (sx, sy) = (id % w, id / w);
                 if sx == 0 || sy == 0 || sx + 1 == w || sy + 1 == hgt {
                     edge = true;
@@ -142,6 +157,8 @@ pub fn nonlinear_areas<M: Material>(
             }
             if edge {
                 None
+            } else if grid.graded() {
+                Some(graded_area)
             } else {
                 Some(count as f64 * area)
             }
@@ -172,6 +189,9 @@ pub struct CellMaps {
     pub r: Vec<f64>,
     pub phi: Vec<f64>,
     pub j: Vec<f64>,
+    /// The node rows' y (ξ, grid frame) of a graded grid, cells_y + 1 of them; `None` where the
+    /// rows are uniform, cells_y cells across L_y.
+    pub rows_y: Option<Vec<f64>>,
 }
 
 /// The maps of [`CellMaps`] from a state, with H at the cell centre.
@@ -190,17 +210,21 @@ fn cell_maps_for<M: Material>(mat: &M, e_c: f64, state: &State) -> CellMaps {
         r: vec![f64::NAN; cx * cy],
         phi: vec![0.0; cx * cy],
         j: vec![0.0; cx * cy],
+        rows_y: grid
+            .graded()
+            .then(|| (0..grid.ny).map(|j| grid.y(j)).collect()),
     };
     let h = grid.h;
     for c in 0..cx {
         for r in 0..cy {
             let a = grid.idx(c, r);
             let (b, t, bt) = (a + grid.ny, a + 1, a + grid.ny + 1);
+            let dy = grid.dy(r);
             let hm = Mat2::new(
                 0.5 * (f.ux[b] - f.ux[a] + f.ux[bt] - f.ux[t]) / h,
-                0.5 * (f.ux[t] - f.ux[a] + f.ux[bt] - f.ux[b]) / h,
+                0.5 * (f.ux[t] - f.ux[a] + f.ux[bt] - f.ux[b]) / dy,
                 0.5 * (f.uy[b] - f.uy[a] + f.uy[bt] - f.uy[t]) / h,
-                0.5 * (f.uy[t] - f.uy[a] + f.uy[bt] - f.uy[b]) / h,
+                0.5 * (f.uy[t] - f.uy[a] + f.uy[bt] - f.uy[b]) / dy,
             );
             let phi = 0.25 * (f.phi[a] + f.phi[b] + f.phi[t] + f.phi[bt]);
             let id = c * cy + r;

@@ -1,5 +1,7 @@
-//! The grip check: a run ends when its crack reaches the top or bottom grip, since a crack that
-//! cuts the strip has ended the experiment (the load no longer passes through any tip).
+//! The edge checks: a run ends when its crack reaches the top or bottom grip, since a crack that
+//! cuts the strip has ended the experiment (the load no longer passes through any tip); and, on
+//! graded rows, when broken material comes near the fine band's edge, since beyond it the cells
+//! are coarser than h and would no longer resolve the crack.
 
 use crate::numerics::state::State;
 use crate::observers::observe::{Observer, Schedule, View};
@@ -20,7 +22,16 @@ pub struct GripHit {
 /// within reach at each end of every column (contiguous in memory): O(n_x k).
 pub fn grip_hit(state: &State, reach: f64) -> Option<GripHit> {
     let g = state.grid;
-    let k = ((reach / g.h + 1e-9).floor() as usize).min((g.ny - 1) / 2);
+    let k = if g.graded() {
+        // Rows within reach of the bottom edge (the rows are symmetric, so of the top's too).
+        let y0 = g.y(0);
+        (1..=(g.ny - 1) / 2)
+            .take_while(|&d| g.y(d) - y0 <= reach + 1e-9)
+            .last()
+            .unwrap_or(0)
+    } else {
+        ((reach / g.h + 1e-9).floor() as usize).min((g.ny - 1) / 2)
+    };
     // (rows from the edge, top, column) of the nearest broken node so far.
     let mut best: Option<(usize, bool, usize)> = None;
     for i in 0..g.nx {
@@ -38,9 +49,93 @@ pub fn grip_hit(state: &State, reach: f64) -> Option<GripHit> {
     best.map(|(d, top, i)| GripHit {
         t: state.t,
         x: state.lab_x(g.x(i)),
-        distance: d as f64 * g.h,
+        distance: if g.graded() {
+            g.y(d) - g.y(0)
+        } else {
+            d as f64 * g.h
+        },
         top,
     })
+}
+
+/// Where broken material first came within `margin` of the fine band's edge |y| = `edge`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BandHit {
+    pub t: f64,
+    /// Lab-frame x and grid y of the broken node farthest from the crack line (the leftmost
+    /// of the farthest), ξ.
+    pub x: f64,
+    pub y: f64,
+}
+
+/// The broken node (φ < ½) with the largest |y| among those with |y| ≥ edge − margin, if any:
+/// at equal |y| the lower one and the leftmost. Reads only the rows at |y| ≥ edge − margin.
+pub fn band_hit(state: &State, edge: f64, margin: f64) -> Option<BandHit> {
+    let g = state.grid;
+    let near = edge - margin;
+    let rows: Vec<usize> = (0..g.ny).filter(|&j| g.y(j).abs() >= near).collect();
+    let mut best: Option<(f64, usize, usize)> = None;
+    for i in 0..g.nx {
+        let col = &state.f.phi[g.idx(i, 0)..g.idx(i, 0) + g.ny];
+        for &j in &rows {
+            if col[j] < 0.5 {
+                let ay = g.y(j).abs();
+                if best.is_none_or(|(b, bj, _)| ay > b || (ay == b && j < bj)) {
+                    best = Some((ay, j, i));
+                }
+            }
+        }
+    }
+    best.map(|(_, j, i)| BandHit {
+        t: state.t,
+        x: state.lab_x(g.x(i)),
+        y: g.y(j),
+    })
+}
+
+/// Ends a graded run at the first look that finds broken material within `observe.band_margin`
+/// of the fine band's edge (built only for graded rows). It looks as often as the tip is
+/// measured.
+pub struct BandObserver {
+    every: u64,
+    edge: f64,
+    margin: f64,
+    hit: Option<BandHit>,
+}
+
+impl BandObserver {
+    pub fn new(every: u64, edge: f64, margin: f64) -> Self {
+        BandObserver {
+            every,
+            edge,
+            margin,
+            hit: None,
+        }
+    }
+}
+
+impl Observer for BandObserver {
+    fn name(&self) -> &'static str {
+        "band"
+    }
+    fn schedule(&self) -> Schedule {
+        Schedule::Steps(self.every)
+    }
+    fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
+        if self.hit.is_none() {
+            self.hit = band_hit(view.state, self.edge, self.margin);
+        }
+        Ok(())
+    }
+    fn stop(&self, _view: &View<'_>) -> Option<String> {
+        self.hit.map(|h| {
+            format!(
+                "broken material within {} ξ of the fine band's edge |y| = {} at t = {:.1} \
+                 (x = {:.1}, y = {:.2}; observe.band_margin): the cells beyond are coarser than h",
+                self.margin, self.edge, h.t, h.x, h.y
+            )
+        })
+    }
 }
 
 /// Ends the run at the first look that finds broken material within `reach` ξ of a grip
@@ -119,5 +214,33 @@ mod tests {
             !hit.top && hit.distance == 1.0 && hit.x == s.lab_x(1.5),
             "{hit:?}"
         );
+    }
+
+    #[test]
+    fn broken_material_near_the_fine_band_edge_is_found_and_not_inside_the_band() {
+        let y = crate::model::grading::graded_rows(0.25, 40.0, 6.0, 1.0, 1.25);
+        let mut s = State::intact(Grid::with_rows(41, 0.25, y), 0.01);
+        let g = s.grid;
+        let row = |y: f64| (0..g.ny).find(|&j| (g.y(j) - y).abs() < 1e-9).unwrap();
+        // A crack along y = 0 and a branch up to y = 2.75: inside the band, beyond reach.
+        for i in 0..20 {
+            s.f.phi[g.idx(i, row(0.0))] = 0.0;
+        }
+        s.f.phi[g.idx(15, row(2.75))] = 0.1;
+        assert_eq!(band_hit(&s, 6.0, 3.0), None);
+        // A branch at y = −3: 3 ξ from the edge, found; the other, at 3.25, farther out wins.
+        s.f.phi[g.idx(12, row(-3.0))] = 0.2;
+        let hit = band_hit(&s, 6.0, 3.0).expect("within 3 ξ");
+        assert_eq!((hit.x, hit.y), (3.0, -3.0));
+        s.f.phi[g.idx(9, row(3.25))] = 0.4;
+        assert_eq!(band_hit(&s, 6.0, 3.0).unwrap().y, 3.25);
+        // Grip reach on graded rows counts ξ, not rows.
+        let top = g.ny - 1;
+        let d = g.y(top) - g.y(top - 1);
+        assert!(d > 0.9, "{d}");
+        s.f.phi[g.idx(5, top - 1)] = 0.0;
+        assert!(grip_hit(&s, 0.99 * d).is_none());
+        let hit = grip_hit(&s, d).expect("within reach of the top");
+        assert!(hit.top && (hit.distance - d).abs() < 1e-12, "{hit:?}");
     }
 }

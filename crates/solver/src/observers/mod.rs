@@ -35,6 +35,13 @@ pub fn builtin_observers(scene: &Scene) -> Vec<Box<dyn Observer>> {
             o.stop_at_grip,
         )));
     }
+    if scene.graded() {
+        v.push(Box::new(crate::observers::grip::BandObserver::new(
+            o.tip_every as u64,
+            scene.band_edge(),
+            o.band_margin,
+        )));
+    }
     if o.ell_every > 0.0 {
         v.push(Box::new(crate::observers::ell::EllObserver::new(
             o.ell_every,

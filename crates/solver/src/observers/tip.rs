@@ -68,12 +68,23 @@ fn vertex(grid: &Grid, jm: usize, xm: f64, xl: Option<f64>, xu: Option<f64>) -> 
     let (Some(xl), Some(xu)) = (xl, xu) else {
         return Tip { x: xm, y: y0 };
     };
-    // Parabola through (−h, xl), (0, xm), (h, xu): x = xm + b s + c s².
+    // Parabola through (−dl, xl), (0, xm), (du, xu): x = xm + b s + c s² (dl = du = h on a
+    // uniform grid).
     let h = grid.h;
-    let b = (xu - xl) / (2.0 * h);
-    let c = (xu + xl - 2.0 * xm) / (2.0 * h * h);
+    let (dl, du) = if grid.graded() {
+        (y0 - grid.y(jm - 1), grid.y(jm + 1) - y0)
+    } else {
+        (h, h)
+    };
+    let (b, c) = if grid.graded() {
+        let (sl, su) = ((xm - xl) / dl, (xu - xm) / du);
+        let c = (su - sl) / (dl + du);
+        (su - c * du, c)
+    } else {
+        ((xu - xl) / (2.0 * h), (xu + xl - 2.0 * xm) / (2.0 * h * h))
+    };
     if c < 0.0 {
-        let s = (-b / (2.0 * c)).clamp(-0.5 * h, 0.5 * h);
+        let s = (-b / (2.0 * c)).clamp(-0.5 * dl, 0.5 * du);
         Tip {
             x: xm + b * s + c * s * s,
             y: y0 + s,

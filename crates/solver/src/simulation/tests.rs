@@ -60,3 +60,41 @@ fn slow_drift_is_not_a_blow_up_but_fast_growth_is() {
     assert!(!energy_blew_up(&tips[..10], 10.0, 119.0, 100.0, 0.2));
     assert!(energy_blew_up(&tips, 1500.0, f64::NAN, 100.0, 0.2));
 }
+
+/// A crack turned off the axis in a box with a narrow fine band stops when its broken material
+/// comes within observe.band_margin of the band's edge, with a reason that names the band, and
+/// completed; on the uniform grid the same crack runs on.
+#[test]
+fn a_crack_that_reaches_the_fine_band_edge_stops_there_by_name() {
+    let scene = |graded: bool| {
+        let mut sets: Vec<String> = [
+            "lx=40",
+            "ly=20",
+            "h=0.25",
+            "t_end=40",
+            "w_over_gamma0=2.5",
+            "seed_kink_angle=45",
+            "seed_kink_length=4",
+            "observe.band_margin=2",
+        ]
+        .map(String::from)
+        .to_vec();
+        if graded {
+            sets.extend(["h_far=1", "fine_band=5", "grading=1.25"].map(String::from));
+        }
+        Scene::from_toml_with_sets("", &sets).unwrap()
+    };
+    let go = |s: &Scene| crate::run(s, RunOptions::default(), vec![]).unwrap();
+    let graded = go(&scene(true));
+    let reason = graded.result.reason.clone().unwrap_or_default();
+    eprintln!("graded: t {:.1}, {reason}", graded.state.t);
+    assert_eq!(graded.result.status, Status::Completed);
+    assert!(
+        reason.contains("broken material within 2 ξ of the fine band's edge |y| = 5"),
+        "{reason}"
+    );
+    assert!(graded.state.t < 39.0, "stopped early: {}", graded.state.t);
+    let uniform = go(&scene(false));
+    let r = uniform.result.reason.unwrap_or_default();
+    assert!(!r.contains("fine band"), "{r}");
+}

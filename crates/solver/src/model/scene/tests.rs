@@ -206,3 +206,43 @@ fn out_of_range_names_key_and_range() {
     let e = Scene::from_toml_with_sets("material = \"rubber\"", &[]).unwrap_err();
     assert!(e.to_string().contains("rubber"), "{e}");
 }
+
+#[test]
+fn grading_keys_stay_out_of_the_canonical_form_at_their_defaults_and_are_range_checked() {
+    let c = Scene::default().canonical_json();
+    for k in ["fine_band", "h_far", "grading", "band_margin"] {
+        assert!(!c.contains(k), "{k} in {c}");
+    }
+    let sets = |extra: &[&str]| -> Result<Scene, SceneError> {
+        let v: Vec<String> = ["ly=40", "h_far=1", "fine_band=8"]
+            .iter()
+            .chain(extra)
+            .map(|s| s.to_string())
+            .collect();
+        Scene::from_toml_with_sets("", &v)
+    };
+    let graded = sets(&[]).unwrap();
+    assert!(graded.graded());
+    let c = graded.canonical_json();
+    assert!(c.contains("\"h_far\":1.0") && c.contains("\"fine_band\":8.0"), "{c}");
+    assert!(!c.contains("grading"), "{c}");
+    let rows = graded.graded_rows().unwrap();
+    assert_eq!(
+        crate::model::setup::Setup::new(&graded).unwrap().ny,
+        rows.len()
+    );
+    for (extra, key) in [
+        (&["grading=1.3"][..], "grading ="),
+        (&["grading=1"][..], "grading ="),
+        (&["h_far=0.1"][..], "h_far ="),
+        (&["h_far=3"][..], "h_far ="),
+        (&["fine_band=2"][..], "fine_band ="),
+        (&["fine_band=17"][..], "fine_band ="),
+        (&["element=\"p1-alternating\""][..], "element ="),
+        (&["mass_mix=0.5"][..], "mass_mix ="),
+        (&["observe.band_margin=0"][..], "observe.band_margin ="),
+    ] {
+        let e = sets(extra).unwrap_err().to_string();
+        assert!(e.starts_with(key), "{extra:?}: {e}");
+    }
+}
