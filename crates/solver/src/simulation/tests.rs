@@ -61,7 +61,7 @@ fn slow_drift_is_not_a_blow_up_but_fast_growth_is() {
     assert!(energy_blew_up(&tips, 1500.0, f64::NAN, 100.0, 0.2));
 }
 
-/// A crack turned off the axis in a box with a narrow fine band stops when its broken material
+/// A crack turned 45° off the axis in a box with a narrow fine band stops when its broken material
 /// comes within observe.band_margin of the band's edge, with a reason that names the band, and
 /// completed; on the uniform grid the same crack runs on.
 #[test]
@@ -75,7 +75,7 @@ fn a_crack_that_reaches_the_fine_band_edge_stops_there_by_name() {
             "w_over_gamma0=2.5",
             "seed_kink_angle=45",
             "seed_kink_length=4",
-            "observe.band_margin=2",
+            "observe.band_margin=1.5",
         ]
         .map(String::from)
         .to_vec();
@@ -87,13 +87,19 @@ fn a_crack_that_reaches_the_fine_band_edge_stops_there_by_name() {
     let go = |s: &Scene| crate::run(s, RunOptions::default(), vec![]).unwrap();
     let graded = go(&scene(true));
     let reason = graded.result.reason.clone().unwrap_or_default();
-    eprintln!("graded: t {:.1}, {reason}", graded.state.t);
+    let ymax = graded.tips.iter().fold(0.0f64, |m, t| m.max(t.y_tip.abs()));
+    eprintln!("graded: t {:.1}, |y_tip| ≤ {ymax:.2}, {reason}", graded.state.t);
     assert_eq!(graded.result.status, Status::Completed);
     assert!(
-        reason.contains("broken material within 2 ξ of the fine band's edge |y| = 5"),
+        reason.contains("broken material within 1.5 ξ of the fine band's edge |y| = 5"),
         "{reason}"
     );
-    assert!(graded.state.t < 39.0, "stopped early: {}", graded.state.t);
+    // The seed ends at y = 2.83 (its broken core within ½ ξ of that), so the crack ran first.
+    assert!(
+        graded.state.t > 2.0 && graded.state.t < 39.0,
+        "stopped at {}",
+        graded.state.t
+    );
     let uniform = go(&scene(false));
     let r = uniform.result.reason.unwrap_or_default();
     assert!(!r.contains("fine band"), "{r}");
