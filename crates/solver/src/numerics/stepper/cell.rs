@@ -78,7 +78,7 @@ pub(super) struct Points {
 /// [`Points`] of cell rows r..r+LANES of cell column c (`n` real); `calm`: the block is quiet.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(super) fn points<M: Material>(
+pub(super) fn points<M: Material, const G: bool>(
     mat: &M,
     k: &Consts,
     f: &Fields,
@@ -95,7 +95,7 @@ pub(super) fn points<M: Material>(
     } else {
         corner_loads(&f.phi, ny, c, r, n, 1.0)
     };
-    let hq = gradients(k, k.row(r).iy, &ux, &uy);
+    let hq = gradients(k, k.row_of::<G>(r).iy, &ux, &uy);
     // Spelled out: as a loop over q, LLVM vectorises across the four points with scatters.
     let (e0, p0) = mat.energy_stress_lanes(hq[0]);
     let (e1, p1) = mat.energy_stress_lanes(hq[1]);
@@ -132,18 +132,21 @@ pub(super) fn cell_column<M: Material, const MEASURE: bool>(job: ColumnJob<'_, M
         mut meas,
     } = job;
     debug_assert_eq!(MEASURE, meas.is_some());
-    // The element is decided here, once per column: Q1's blocks carry none of P1's weights.
+    // The element and the rows are decided here, once per column: Q1's blocks carry none of
+    // P1's weights, a uniform grid's none of the graded rows' loads (P1 is never graded).
     if cols.k.p1 {
-        cell_blocks::<M, MEASURE, true>(&cols, out, &mut dst, stiffest, &mut meas);
+        cell_blocks::<M, MEASURE, true, false>(&cols, out, &mut dst, stiffest, &mut meas);
+    } else if cols.k.graded {
+        cell_blocks::<M, MEASURE, false, true>(&cols, out, &mut dst, stiffest, &mut meas);
     } else {
-        cell_blocks::<M, MEASURE, false>(&cols, out, &mut dst, stiffest, &mut meas);
+        cell_blocks::<M, MEASURE, false, false>(&cols, out, &mut dst, stiffest, &mut meas);
     }
 }
 
-/// The blocks of one cell column on one element: full blocks without masks; the last, partial
-/// one with them.
+/// The blocks of one cell column on one element (`G`: graded rows): full blocks without masks;
+/// the last, partial one with them.
 #[inline(always)]
-pub(super) fn cell_blocks<M: Material, const MEASURE: bool, const P1: bool>(
+pub(super) fn cell_blocks<M: Material, const MEASURE: bool, const P1: bool, const G: bool>(
     cols: &CellCol<'_, M>,
     out: &mut Corners,
     dst: &mut Option<(&mut [f64], (usize, usize))>,
@@ -158,16 +161,16 @@ pub(super) fn cell_blocks<M: Material, const MEASURE: bool, const P1: bool>(
         if expand
             && cols.quiet.cell(cols.c, r / LANES)
             && !wants_d(dst, r)
-            && quiet_expanded::<M, MEASURE>(cols, r, out, stiffest, meas)
+            && quiet_expanded::<M, MEASURE, G>(cols, r, out, stiffest, meas)
         {
             r += LANES;
             continue;
         }
-        cell_block::<M, true, MEASURE, P1>(cols, r, out, dst, stiffest, meas);
+        cell_block::<M, true, MEASURE, P1, G>(cols, r, out, dst, stiffest, meas);
         r += LANES;
     }
     if r < ncell {
-        cell_block::<M, false, MEASURE, P1>(cols, r, out, dst, stiffest, meas);
+        cell_block::<M, false, MEASURE, P1, G>(cols, r, out, dst, stiffest, meas);
     }
 }
 
@@ -225,7 +228,13 @@ pub(super) struct CellCol<'a, M> {
 /// Cell rows r..r+LANES of a cell column; `FULL`: all LANES cells exist; `MEASURE` and `meas` as
 /// in [`cell_column`].
 #[inline(always)]
-pub(super) fn cell_block<M: Material, const FULL: bool, const MEASURE: bool, const P1: bool>(
+pub(super) fn cell_block<
+    M: Material,
+    const FULL: bool,
+    const MEASURE: bool,
+    const P1: bool,
+    const G: bool,
+>(
     cols: &CellCol<'_, M>,
     r: usize,
     out: &mut Corners,
@@ -246,7 +255,7 @@ pub(super) fn cell_block<M: Material, const FULL: bool, const MEASURE: bool, con
     let p = &k.p;
     let ncell = ny - 1;
     let phi_on = !p.freeze_phi;
-    let geo = k.row(r);
+    let geo = k.row_of::<G>(r);
     let w = geo.w;
     let wq = &if P1 { k.wq[r & 1] } else { [w; 4] };
     let dstride = ny + PAD;
@@ -255,7 +264,7 @@ pub(super) fn cell_block<M: Material, const FULL: bool, const MEASURE: bool, con
     // A quiet block is intact and nobody reads its φ residual: D_q only if stored.
     let calm = phi_on && quiet.cell(c, r / LANES);
     let want_d = wants_d(dst, r);
-    let pts = points(mat, k, f, ny, c, r, n, calm);
+    let pts = points::<M, G>(mat, k, f, ny, c, r, n, calm);
     let Points {
         hq,
         e,
@@ -280,13 +289,13 @@ pub(super) fn cell_block<M: Material, const FULL: bool, const MEASURE: bool, con
     if intact {
         wg = *wq;
         gsum = V::splat(4.0);
-        mass = if k.graded {
+        mass = if G {
             scatter::<P1>(k, wq)
         } else {
             k.m_intact[if P1 { r & 1 } else { 0 }]
         };
         if let (true, Some((ca, st))) = (MEASURE, meas.as_mut()) {
-            measure_block::<P1>(k, c, r, n, &pts, &wg, None, ca, st);
+            measure_block::<P1, G>(k, c, r, n, &pts, &wg, None, ca, st);
         }
         if phi_on && !calm {
             let gd = [
@@ -304,7 +313,7 @@ pub(super) fn cell_block<M: Material, const FULL: bool, const MEASURE: bool, con
         gsum = gq[0] + gq[1] + gq[2] + gq[3];
         mass = scatter::<P1>(k, &wg);
         if let (true, Some((ca, st))) = (MEASURE, meas.as_mut()) {
-            measure_block::<P1>(k, c, r, n, &pts, &wg, Some(&phase), ca, st);
+            measure_block::<P1, G>(k, c, r, n, &pts, &wg, Some(&phase), ca, st);
         }
         let kap = p.kappa;
         if phi_on {
@@ -396,7 +405,7 @@ pub(super) fn cell_block<M: Material, const FULL: bool, const MEASURE: bool, con
 /// [`cell_block`] calls it on the measuring steps only.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(super) fn measure_block<const P1: bool>(
+pub(super) fn measure_block<const P1: bool, const G: bool>(
     k: &Consts,
     c: usize,
     r: usize,
@@ -411,7 +420,7 @@ pub(super) fn measure_block<const P1: bool>(
     let (wq, on) = if P1 {
         (k.wq[r & 1], k.on[r & 1])
     } else {
-        ([k.row(r).w; 4], [Mask::splat(true); 4])
+        ([k.row_of::<G>(r).w; 4], [Mask::splat(true); 4])
     };
     let valid = Mask::first(n);
     let Points { hq, e, pk, .. } = pts;
@@ -487,7 +496,7 @@ pub(super) fn measure_block<const P1: bool>(
 /// are made. False (nothing stored or measured) where a lane leaves the expansion's range, for
 /// [`cell_block`] to do.
 #[inline(always)]
-pub(super) fn quiet_expanded<M: Material, const MEASURE: bool>(
+pub(super) fn quiet_expanded<M: Material, const MEASURE: bool, const G: bool>(
     cols: &CellCol<'_, M>,
     r: usize,
     out: &mut Corners,
@@ -498,7 +507,7 @@ pub(super) fn quiet_expanded<M: Material, const MEASURE: bool>(
         mat, k, f, ny, c, ..
     } = *cols;
     // The expansion is written for square cells; stretched ones take the Gauss points.
-    if k.graded && !k.row(r).ry.eq(V::splat(1.0)).all() {
+    if G && !k.row_of::<G>(r).ry.eq(V::splat(1.0)).all() {
         return false;
     }
     let ux = corner_loads(&f.ux, ny, c, r, LANES, 0.0);

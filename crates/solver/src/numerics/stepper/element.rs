@@ -85,13 +85,33 @@ pub(super) struct RowGeom {
 }
 
 impl Consts {
+    /// The geometry of cell rows r..r+LANES, `G`: of graded rows (read from the table); else
+    /// the uniform grid's constants, which the compiler folds (the product with an exact 1 is
+    /// dropped), so the uniform kernel is the code it was before the rows were graded.
+    #[inline(always)]
+    pub(super) fn row_of<const G: bool>(&self, r: usize) -> RowGeom {
+        if G {
+            let rows = self.rows;
+            RowGeom {
+                iy: V::load(&rows.inv_dy, r),
+                ry: V::load(&rows.ratio_y, r),
+                w: V::load(&rows.w, r),
+            }
+        } else {
+            RowGeom {
+                iy: V::splat(self.ih),
+                ry: V::splat(1.0),
+                w: V::splat(self.w),
+            }
+        }
+    }
+    /// [`Consts::row_of`] decided at run time, for the passes outside the main kernel.
     #[inline(always)]
     pub(super) fn row(&self, r: usize) -> RowGeom {
-        let rows = self.rows;
-        RowGeom {
-            iy: V::load(&rows.inv_dy, r),
-            ry: V::load(&rows.ratio_y, r),
-            w: V::load(&rows.w, r),
+        if self.graded {
+            self.row_of::<true>(r)
+        } else {
+            self.row_of::<false>(r)
         }
     }
 }
