@@ -35,6 +35,15 @@ pub fn graded_rows(h: f64, ly: f64, fine_band: f64, h_far: f64, grading: f64) ->
     rows
 }
 
+/// The cell heights of rows `y`: their differences, where one is h to within rounding (the
+/// band's rows are k·h) exactly h, so that band cells compute with the uniform grid's constants.
+pub fn spacings(h: f64, y: &[f64]) -> Vec<f64> {
+    y.windows(2)
+        .map(|w| w[1] - w[0])
+        .map(|d| if (d - h).abs() <= 1e-12 * h { h } else { d })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -55,12 +64,12 @@ mod tests {
             for j in 0..n {
                 assert_eq!(y[j], -y[n - 1 - j], "symmetric");
             }
-            let dy: Vec<f64> = y.windows(2).map(|w| w[1] - w[0]).collect();
+            let dy = spacings(h, &y);
             let nb = (band / h).round() as usize;
             for (r, &d) in dy.iter().enumerate() {
-                let k = r.abs_diff(mid);
-                if k < nb {
-                    assert!((d - h).abs() < 1e-12, "band row {r}: {d}");
+                // Cell r spans rows r and r + 1: in the band when both are.
+                if r + 1 > mid - nb && r < mid + nb {
+                    assert_eq!(d, h, "band row {r}");
                 }
                 assert!(d <= far * (1.0 + 1e-12) && d > 0.0, "row {r}: {d}");
             }

@@ -35,9 +35,10 @@ pub struct Setup {
     /// φ sub-steps per mechanical step at the initial Δt (explicit diffusion limit).
     pub n_sub: usize,
     /// The explicit φ diffusion limit: the Q1 Laplacian's largest eigenvalue is 4/h² (P1's
-    /// 8/h²), so Δt_φ ≤ h²β/2 (h²β/4); 0.9 of it is used.
+    /// 8/h²), so Δt_φ ≤ h²β/2 (h²β/4), h the smallest cell side `h_min`; 0.9 of it is used.
     pub dt_phi_max: f64,
-    /// Δt before the stiffening of the law at the applied strain: dt_factor·h/√5, or the user's dt.
+    /// Δt before the stiffening of the law at the applied strain: dt_factor·h_min/√5, or the
+    /// user's dt.
     pub dt_base: f64,
     /// Tangent wave-speed factor of the law at the applied strain (1 for small strain).
     pub stiffening: f64,
@@ -85,7 +86,9 @@ impl Setup {
             None => ((scene.ly / scene.h).round() as usize + 1, scene.h),
             Some(y) => (
                 y.len(),
-                y.windows(2).fold(scene.h, |m, w| m.min(w[1] - w[0])),
+                crate::model::grading::spacings(scene.h, y)
+                    .into_iter()
+                    .fold(scene.h, f64::min),
             ),
         };
         let kappa = 2.0 * scene.e_c;

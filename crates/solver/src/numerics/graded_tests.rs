@@ -317,3 +317,40 @@ fn energy_is_conserved_across_the_grading() {
     assert!(a < 2e-2, "spread {a}");
     assert!(order > 1.8 && order < 2.3, "spread {a} → {b}: order {order}");
 }
+
+/// The graded kernel on rows that happen to be uniform steps to the uniform kernel's bits: the
+/// band of a graded grid computes as a uniform grid does (its spacings are exactly h), with the
+/// φ sub-steps, the quiet blocks and the expanded quadrature all acting on a running crack.
+#[test]
+fn graded_rows_at_spacing_h_step_to_the_uniform_bits() {
+    use crate::model::scene::Scene;
+    use crate::model::setup::Setup;
+    let sets = ["lx=16", "ly=8", "h=0.25", "quadrature=\"expanded\"", "w_over_gamma0=2.5"]
+        .map(String::from);
+    let scene = Scene::from_toml_with_sets("", &sets).unwrap();
+    let setup = Setup::new(&scene).unwrap();
+    let uniform = Grid::new(setup.nx, setup.ny, scene.h);
+    let graded = Grid::with_rows(
+        setup.nx,
+        scene.h,
+        (0..setup.ny).map(|j| uniform.y(j)).collect(),
+    );
+    assert!(graded.graded() && !uniform.graded() && graded != uniform);
+    let go = |grid: Grid| {
+        let mut st = Stepper::new(
+            NeoHookean,
+            crate::simulation::step_params(&scene, &setup),
+            grid,
+        );
+        let mut s = State::initial(&scene, grid, setup.eps0);
+        let mut elastic = Vec::new();
+        for _ in 0..300 {
+            elastic.push(st.step(&mut s).elastic);
+        }
+        (s.f, elastic)
+    };
+    let (a, b) = (go(uniform), go(graded));
+    assert!(a.0.phi.iter().any(|&p| p < 0.5));
+    assert!(a.0 == b.0, "the fields differ");
+    assert_eq!(a.1, b.1);
+}

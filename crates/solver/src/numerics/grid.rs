@@ -24,12 +24,11 @@ pub struct Rows {
     pub dy: Vec<f64>,
     /// Whether the rows are graded (else y_j = (j − (ny−1)/2)·h, today's uniform grid).
     pub graded: bool,
-    /// Per cell row, padded by [`ROW_PAD`]: 1/dy, h/dy (the y-terms' scale against the x-terms':
-    /// exactly 1 on a uniform grid, so the uniform kernel's bits are unchanged), and the
-    /// quadrature weight h·dy/4.
-    pub inv_dy: Vec<f64>,
-    pub ratio_y: Vec<f64>,
-    pub w: Vec<f64>,
+    /// Per cell row, padded by [`ROW_PAD`], what the stepper's kernel loads: 1/dy, h/dy (the
+    /// y-terms' scale against the x-terms'), and the quadrature weight h·dy/4.
+    pub(crate) inv_dy: Vec<f64>,
+    pub(crate) ratio_y: Vec<f64>,
+    pub(crate) w: Vec<f64>,
     /// The smallest cell side, min(h, min dy): what the stability limits see.
     pub h_min: f64,
 }
@@ -38,7 +37,7 @@ impl Rows {
     fn build(h: f64, y: Vec<f64>, graded: bool) -> Rows {
         let ny = y.len();
         let dy: Vec<f64> = if graded {
-            y.windows(2).map(|w| w[1] - w[0]).collect()
+            crate::model::grading::spacings(h, &y)
         } else {
             vec![h; ny - 1]
         };
