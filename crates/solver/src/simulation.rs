@@ -535,7 +535,9 @@ impl<M: Material> Simulation<M> {
         let root = st.stiffening.max(1.0).sqrt();
         let target = match scene.dt {
             crate::model::scene::Dt::Auto(_) => setup.dt_base / root,
-            crate::model::scene::Dt::Fixed(dt) => dt.min(0.9 * grid.h_min() / setup.wave_factor / root),
+            crate::model::scene::Dt::Fixed(dt) => {
+                dt.min(0.9 * grid.h_min() / setup.wave_factor / root)
+            }
         };
         let dt_next = if target < dt_taken {
             target

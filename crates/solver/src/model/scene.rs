@@ -672,14 +672,15 @@ impl Scene {
             return Err(range_error(
                 "h_far",
                 self.h_far,
-                format!(
-                    "0 (uniform) or h ≤ h_far ≤ ly/16 = {} (ξ)",
-                    self.ly / 16.0
-                ),
+                format!("0 (uniform) or h ≤ h_far ≤ ly/16 = {} (ξ)", self.ly / 16.0),
             ));
         }
         if !(self.fine_band >= 0.0 && self.fine_band.is_finite()) {
-            return Err(range_error("fine_band", self.fine_band, "fine_band ≥ 0 (ξ)"));
+            return Err(range_error(
+                "fine_band",
+                self.fine_band,
+                "fine_band ≥ 0 (ξ)",
+            ));
         }
         if !self.graded() {
             return Ok(());

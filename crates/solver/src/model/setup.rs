@@ -123,8 +123,7 @@ impl Setup {
             Dt::Auto(_) => scene.dt_factor * h_min / wave_factor,
             Dt::Fixed(dt) => dt,
         };
-        let dt_phi_max =
-            0.9 * 2.0 / scene.element.laplacian_bound() * h_min * h_min * scene.beta;
+        let dt_phi_max = 0.9 * 2.0 / scene.element.laplacian_bound() * h_min * h_min * scene.beta;
         let n_sub = if scene.freeze_phi {
             1
         } else {

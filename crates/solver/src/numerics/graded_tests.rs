@@ -70,8 +70,15 @@ fn forces_are_the_energy_gradient_on_stretched_cells() {
     let eps = 1e-6;
     let mut checked = 0;
     // Interior nodes (the edges' components are held): band rows, the grading, coarse rows.
-    for j in [grid.ny / 2, grid.ny / 2 + 8, grid.ny / 2 + 10, grid.ny / 2 + 12, grid.ny - 3, 2, 5]
-    {
+    for j in [
+        grid.ny / 2,
+        grid.ny / 2 + 8,
+        grid.ny / 2 + 10,
+        grid.ny / 2 + 12,
+        grid.ny - 3,
+        2,
+        5,
+    ] {
         for i in [3, 6] {
             let a = grid.idx(i, j);
             for comp in 0..2 {
@@ -145,7 +152,10 @@ fn wave_speeds_hold_on_graded_rows() {
         vs.push(s.f.ux[probe]);
     }
     let cp = d / peak_time(&ts, &vs);
-    eprintln!("graded: P speed along x on a row of spacing {:.3}: {cp:.5}", g.dy(jc));
+    eprintln!(
+        "graded: P speed along x on a row of spacing {:.3}: {cp:.5}",
+        g.dy(jc)
+    );
     assert!((cp / 2.0 - 1.0).abs() < 0.01, "{cp}");
     // S along y, from the band across the grading (band edge 6, h_far from y ≈ 14.5), a pulse
     // wide enough that the coarse rows' own dispersion (group velocity 1 − (k h_far)²/8) stays
@@ -158,9 +168,7 @@ fn wave_speeds_hold_on_graded_rows() {
             s.f.ux[g.idx(i, j)] = a * (-(g.y(j) / w).powi(2)).exp();
         }
     }
-    let jp = (0..g.ny).min_by(|&p, &q| {
-        (g.y(p) - 24.0).abs().total_cmp(&(g.y(q) - 24.0).abs())
-    });
+    let jp = (0..g.ny).min_by(|&p, &q| (g.y(p) - 24.0).abs().total_cmp(&(g.y(q) - 24.0).abs()));
     let jp = jp.unwrap();
     let d = g.y(jp);
     let probe = g.idx(g.nx / 2, jp);
@@ -214,7 +222,9 @@ fn reflected_fraction(kind: &str, grading: Option<f64>, sigma: f64) -> f64 {
     let (h, band, far, ly) = (0.25, 10.0, 1.0, 160.0);
     let y = match grading {
         Some(gr) => graded_rows(h, ly, band, far, gr),
-        None => (0..=(ly / h) as usize).map(|j| j as f64 * h - 0.5 * ly).collect(),
+        None => (0..=(ly / h) as usize)
+            .map(|j| j as f64 * h - 0.5 * ly)
+            .collect(),
     };
     let lx = 300.0;
     let (mut st, mut s) = elastic_box(lx, y, h, 0.5);
@@ -252,8 +262,14 @@ fn reflected_fraction(kind: &str, grading: Option<f64>, sigma: f64) -> f64 {
     let e0 = all(&s);
     // Back below y_cut: the front (3σ ahead) to y_far and back, plus the pulse's length.
     let t_end = ((y_far - y0) + (y_far - y_cut) + 6.0 * sigma) / c;
-    assert!(t_end < (0.5 * lx - 20.0 * h) / 2.0 - 5.0, "the edges' waves arrive first");
-    assert!(c * t_end < 0.5 * ly - y0 + 0.5 * ly - y_cut, "the grip's echo arrives first");
+    assert!(
+        t_end < (0.5 * lx - 20.0 * h) / 2.0 - 5.0,
+        "the edges' waves arrive first"
+    );
+    assert!(
+        c * t_end < 0.5 * ly - y0 + 0.5 * ly - y_cut,
+        "the grip's echo arrives first"
+    );
     while s.t < t_end {
         st.step(&mut s);
     }
@@ -315,7 +331,10 @@ fn energy_is_conserved_across_the_grading() {
     let order = (a / b).log2();
     eprintln!("graded: energy spread {a:.3e} at dt_factor 0.8, {b:.3e} at 0.4: order {order:.3}");
     assert!(a < 2e-2, "spread {a}");
-    assert!(order > 1.8 && order < 2.3, "spread {a} → {b}: order {order}");
+    assert!(
+        order > 1.8 && order < 2.3,
+        "spread {a} → {b}: order {order}"
+    );
 }
 
 /// The graded kernel on rows that happen to be uniform steps to the uniform kernel's bits: the
@@ -325,8 +344,14 @@ fn energy_is_conserved_across_the_grading() {
 fn graded_rows_at_spacing_h_step_to_the_uniform_bits() {
     use crate::model::scene::Scene;
     use crate::model::setup::Setup;
-    let sets = ["lx=16", "ly=8", "h=0.25", "quadrature=\"expanded\"", "w_over_gamma0=2.5"]
-        .map(String::from);
+    let sets = [
+        "lx=16",
+        "ly=8",
+        "h=0.25",
+        "quadrature=\"expanded\"",
+        "w_over_gamma0=2.5",
+    ]
+    .map(String::from);
     let scene = Scene::from_toml_with_sets("", &sets).unwrap();
     let setup = Setup::new(&scene).unwrap();
     let uniform = Grid::new(setup.nx, setup.ny, scene.h);

@@ -180,13 +180,19 @@ impl Grid {
     /// The cell row whose [y_r, y_{r+1}) holds y, clamped to the grid.
     pub fn cell_row(&self, y: f64) -> usize {
         let ys = &self.rows.y;
-        ys.partition_point(|&v| v <= y).saturating_sub(1).min(self.ny - 2)
+        ys.partition_point(|&v| v <= y)
+            .saturating_sub(1)
+            .min(self.ny - 2)
     }
     /// The Q1 geometry of every cell row (one entry for a uniform grid, whose rows are all
     /// alike): index it with [`Grid::quad_row`].
     pub fn row_quadratures(&self) -> Vec<Quadrature> {
         if self.rows.graded {
-            self.rows.dy.iter().map(|&d| Quadrature::cell(self.h, d)).collect()
+            self.rows
+                .dy
+                .iter()
+                .map(|&d| Quadrature::cell(self.h, d))
+                .collect()
         } else {
             vec![Quadrature::new(self.h)]
         }
@@ -217,7 +223,11 @@ impl Grid {
         let fx = if i == 0 || i == self.nx - 1 { 0.5 } else { 1.0 };
         if self.rows.graded {
             let below = if j > 0 { self.rows.dy[j - 1] } else { 0.0 };
-            let above = if j + 1 < self.ny { self.rows.dy[j] } else { 0.0 };
+            let above = if j + 1 < self.ny {
+                self.rows.dy[j]
+            } else {
+                0.0
+            };
             self.h * 0.5 * (below + above) * fx
         } else {
             let fy = if j == 0 || j == self.ny - 1 { 0.5 } else { 1.0 };
@@ -297,6 +307,14 @@ mod tests {
             .sum();
         assert!((total - 2.0).abs() < 1e-12, "{total}");
         assert_eq!(g.h_min(), 0.25);
-        assert_eq!((g.cell_row(-1.0), g.cell_row(0.1), g.cell_row(0.99), g.cell_row(5.0)), (0, 2, 3, 3));
+        assert_eq!(
+            (
+                g.cell_row(-1.0),
+                g.cell_row(0.1),
+                g.cell_row(0.99),
+                g.cell_row(5.0)
+            ),
+            (0, 2, 3, 3)
+        );
     }
 }

@@ -80,10 +80,7 @@ pub fn nonlinear_areas<M: Material>(
     let c_lo = (((tip.0 - radius) / h).floor().max(0.0) as usize).min(cells_x - 1);
     let c_hi = (((tip.0 + radius) / h).ceil().max(0.0) as usize).min(cells_x - 1);
     let (r_lo, r_hi) = if grid.graded() {
-        (
-            grid.cell_row(tip.1 - radius),
-            grid.cell_row(tip.1 + radius),
-        )
+        (grid.cell_row(tip.1 - radius), grid.cell_row(tip.1 + radius))
     } else {
         let y0 = grid.y(0);
         (

@@ -88,7 +88,10 @@ fn a_crack_that_reaches_the_fine_band_edge_stops_there_by_name() {
     let graded = go(&scene(true));
     let reason = graded.result.reason.clone().unwrap_or_default();
     let ymax = graded.tips.iter().fold(0.0f64, |m, t| m.max(t.y_tip.abs()));
-    eprintln!("graded: t {:.1}, |y_tip| ≤ {ymax:.2}, {reason}", graded.state.t);
+    eprintln!(
+        "graded: t {:.1}, |y_tip| ≤ {ymax:.2}, {reason}",
+        graded.state.t
+    );
     assert_eq!(graded.result.status, Status::Completed);
     assert!(
         reason.contains("broken material within 1.5 ξ of the fine band's edge |y| = 5"),

@@ -224,7 +224,10 @@ fn grading_keys_stay_out_of_the_canonical_form_at_their_defaults_and_are_range_c
     let graded = sets(&[]).unwrap();
     assert!(graded.graded());
     let c = graded.canonical_json();
-    assert!(c.contains("\"h_far\":1.0") && c.contains("\"fine_band\":8.0"), "{c}");
+    assert!(
+        c.contains("\"h_far\":1.0") && c.contains("\"fine_band\":8.0"),
+        "{c}"
+    );
     assert!(!c.contains("grading"), "{c}");
     let rows = graded.graded_rows().unwrap();
     assert_eq!(

@@ -134,11 +134,7 @@ pub(super) fn centroids(f: &[V; 4]) -> [V; 4] {
 /// corners (0 bottom-left, 1 bottom-right, 2 top-left, 3 top-right), with ∂/∂x at the two
 /// Gauss rows b and ∂/∂y at the two Gauss columns a (Q1: ∂ₓ depends on y only, ∂ᵧ on x only).
 #[inline(always)]
-pub(super) fn interp<const P1: bool>(
-    k: &Consts,
-    iy: V,
-    f: &[V; 4],
-) -> ([V; 4], [V; 2], [V; 2]) {
+pub(super) fn interp<const P1: bool>(k: &Consts, iy: V, f: &[V; 4]) -> ([V; 4], [V; 2], [V; 2]) {
     let (n0, n1) = (k.n0, k.n1);
     let l = [n1 * f[0] + n0 * f[2], n0 * f[0] + n1 * f[2]];
     let r = [n1 * f[1] + n0 * f[3], n0 * f[1] + n1 * f[3]];
