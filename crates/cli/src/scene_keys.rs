@@ -65,6 +65,26 @@ pub const TOP: &[Key] = &[
         "[0.02, 0.5], ξ",
         "grid spacing (docs/convergence.md says what it costs in accuracy)",
     ),
+    key(
+        &["h_far"],
+        &["0.0"],
+        "0, or [h, ly/16], ξ",
+        "graded rows: the largest row spacing, reached beyond the fine band and kept out to the \
+         grips (columns stay at h); 0 or h = the uniform grid. Not with p1-alternating or mass_mix",
+    ),
+    key(
+        &["fine_band"],
+        &["20.0"],
+        "(band_margin + |seed_offset|, ly/2 − 4·h_far], ξ",
+        "graded rows: the half-width of the band |y| ≤ fine_band around the crack line whose rows \
+         keep the spacing h; broken material within observe.band_margin of its edge ends the run",
+    ),
+    key(
+        &["grading"],
+        &["1.1"],
+        "(1, 1.25]",
+        "graded rows: the largest ratio of neighbouring row spacings between the band and h_far",
+    ),
     key(&["t_end"], &["200.0"], "(0, 1e6], ξ/c_s", "end time"),
     key(
         &["seed"],
@@ -266,6 +286,13 @@ pub const OBSERVE: &[Key] = &[
         "[0, 1e6], ξ",
         "the run ends when broken material (φ < ½) comes this close to the top or bottom edge: \
          the crack has cut the strip, and left to run on it follows the grip and fails; 0 = run on",
+    ),
+    key(
+        &["band_margin"],
+        &["3.0"],
+        "(0, 100], ξ",
+        "graded rows: the run ends when broken material (φ < ½) comes this close to the fine \
+         band's edge, with a reason naming the band (the cells beyond are coarser than h)",
     ),
     key(
         &["ell_every"],

@@ -121,7 +121,7 @@ impl Observer for BandObserver {
     fn schedule(&self) -> Schedule {
         Schedule::Steps(self.every)
     }
-    fn observe(&mut self, view: &View<'_>) -> Result<(), String> {
+    fn observe(&mut self, view: &View<'_>) -> Result<(), ObserverError> {
         if self.hit.is_none() {
             self.hit = band_hit(view.state, self.edge, self.margin);
         }
