@@ -244,7 +244,8 @@ fn an_old_store_reads_its_old_defaults_and_resumes_with_the_keys_given() {
 }
 
 /// The campaign that made tests/fixtures/store-0.1.0.sql, as written then.
-const THEN: &str = "name = \"then\"\n[scene]\nlx = 16\nly = 8\nh = 0.5\nt_end = 5\nfreeze_phi = true\n\
+const THEN: &str =
+    "name = \"then\"\n[scene]\nlx = 16\nly = 8\nh = 0.5\nt_end = 5\nfreeze_phi = true\n\
                     g_floor = 1e-4\ndrag_gamma = 20\n[scene.observe]\ntip_every = 100\n[axes]\n\
                     material = [\"nh\", \"svk\"]\n";
 
@@ -282,7 +283,10 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
     let out = run(&["sweep", "resume", cs, "--db", dbs], d);
     let err = text(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("add quadrature = \"gauss\" to the file's scene"), "{err}");
+    assert!(
+        err.contains("add quadrature = \"gauss\" to the file's scene"),
+        "{err}"
+    );
     assert!(err.contains("before pfrac 0.2.0"), "{err}");
     assert!(err.contains("1 of its 2 stored jobs"), "{err}");
     assert!(!err.contains("add svk_j_barrier"), "{err}");
@@ -290,7 +294,10 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
     // holds what it meant.
     assert_eq!(one(&db, "SELECT MAX(version) FROM _sqlx_migrations"), 9);
     assert_eq!(
-        one(&db, "SELECT COUNT(*) FROM meta WHERE key = 'upgrade_scenes'"),
+        one(
+            &db,
+            "SELECT COUNT(*) FROM meta WHERE key = 'upgrade_scenes'"
+        ),
         0
     );
     assert_eq!(
@@ -302,7 +309,10 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
         1
     );
     assert_eq!(
-        one(&db, "SELECT COUNT(*) FROM jobs WHERE scene_json LIKE '%quadrature%'"),
+        one(
+            &db,
+            "SELECT COUNT(*) FROM jobs WHERE scene_json LIKE '%quadrature%'"
+        ),
         1
     );
 
@@ -329,4 +339,3 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 3);
 }
-

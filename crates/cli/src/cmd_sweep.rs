@@ -252,15 +252,11 @@ fn bracket_summary(
     )
 }
 
+/// One wave's summary added to the campaign's: its jobs, and its reclaims and wall time, since the
+/// waves run one after another in this process.
 fn add(total: &mut Summary, s: &Summary) {
+    total.add_jobs(s);
     total.reclaimed += s.reclaimed;
-    total.started += s.started;
-    total.completed += s.completed;
-    total.diverged += s.diverged;
-    total.failed += s.failed;
-    total.interrupted += s.interrupted;
-    total.lost_ownership += s.lost_ownership;
-    total.solver_seconds += s.solver_seconds;
     total.wall_seconds += s.wall_seconds;
 }
 

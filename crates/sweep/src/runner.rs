@@ -116,6 +116,20 @@ pub struct Summary {
     pub wall_seconds: f64,
 }
 
+impl Summary {
+    /// Adds what another run's jobs did (their counts and solver time), not its reclaimed jobs or
+    /// its wall time, which belong to the process that measured them.
+    pub fn add_jobs(&mut self, s: &Summary) {
+        self.started += s.started;
+        self.completed += s.completed;
+        self.diverged += s.diverged;
+        self.failed += s.failed;
+        self.interrupted += s.interrupted;
+        self.lost_ownership += s.lost_ownership;
+        self.solver_seconds += s.solver_seconds;
+    }
+}
+
 /// Runs a campaign's jobs from a store.
 pub struct Runner {
     pub store: Store,
@@ -215,15 +229,7 @@ impl Runner {
         let mut first_err = None;
         while let Some(r) = slots.join_next().await {
             match r {
-                Ok(Ok(s)) => {
-                    total.started += s.started;
-                    total.completed += s.completed;
-                    total.diverged += s.diverged;
-                    total.failed += s.failed;
-                    total.interrupted += s.interrupted;
-                    total.lost_ownership += s.lost_ownership;
-                    total.solver_seconds += s.solver_seconds;
-                }
+                Ok(Ok(s)) => total.add_jobs(&s),
                 Ok(Err(e)) => {
                     // Stop the other slots too: the store is not usable.
                     self.cancel.store(true, Ordering::SeqCst);

@@ -57,7 +57,7 @@ fn hex_bytes(hex: &str) -> Vec<u8> {
         .collect()
 }
 
-const NOW: &str = "strftime('%Y-%m-%dT%H:%M:%fZ', 'now')";
+pub(crate) const NOW: &str = "strftime('%Y-%m-%dT%H:%M:%fZ', 'now')";
 /// A job submitted to Slurm and not yet settled by `collect` is not for a local runner.
 const NOT_ON_SLURM: &str = "id NOT IN (SELECT job_id FROM slurm_tasks WHERE active = 1)";
 
@@ -278,17 +278,7 @@ pub struct Claimed {
 impl Claimed {
     /// `w_over_gamma0=1.5 e_c=0.02 material=nh`.
     pub fn label(&self) -> String {
-        match &self.params {
-            Value::Object(m) if !m.is_empty() => m
-                .iter()
-                .map(|(k, v)| match v {
-                    Value::String(s) => format!("{k}={s}"),
-                    other => format!("{k}={other}"),
-                })
-                .collect::<Vec<_>>()
-                .join(" "),
-            _ => "(the base scene)".into(),
-        }
+        label_of(&self.params)
     }
 }
 
@@ -463,13 +453,15 @@ impl Store {
             if *now.checksum == old[..] {
                 continue;
             }
-            sqlx::query("UPDATE _sqlx_migrations SET checksum = ? WHERE version = ? AND checksum = ?")
-                .bind(&*now.checksum)
-                .bind(version)
-                .bind(&old)
-                .execute(&self.pool)
-                .await
-                .map_err(self.db("open"))?;
+            sqlx::query(
+                "UPDATE _sqlx_migrations SET checksum = ? WHERE version = ? AND checksum = ?",
+            )
+            .bind(&*now.checksum)
+            .bind(version)
+            .bind(&old)
+            .execute(&self.pool)
+            .await
+            .map_err(self.db("open"))?;
         }
         Ok(())
     }
@@ -1733,5 +1725,20 @@ impl FromStr for JobStatus {
                 JobStatus::ALL.map(|j| j.as_str()).join(", ")
             )
         })
+    }
+}
+
+/// A job's axis values as a label, `e_c=0.1 material=nh`, or "(the base scene)" for none.
+pub(crate) fn label_of(params: &Value) -> String {
+    match params {
+        Value::Object(m) if !m.is_empty() => m
+            .iter()
+            .map(|(k, v)| match v {
+                Value::String(s) => format!("{k}={s}"),
+                other => format!("{k}={other}"),
+            })
+            .collect::<Vec<_>>()
+            .join(" "),
+        _ => "(the base scene)".into(),
     }
 }

@@ -2,26 +2,14 @@
 //! result ingested with the settling of its tasks.
 
 use crate::slurm::{ActiveTask, Submittable, WorkerResult};
-use crate::store::{insert_result, Store, StoreError};
+use crate::store::{insert_result, Store, StoreError, NOW};
 use serde_json::Value;
 use sqlx::Row;
 use std::path::{Path, PathBuf};
 
-const NOW: &str = "strftime('%Y-%m-%dT%H:%M:%fZ', 'now')";
-
+/// [`crate::store::label_of`] of a stored `params_json`.
 fn label_of(params: &str) -> String {
-    let v: Value = serde_json::from_str(params).unwrap_or(Value::Null);
-    match v {
-        Value::Object(m) if !m.is_empty() => m
-            .iter()
-            .map(|(k, v)| match v {
-                Value::String(s) => format!("{k}={s}"),
-                other => format!("{k}={other}"),
-            })
-            .collect::<Vec<_>>()
-            .join(" "),
-        _ => "(the base scene)".into(),
-    }
+    crate::store::label_of(&serde_json::from_str(params).unwrap_or(Value::Null))
 }
 
 impl Store {

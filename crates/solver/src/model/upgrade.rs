@@ -28,10 +28,7 @@ impl Holders {
             Holders::All => true,
             Holders::Law(k) => law(k),
             Holders::LawOnQ1(k) => {
-                law(k)
-                    && form
-                        .get("element")
-                        .is_none_or(|e| e.as_str() == Some("q1"))
+                law(k) && form.get("element").is_none_or(|e| e.as_str() == Some("q1"))
             }
         }
     }
@@ -299,7 +296,9 @@ mod tests {
         let now = now.as_object().unwrap();
         for c in CHANGED_DEFAULTS {
             if c.holders == Holders::All {
-                let v = c.value_in(now).unwrap_or_else(|| panic!("{}: not in the form", c.key));
+                let v = c
+                    .value_in(now)
+                    .unwrap_or_else(|| panic!("{}: not in the form", c.key));
                 let new: Value = serde_json::from_str(c.new).unwrap();
                 assert_eq!(v, &new, "{}", c.key);
             }
@@ -312,8 +311,8 @@ mod tests {
                 }
                 Holders::All => {}
             }
-            let s = Scene::from_toml_with_sets("", &sets)
-                .unwrap_or_else(|e| panic!("{}: {e}", c.key));
+            let s =
+                Scene::from_toml_with_sets("", &sets).unwrap_or_else(|e| panic!("{}: {e}", c.key));
             let form: Value = serde_json::from_str(&s.canonical_json()).unwrap();
             assert_eq!(
                 c.value_in(form.as_object().unwrap()),
@@ -328,7 +327,12 @@ mod tests {
     fn the_versions_and_migrations_are_in_order() {
         let crate_version = env!("CARGO_PKG_VERSION");
         for w in CHANGED_DEFAULTS.windows(2) {
-            assert!(w[0].version <= w[1].version, "{} after {}", w[1].key, w[0].key);
+            assert!(
+                w[0].version <= w[1].version,
+                "{} after {}",
+                w[1].key,
+                w[0].key
+            );
             if let (Some(a), Some(b)) = (w[0].migration, w[1].migration) {
                 assert!(a < b, "{}: migration {b} after {a}", w[1].key);
             }
@@ -346,8 +350,13 @@ mod tests {
              0004 of pfrac 0.1.0, and the file now means grips = \"clamped\": add grips = \
              \"sliding\" to the file's scene to resume them"
         );
-        let q = CHANGED_DEFAULTS.iter().find(|c| c.key == "quadrature").unwrap();
-        assert!(q.hint().starts_with("its stored neo-Hookean Q1 jobs took the Gauss points"));
+        let q = CHANGED_DEFAULTS
+            .iter()
+            .find(|c| c.key == "quadrature")
+            .unwrap();
+        assert!(q
+            .hint()
+            .starts_with("its stored neo-Hookean Q1 jobs took the Gauss points"));
         assert!(q.hint().contains("before pfrac 0.2.0"), "{}", q.hint());
         let log = changelog();
         let (v2, v1) = (log.find("## 0.2.0").unwrap(), log.find("## 0.1.0").unwrap());
@@ -358,8 +367,15 @@ mod tests {
                 .find(|l| l.starts_with(&format!("- `{}`", c.key)))
                 .unwrap_or_else(|| panic!("{}: no line in\n{log}", c.key));
             let (new, old) = (toml_text(c.new), toml_text(c.old));
-            assert!(line.contains(&format!("default {new} (was {old})")), "{line}");
-            let section = if c.version == "0.2.0" { &log[v2..v1] } else { &log[v1..] };
+            assert!(
+                line.contains(&format!("default {new} (was {old})")),
+                "{line}"
+            );
+            let section = if c.version == "0.2.0" {
+                &log[v2..v1]
+            } else {
+                &log[v1..]
+            };
             assert!(section.contains(line), "{}: under the wrong version", c.key);
         }
         assert!(log.contains("store migration 0009 writes"), "{log}");

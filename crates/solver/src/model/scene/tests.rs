@@ -55,7 +55,9 @@ fn old_neo_hookean_q1_forms_without_quadrature_took_the_gauss_points() {
         vec!["material=\"linear\"".to_string()],
         vec!["element=\"p1-alternating\"".to_string()],
     ] {
-        let json = Scene::from_toml_with_sets("", &sets).unwrap().canonical_json();
+        let json = Scene::from_toml_with_sets("", &sets)
+            .unwrap()
+            .canonical_json();
         assert_eq!(Scene::upgrade_canonical(&json), json, "{sets:?}");
     }
 }

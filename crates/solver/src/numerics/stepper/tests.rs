@@ -216,11 +216,16 @@ fn two_nh_runs(
     use crate::model::material::NeoHookean;
     use crate::simulation::Simulation;
     use crate::{Scene, Setup};
-    let sets = ["w_over_gamma0=3.0", "lx=24.0", "t_end=1000.0", "quadrature=\"gauss\""]
-        .map(String::from)
-        .into_iter()
-        .chain([format!("ly={ly}")])
-        .collect::<Vec<_>>();
+    let sets = [
+        "w_over_gamma0=3.0",
+        "lx=24.0",
+        "t_end=1000.0",
+        "quadrature=\"gauss\"",
+    ]
+    .map(String::from)
+    .into_iter()
+    .chain([format!("ly={ly}")])
+    .collect::<Vec<_>>();
     let scene = Scene::from_toml_with_sets("", &sets).unwrap();
     let setup = Setup::new(&scene).unwrap();
     let sim = || Simulation::new(NeoHookean, scene.clone(), setup.clone(), Vec::new());
