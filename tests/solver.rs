@@ -1,6 +1,9 @@
 //! The solver's physics checks (issue 2): constitutive laws against their energies, wave speeds,
 //! energy conservation and convergence order of the elastodynamic scheme, determinism across
 //! thread counts, the failure modes of SPEC §9, and the propagation threshold in a small box.
+//!
+//! Over 800 lines because the checks share the helpers at its top (a scene, a stepped state, an
+//! energy); splitting it by topic, as tests/sweep/ is, has not been done yet.
 
 use pfrac_solver::model::discretisation::Element;
 use pfrac_solver::model::material::{

@@ -1,6 +1,6 @@
 //! pfrac-sweep: campaigns. A campaign file ([`campaign`]) expands into jobs ([`job`]) whose
 //! identity is a content hash; the [`store`] (SQLite) keeps them, their results and tip series,
-//! with its Slurm and reclassification SQL in `store_slurm.rs` and `store_reclassify.rs`; the
+//! with its opening, Slurm and reclassification SQL in `store/open.rs`, `store/slurm.rs` and `store/reclassify.rs`; the
 //! [`runner`] runs them concurrently and survives being killed; [`query`], [`diagram`] and
 //! [`wavelength`] read the results back (the table, Fig. 4, Fig. 2); [`reclassify`] classifies
 //! them again from the stored tip series; [`slurm`] runs them as Slurm job arrays; [`refine`]
@@ -18,8 +18,6 @@ pub mod refine;
 pub mod runner;
 pub mod slurm;
 pub mod store;
-mod store_reclassify;
-mod store_slurm;
 pub mod wavelength;
 
 pub use campaign::{Axis, Campaign, CampaignError, Refine};
