@@ -1,30 +1,72 @@
 //! `pfrac wavelength`: the wavelength curves of a stored campaign (Fig. 2 of the paper): (a) λ/ξ
 //! against Γ0/μξ with the fitted line λ/ξ = α + β Γ0/μξ per material and the paper's α = 13 ± 1,
 //! (b) ℓ/ξ against Γ0/μξ, (c) λ/ξ against ℓ/ξ. SVK circles, NH squares, TNH diamonds, as in the
-//! paper. Prints every point and each line's α and β.
+//! paper. Prints every point, and each line's α and β with their standard errors (`--fit`: as
+//! text or one JSON object per material).
 
-use crate::figure::{self, CampaignFigure, DrawResult, Figure};
-use clap::Args;
-use pfrac_sweep::{Series, WavelengthCurves, PAPER_ALPHA};
+use crate::cmd_sweep::{campaign_name, read_rows, DEFAULT_DB};
+use crate::figure::{self, DrawResult, Figure};
+use clap::{Args, ValueEnum};
+use pfrac_sweep::{LineFit, Series, WavelengthCurves, PAPER_ALPHA};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use serde_json::json;
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// The oscillating runs of a campaign (outcome oscillatory, or a tip-split after oscillations),
 /// their wavelength λ and nonlinear length ℓ (r ≥ 0.5) against Γ0/μξ, per material. Runs that
 /// are straight, split from a straight crack, or have too few periods for a λ are left out and
 /// counted. A campaign for it: sweeps/paper/fig2a-nh.toml.
+///
+/// The fit (`--fit`), per material: λ/ξ = α + β·Γ0/μξ by least squares over the material's
+/// oscillating runs, with λ in ξ and Γ0/μξ = 2.8663·e_c dimensionless, so α is in ξ (the
+/// wavelength as Γ0/μξ → 0; the paper has α = 13 ± 1 for NH and SVK) and β in ξ per unit
+/// Γ0/μξ (the paper has β_SVK > β_NH). alpha_err and beta_err are standard errors: the square
+/// roots of the diagonal of s²·(XᵀX)⁻¹, X the rows (1, Γ0/μξ), s² the residual sum of squares
+/// over n − 2. n is the number of runs the line is fitted to (every oscillating run of the
+/// material that has a λ). With n = 2 the line has no error bars (null); with fewer than two
+/// distinct Γ0/μξ there is no line (alpha and beta null).
+///
+///   pfrac wavelength --db results/paper.db --campaign fig4-nh --fit --format json
+///   {"material":"neo-hookean","alpha":…,"alpha_err":…,"beta":…,"beta_err":…,"n":…}
 #[derive(Args)]
+#[command(verbatim_doc_comment)]
 pub struct WavelengthArgs {
-    #[command(flatten)]
-    fig: CampaignFigure,
+    #[arg(long, default_value = DEFAULT_DB)]
+    db: PathBuf,
+    /// The campaign (a name or its file).
+    #[arg(long)]
+    campaign: String,
+    /// The figure: a .svg or .png file (needed unless --fit).
+    #[arg(long, required_unless_present = "fit")]
+    out: Option<PathBuf>,
+    /// Print each material's fit λ/ξ = α + β·Γ0/μξ with standard errors on stdout.
+    #[arg(long)]
+    fit: bool,
+    /// How --fit prints: text, or json (one object per material and line: material, alpha,
+    /// alpha_err, beta, beta_err, n).
+    #[arg(long, value_enum, default_value = "text", requires = "fit")]
+    format: FitFormat,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum FitFormat {
+    Text,
+    Json,
 }
 
 pub fn main(a: WavelengthArgs) -> anyhow::Result<ExitCode> {
-    let (name, rows) = a.fig.rows()?;
+    let name = campaign_name(&a.campaign)?;
+    if let Some(out) = &a.out {
+        figure::check_out(out)?;
+    }
+    let rows = read_rows(&a.db, Some(&name))?;
     let curves = WavelengthCurves::from_rows(&name, &rows);
-    figure::write(&Curves(&curves), &a.fig.out)?;
+    if let Some(out) = &a.out {
+        figure::write(&Curves(&curves), out)?;
+    }
     let opt = |v: Option<f64>| v.map_or("null".into(), |v| format!("{v:.2}"));
     for s in &curves.series {
         for p in &s.points {
@@ -40,18 +82,22 @@ pub fn main(a: WavelengthArgs) -> anyhow::Result<ExitCode> {
                 p.outcome
             );
         }
-        match s.fit {
-            Some(f) => eprintln!(
-                "{}: λ/ξ = {:.2} + {:.2} Γ0/μξ over {} points (the paper: α = {} ± {})",
-                s.material, f.alpha, f.beta, f.n, PAPER_ALPHA.0, PAPER_ALPHA.1
-            ),
-            None => eprintln!("{}: no line (fewer than two values of Γ0/μξ)", s.material),
+        let line = fit_text(s);
+        match (a.fit, a.format) {
+            (true, FitFormat::Json) => {
+                println!("{}", fit_json(s));
+                eprintln!("{line}");
+            }
+            (true, FitFormat::Text) => println!("{line}"),
+            (false, _) => eprintln!("{line}"),
         }
     }
     let n: usize = curves.series.iter().map(|s| s.points.len()).sum();
     eprintln!(
-        "{}: {} oscillating runs, {} jobs left out (not oscillating, no λ, or not run)",
-        a.fig.out.display(),
+        "{}{} oscillating runs, {} jobs left out (not oscillating, no λ, or not run)",
+        a.out
+            .as_ref()
+            .map_or(String::new(), |o| format!("{}: ", o.display())),
         n,
         curves.left_out
     );
@@ -59,6 +105,48 @@ pub fn main(a: WavelengthArgs) -> anyhow::Result<ExitCode> {
         eprintln!("warning: campaign {name} has no oscillating run with a wavelength yet");
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// A material's fit as one line of text, saying why a line or its error bars are missing.
+fn fit_text(s: &Series) -> String {
+    let pm = |v: f64, e: Option<f64>| match e {
+        Some(e) => format!("{v:.2} ± {e:.2}"),
+        None => format!("{v:.2}"),
+    };
+    match s.fit {
+        Some(f @ LineFit { n, .. }) => format!(
+            "{}: λ/ξ = ({}) + ({}) Γ0/μξ over {n} points{} (the paper: α = {} ± {})",
+            s.material,
+            pm(f.alpha, f.alpha_err),
+            pm(f.beta, f.beta_err),
+            if f.alpha_err.is_none() {
+                ", no error bars (fewer than three points)"
+            } else {
+                ""
+            },
+            PAPER_ALPHA.0,
+            PAPER_ALPHA.1
+        ),
+        None => format!(
+            "{}: no line ({} points, fewer than two values of Γ0/μξ)",
+            s.material,
+            s.points.len()
+        ),
+    }
+}
+
+/// A material's fit as the JSON object `--fit --format json` prints; alpha and beta null where
+/// there is no line, the errors null where there are fewer than three points.
+fn fit_json(s: &Series) -> serde_json::Value {
+    let f = s.fit;
+    json!({
+        "material": s.material,
+        "alpha": f.map(|f| f.alpha),
+        "alpha_err": f.and_then(|f| f.alpha_err),
+        "beta": f.map(|f| f.beta),
+        "beta_err": f.and_then(|f| f.beta_err),
+        "n": f.map_or(s.points.len(), |f| f.n),
+    })
 }
 
 const PANEL: (u32, u32) = (460, 440);

@@ -1,6 +1,6 @@
 //! The wavelength curves of a campaign as data (Fig. 2 of the paper): per material, the
-//! oscillating runs' λ/ξ and ℓ/ξ against Γ0/μξ, and the line λ/ξ = α + β Γ0/μξ fitted to them.
-//! Drawing them is the CLI's job.
+//! oscillating runs' λ/ξ and ℓ/ξ against Γ0/μξ, and the line λ/ξ = α + β Γ0/μξ fitted to them
+//! by least squares with standard errors (nalgebra). Drawing them is the CLI's job.
 //!
 //! A run counts when it completed, has a wavelength, and is `oscillatory` or an `asymmetric`
 //! tip-split (whose wavelength is that of the oscillations before the split). Straight runs can
@@ -29,13 +29,51 @@ pub struct WavePoint {
     pub h: f64,
 }
 
-/// The least-squares line λ/ξ = α + β Γ0/μξ through a material's points.
+/// The least-squares line λ/ξ = α + β Γ0/μξ through a material's points, with the standard
+/// errors of α and β: the square roots of the diagonal of s² (XᵀX)⁻¹, where X has the rows
+/// (1, Γ0/μξ) and s² = Σ residual² / (n − 2) is the residual variance.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LineFit {
+    /// λ/ξ at Γ0/μξ → 0.
     pub alpha: f64,
+    /// dλ/ξ per unit Γ0/μξ.
     pub beta: f64,
+    /// None with two points: a line through two points has no residual to estimate it from.
+    pub alpha_err: Option<f64>,
+    pub beta_err: Option<f64>,
     /// Points it was fitted to (at least two distinct Γ0/μξ).
     pub n: usize,
+}
+
+impl LineFit {
+    /// Least squares through the points (Γ0/μξ, λ/ξ); None unless two distinct Γ0/μξ are
+    /// present.
+    pub fn through(points: &[(f64, f64)]) -> Option<LineFit> {
+        use nalgebra::{DMatrix, DVector};
+        let mut g: Vec<f64> = points.iter().map(|p| p.0).collect();
+        g.sort_by(f64::total_cmp);
+        g.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * b.abs().max(1.0));
+        if g.len() < 2 {
+            return None;
+        }
+        let n = points.len();
+        let x = DMatrix::from_fn(n, 2, |i, j| if j == 0 { 1.0 } else { points[i].0 });
+        let y = DVector::from_iterator(n, points.iter().map(|p| p.1));
+        let xt = x.transpose();
+        let inv = (&xt * &x).try_inverse()?;
+        let coef = &inv * (&xt * &y);
+        let residual = &y - &x * &coef;
+        let err = |k: usize| {
+            (n > 2).then(|| (residual.norm_squared() / (n - 2) as f64 * inv[(k, k)]).sqrt())
+        };
+        Some(LineFit {
+            alpha: coef[0],
+            beta: coef[1],
+            alpha_err: err(0),
+            beta_err: err(1),
+            n,
+        })
+    }
 }
 
 /// One material's points, in order of Γ0/μξ.
@@ -98,7 +136,12 @@ impl WavelengthCurves {
         for s in &mut series {
             s.points
                 .sort_by(|a, b| a.gamma0_over_mu_xi.total_cmp(&b.gamma0_over_mu_xi));
-            s.fit = fit_line(&s.points);
+            let xy: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .map(|p| (p.gamma0_over_mu_xi, p.wavelength))
+                .collect();
+            s.fit = LineFit::through(&xy);
         }
         series.sort_by(|a, b| material_order(&a.material, &b.material));
         WavelengthCurves {
@@ -107,33 +150,6 @@ impl WavelengthCurves {
             left_out,
         }
     }
-}
-
-/// Least squares of λ against Γ0/μξ; None unless two distinct Γ0/μξ are present.
-fn fit_line(points: &[WavePoint]) -> Option<LineFit> {
-    if points.len() < 2 {
-        return None;
-    }
-    let n = points.len() as f64;
-    let mx = points.iter().map(|p| p.gamma0_over_mu_xi).sum::<f64>() / n;
-    let my = points.iter().map(|p| p.wavelength).sum::<f64>() / n;
-    let sxx: f64 = points
-        .iter()
-        .map(|p| (p.gamma0_over_mu_xi - mx).powi(2))
-        .sum();
-    let sxy: f64 = points
-        .iter()
-        .map(|p| (p.gamma0_over_mu_xi - mx) * (p.wavelength - my))
-        .sum();
-    if sxx <= 1e-12 {
-        return None;
-    }
-    let beta = sxy / sxx;
-    Some(LineFit {
-        alpha: my - beta * mx,
-        beta,
-        n: points.len(),
-    })
 }
 
 #[cfg(test)]
@@ -211,6 +227,36 @@ mod tests {
         assert_eq!(f.n, 3);
         assert!((f.alpha - 13.0).abs() < 1e-9, "{f:?}");
         assert!((f.beta - 14.0).abs() < 1e-9, "{f:?}");
+        assert!(f.alpha_err.unwrap() < 1e-9, "an exact line has no scatter: {f:?}");
+    }
+
+    #[test]
+    fn least_squares_with_standard_errors() {
+        // Expected values from the closed form (β = Sxy/Sxx, α = ȳ − βx̄, s² = RSS/(n−2),
+        // se(β)² = s²/Sxx, se(α)² = s²(1/n + x̄²/Sxx)) in exact rational arithmetic.
+        let pts = [
+            (0.0143, 13.4),
+            (0.0573, 14.9),
+            (0.1433, 15.2),
+            (0.2866, 17.8),
+            (0.5733, 20.9),
+        ];
+        let f = LineFit::through(&pts).expect("five points");
+        assert_eq!(f.n, 5);
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-9 * b.abs();
+        assert!(close(f.alpha, 13.658242178830182), "{f:?}");
+        assert!(close(f.beta, 12.94081606424366), "{f:?}");
+        assert!(close(f.alpha_err.unwrap(), 0.3295171694792999), "{f:?}");
+        assert!(close(f.beta_err.unwrap(), 1.1173796149740811), "{f:?}");
+    }
+
+    #[test]
+    fn two_points_have_a_line_without_error_bars() {
+        let f = LineFit::through(&[(0.1, 14.0), (0.3, 18.0)]).expect("two distinct points");
+        assert!((f.alpha - 12.0).abs() < 1e-12 && (f.beta - 20.0).abs() < 1e-12, "{f:?}");
+        assert_eq!((f.alpha_err, f.beta_err, f.n), (None, None, 2));
+        assert_eq!(LineFit::through(&[(0.1, 14.0)]), None);
+        assert_eq!(LineFit::through(&[]), None);
     }
 
     #[test]
