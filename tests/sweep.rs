@@ -1,6 +1,7 @@
 //! Campaigns end to end, with the real `pfrac` binary as child processes: expansion and job
 //! identity, kill -9 and resume, two runners on one store, Ctrl-C, refusal of foreign files and of
-//! edited campaigns, query output, and the diagram as SVG and PNG.
+//! edited campaigns, query output, the diagram as SVG and PNG, and consistent copies of a live
+//! store.
 //!
 //! The binary is found beside this test executable's folder (`target/<profile>/pfrac`).
 //! `cargo test` at the workspace root builds it first, because crates/cli has an integration test
@@ -24,6 +25,7 @@ mod cli;
 mod query;
 mod reclassify;
 mod resume;
+mod snapshot;
 mod store_files;
 mod upgrade;
 

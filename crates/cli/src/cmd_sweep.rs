@@ -1,5 +1,5 @@
 //! `pfrac sweep run|resume|status` (`submit` and `collect` are in cmd_slurm, `reclassify` in
-//! cmd_reclassify): register a campaign file in the store, run its jobs with a
+//! cmd_reclassify, `snapshot` in cmd_snapshot): register a campaign file in the store, run its jobs with a
 //! progress bar (on a terminal) or one line per job (otherwise), stop cleanly on Ctrl-C or
 //! SIGTERM, and report counts. A campaign with a `[refine]` table runs wave after wave
 //! ([`pfrac_sweep::refine`]) until its brackets are at most `tol` wide.
@@ -63,6 +63,7 @@ pub enum SweepCmd {
     /// classifier change, or with other --set classify.KEY thresholds) and write what changed; no
     /// physics is rerun.
     Reclassify(crate::cmd_reclassify::ReclassifyArgs),
+    Snapshot(crate::cmd_snapshot::SnapshotArgs),
 }
 
 #[derive(Args)]
@@ -109,6 +110,7 @@ pub fn main(cmd: SweepCmd) -> anyhow::Result<ExitCode> {
         SweepCmd::Submit(a) => rt.block_on(crate::cmd_slurm::submit(a)),
         SweepCmd::Collect(a) => rt.block_on(crate::cmd_slurm::collect(a)),
         SweepCmd::Reclassify(a) => rt.block_on(crate::cmd_reclassify::main(a)),
+        SweepCmd::Snapshot(a) => rt.block_on(crate::cmd_snapshot::main(a)),
     }
 }
 
@@ -119,7 +121,8 @@ pub fn store_error(e: StoreError) -> anyhow::Error {
         | StoreError::Corrupt { .. }
         | StoreError::TooNew { .. }
         | StoreError::NoCampaign { .. }
-        | StoreError::CampaignChanged { .. } => BadInput(e.to_string()).into(),
+        | StoreError::CampaignChanged { .. }
+        | StoreError::Refused { .. } => BadInput(e.to_string()).into(),
         StoreError::Io { .. } | StoreError::Db { .. } => anyhow::Error::new(e),
     }
 }

@@ -13,6 +13,7 @@ mod cmd_query;
 mod cmd_reclassify;
 mod cmd_run;
 mod cmd_slurm;
+mod cmd_snapshot;
 mod cmd_study;
 mod cmd_sweep;
 mod cmd_tips;
@@ -48,7 +49,7 @@ enum Command {
     /// Material laws: the uniaxial stress–strain curve (Fig. 1d).
     #[command(subcommand)]
     Material(cmd_material::MaterialCmd),
-    /// Campaigns: run, resume, status.
+    /// Campaigns: run, resume, status, snapshot.
     #[command(subcommand)]
     Sweep(cmd_sweep::SweepCmd),
     /// One row per job of the store, with its parameters and observables.

@@ -5,7 +5,8 @@
 //! on open ([`Store::upgrade_scenes`]).
 //!
 //! Here: the types, claiming, finishing and reading jobs. `open` opens, migrates and upgrades;
-//! `register` stores a campaign's jobs and waves; `slurm` and `reclassify` hold those commands' SQL.
+//! `register` stores a campaign's jobs and waves; `slurm` and `reclassify` hold those commands' SQL;
+//! `snapshot` writes a consistent copy of a live store.
 //!
 //! Invariants: a job is claimed by one atomic `UPDATE … RETURNING`; its result and its final status
 //! are written in one transaction (so a SIGKILL leaves either both or neither); `results.job_id` is
@@ -30,9 +31,11 @@ mod open;
 mod reclassify;
 mod register;
 mod slurm;
+mod snapshot;
 
 use open::changed_defaults;
 pub(crate) use open::rekey_checkpoint;
+pub use snapshot::{thin_tips, Snapshot};
 /// Where the jobs of the store `db` keep their checkpoints: `DB.checkpoints/` beside it, one
 /// `KEY.pfck` a job (a `sweep run`'s; Slurm jobs keep theirs in the submission's folder).
 pub fn checkpoint_dir(db: &Path) -> PathBuf {
@@ -61,6 +64,9 @@ pub enum StoreError {
     Corrupt { path: PathBuf, why: String },
     #[error("{path}: {why}")]
     Io { path: PathBuf, why: String },
+    /// An operation that would harm a file it was pointed at; nothing was written.
+    #[error("{path}: {why}; nothing was written")]
+    Refused { path: PathBuf, why: String },
     #[error("{path}: {context}: {source}")]
     Db {
         path: PathBuf,
