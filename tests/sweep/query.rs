@@ -203,6 +203,95 @@ fn wavelength_and_tips_read_a_real_store() {
 }
 
 #[test]
+fn wavelength_fit_prints_one_object_per_material() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let db = run_into(&two_material_campaign(d), d, "f.db");
+    let dbs = db.to_str().unwrap();
+    // Wavelengths written into result.json as another program could: NH λ = 13 + 14 Γ0/μξ ∓ 0.25
+    // at W/Γ0 1.5 and 2.5 (four points, two Γ0/μξ), SVK one point per Γ0/μξ (W/Γ0 1.5 only).
+    exec(
+        &db,
+        "UPDATE results SET result_json = json_set(result_json, '$.outcome', 'oscillatory', \
+         '$.wavelength', 13.0 + 14.0 * (SELECT gamma0_over_mu_xi FROM jobs WHERE id = job_id) + \
+         (CASE WHEN (SELECT w_over_gamma0 FROM jobs WHERE id = job_id) < 2 THEN -0.25 ELSE 0.25 END)) \
+         WHERE job_id IN (SELECT id FROM jobs WHERE material = 'neo-hookean' \
+         OR (material = 'saint-venant-kirchhoff' AND w_over_gamma0 < 2))",
+    );
+    let out = run(
+        &[
+            "wavelength",
+            "--db",
+            dbs,
+            "--campaign",
+            "dia",
+            "--fit",
+            "--format",
+            "json",
+        ],
+        d,
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let fits: Vec<serde_json::Value> = text(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(fits.len(), 2, "{fits:?}");
+    let (svk, nh) = (&fits[0], &fits[1]);
+    assert_eq!(svk["material"], "saint-venant-kirchhoff");
+    assert_eq!(svk["n"], 2);
+    assert!(
+        svk["alpha_err"].is_null() && svk["beta_err"].is_null(),
+        "{svk}"
+    );
+    assert!(
+        text(&out.stderr).contains("no error bars"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert_eq!(nh["material"], "neo-hookean");
+    assert_eq!(nh["n"], 4);
+    let f = |k: &str| nh[k].as_f64().unwrap_or_else(|| panic!("{k} in {nh}"));
+    assert!(
+        (f("alpha") - 13.0).abs() < 1e-9 && (f("beta") - 14.0).abs() < 1e-9,
+        "{nh}"
+    );
+    // Residuals ±0.25: s² = 4 · 0.25² / (4 − 2); two Γ0/μξ g1, g2 twice each: Sxx = (g2 − g1)².
+    let g: Vec<f64> = [0.05, 0.1]
+        .iter()
+        .map(|e_c| {
+            let rows = run(
+                &[
+                    "query",
+                    "--db",
+                    dbs,
+                    "--where",
+                    &format!("e_c={e_c}"),
+                    "--format",
+                    "json",
+                ],
+                d,
+            );
+            let rows: serde_json::Value = serde_json::from_slice(&rows.stdout).unwrap();
+            rows[0]["gamma0_over_mu_xi"].as_f64().unwrap()
+        })
+        .collect();
+    let (s2, dg, mean) = (0.125, g[1] - g[0], 0.5 * (g[0] + g[1]));
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-9 * b;
+    assert!(close(f("beta_err"), (s2 / (dg * dg)).sqrt()), "{nh}");
+    assert!(
+        close(
+            f("alpha_err"),
+            (s2 * (0.25 + mean * mean / (dg * dg))).sqrt()
+        ),
+        "{nh}"
+    );
+    // Without --fit the figure is needed; --format belongs to --fit.
+    let bare = run(&["wavelength", "--db", dbs, "--campaign", "dia"], d);
+    assert_eq!(bare.status.code(), Some(2), "{}", text(&bare.stderr));
+}
+
+#[test]
 fn tips_reads_a_run_directory_even_halfway_through_a_line() {
     // `pfrac tips DIR` is how one looks at a `pfrac run` still going: its tip.csv as far as it
     // has been written, whose last line may be half-written.
