@@ -227,7 +227,10 @@ mod tests {
         assert_eq!(f.n, 3);
         assert!((f.alpha - 13.0).abs() < 1e-9, "{f:?}");
         assert!((f.beta - 14.0).abs() < 1e-9, "{f:?}");
-        assert!(f.alpha_err.unwrap() < 1e-9, "an exact line has no scatter: {f:?}");
+        assert!(
+            f.alpha_err.unwrap() < 1e-9,
+            "an exact line has no scatter: {f:?}"
+        );
     }
 
     #[test]
@@ -253,7 +256,10 @@ mod tests {
     #[test]
     fn two_points_have_a_line_without_error_bars() {
         let f = LineFit::through(&[(0.1, 14.0), (0.3, 18.0)]).expect("two distinct points");
-        assert!((f.alpha - 12.0).abs() < 1e-12 && (f.beta - 20.0).abs() < 1e-12, "{f:?}");
+        assert!(
+            (f.alpha - 12.0).abs() < 1e-12 && (f.beta - 20.0).abs() < 1e-12,
+            "{f:?}"
+        );
         assert_eq!((f.alpha_err, f.beta_err, f.n), (None, None, 2));
         assert_eq!(LineFit::through(&[(0.1, 14.0)]), None);
         assert_eq!(LineFit::through(&[]), None);
