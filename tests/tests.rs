@@ -1,4 +1,5 @@
 mod checkpoint;
+mod classify;
 mod common;
 mod observe;
 mod refine;

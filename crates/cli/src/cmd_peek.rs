@@ -12,7 +12,8 @@ use std::process::ExitCode;
 /// and the outcome line on stderr. The checkpoint is only read: the run resumes from it as
 /// before. A 400² state takes a few seconds.
 ///
-/// Example: `pfrac peek runs/3a --snapshots /tmp/3a-now` (the run's pictures as they are now).
+/// Example: `pfrac peek runs/3a --snapshots /tmp/3a-now --tips /tmp/3a-now/tip.csv` (the run's
+/// pictures and trace as they are now).
 #[derive(Args)]
 pub struct PeekArgs {
     /// A `pfrac run` directory (its checkpoint.pfck) or a checkpoint file: a campaign's running
@@ -21,6 +22,10 @@ pub struct PeekArgs {
     /// Also draw the snapshots of the state (every field, a tip close-up, the trace) into DIR.
     #[arg(long, value_name = "DIR")]
     snapshots: Option<PathBuf>,
+    /// Also write the tip log so far to this file, in tip.csv's form (`pfrac tips FILE --png`
+    /// draws it; `-`: stdout, after the JSON).
+    #[arg(long, value_name = "FILE")]
+    tips: Option<PathBuf>,
     /// Worker threads for the observers' passes.
     #[arg(long)]
     threads: Option<usize>,
@@ -54,5 +59,13 @@ pub fn main(a: PeekArgs) -> anyhow::Result<ExitCode> {
         eprintln!("{o}");
     }
     println!("{}", serde_json::to_string_pretty(&out.result)?);
+    if let Some(path) = &a.tips {
+        let csv = pfrac_solver::output::tip_csv(&out.tips);
+        if path.as_os_str() == "-" {
+            print!("{csv}");
+        } else {
+            std::fs::write(path, csv).map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
+        }
+    }
     Ok(ExitCode::SUCCESS)
 }

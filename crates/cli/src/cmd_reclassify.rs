@@ -1,9 +1,10 @@
 //! `pfrac sweep reclassify`: the classifier again over a campaign's stored results, and what
-//! changed, job by job.
+//! changed, job by job; results an older classifier decided are brought up to date.
 
 use crate::cmd_sweep::{campaign_name, store_error, DEFAULT_DB};
 use crate::BadInput;
 use clap::Args;
+use pfrac_solver::observers::classify::CLASSIFIER_VERSION;
 use pfrac_solver::Observables;
 use pfrac_sweep::reclassify::{reclassify, ReclassifyError};
 use pfrac_sweep::Store;
@@ -68,9 +69,17 @@ pub async fn main(a: ReclassifyArgs) -> anyhow::Result<ExitCode> {
         eprintln!("{key}: left as it was: {why}");
     }
     println!(
-        "{name}: {} finished jobs classified again, {} changed{}",
+        "{name}: {} finished jobs classified again, {} changed{}{}",
         report.examined,
         report.changed.len(),
+        if report.outdated > 0 {
+            format!(
+                "; {} had been decided by an older classifier, now by version {CLASSIFIER_VERSION}",
+                report.outdated
+            )
+        } else {
+            String::new()
+        },
         if a.dry_run {
             " (dry run: nothing written)"
         } else {

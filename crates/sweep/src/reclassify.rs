@@ -1,11 +1,13 @@
 //! The classifier run again over a campaign's stored results, from each finished job's tip series
 //! and the split its run recorded: what keeps a store in step with a changed classifier (or with
-//! other thresholds) without rerunning the physics.
+//! other thresholds) without rerunning the physics. A result stores the version of the classifier
+//! that decided it (`classifier`, [`CLASSIFIER_VERSION`]); those of an older one are brought up to
+//! date with the rest.
 
 use crate::store::{Store, StoreError};
 use pfrac_solver::model::observing::ClassifyConfig;
 use pfrac_solver::model::scene::{parse_set_value, set_key};
-use pfrac_solver::observers::classify::classify_result;
+use pfrac_solver::observers::classify::{classify_result, CLASSIFIER_VERSION};
 use pfrac_solver::output::parse_tip_csv;
 use pfrac_solver::{Observables, RunResult};
 use serde_json::Value;
@@ -20,10 +22,15 @@ pub struct Change {
     pub after: Observables,
 }
 
-/// The observables but the thresholds: what a change of class or measurement is judged on.
+/// The observables but the thresholds and the record of how they were read (the classifier's
+/// version, the transient's end, the stretch measured): what a change of class or measurement is
+/// judged on.
 fn decided(o: &Observables) -> Observables {
     Observables {
         classify: None,
+        classifier: None,
+        settled: None,
+        stretch: None,
         ..o.clone()
     }
 }
@@ -33,6 +40,9 @@ fn decided(o: &Observables) -> Observables {
 pub struct Report {
     /// Finished jobs looked at.
     pub examined: usize,
+    /// Those an older classifier had decided (a stored `classifier` below [`CLASSIFIER_VERSION`],
+    /// or none): classified by this one now, changed or not (written unless a dry run).
+    pub outdated: usize,
     /// Those whose class or measurements changed (written unless a dry run).
     pub changed: Vec<Change>,
     /// Jobs left as they were because their stored result or tip series did not read back.
@@ -122,6 +132,13 @@ pub async fn reclassify(
                     return Ok(None);
                 }
             };
+            if result
+                .observables
+                .classifier
+                .is_none_or(|v| v < CLASSIFIER_VERSION)
+            {
+                report.outdated += 1;
+            }
             let base = result.observables.classify.clone().unwrap_or_default();
             let cfg = override_config(&base, sets)?;
             let before = result.observables.clone();

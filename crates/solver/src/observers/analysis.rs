@@ -1,29 +1,44 @@
 //! What a tip trace measures (SPEC §6): the propagation distance, v(d), the steady velocity over
-//! the final window, and the oscillation of y_tip as a function of x_tip — amplitude, wavelength,
-//! the number of periods seen, the onset distance and the velocity at onset v_c. Pure functions on
-//! [`TipSample`]s; no state, no plotting.
+//! the final window, the end of the start-up transient, and the oscillation of y_tip as a function
+//! of x_tip — where it ran, its amplitude, wavelength, number of periods, onset distance and the
+//! velocity at onset v_c. Pure functions on [`TipSample`]s; no state, no plotting.
 //!
-//! The oscillation is read off the advancing front (samples where x_tip exceeds every earlier
-//! x_tip). The mean path is first piecewise linear: a least-squares line y = a + b x over the
-//! final window and over each stretch of the same length before it, so a slow drift of the crack
-//! is not an oscillation. Once the final window gives a wavelength λ₀, its line is refitted
-//! together with the wave (a fractional period would tilt a plain line) and before it the mean
-//! path becomes a moving average over λ₀. The residual r = y − mean path is cut into half-periods by its crossings of zero with hysteresis ±θ,
-//! θ = hysteresis_fraction · amp_threshold, so that noise and grid locking (|r| ≲ h/2) make no
-//! crossings. The crossings that end in the final window and are evenly spaced (within
-//! gap_factor of the median half-period; one odd last half-period, cut short by the end of the
-//! run, is skipped) form the oscillation:
-//! - amplitude A = ½ (max r − min r) over the final window (SPEC §6);
+//! **The start-up transient** ([`settle_time`]) is found from the trace itself: the seed relaxes,
+//! the crack accelerates and, when the seed was kicked, turns and slows once more while the kick's
+//! effect decays. The speed s(x) is the mean over the preceding `min_window_distance` of the
+//! advancing front (a stretch longer than the kick's dip and than one wavelength, so an oscillation
+//! of v does not move it); the transient ends at the first point where s comes within `v_arrest`
+//! of its largest value over the run: the tip speed has reached its plateau. A crack that never
+//! runs (s ≤ v_arrest everywhere) or never covers that stretch has no transient to remove.
+//!
+//! **The oscillation** is read off the advancing front after the transient (samples where x_tip
+//! exceeds every earlier x_tip). The mean path is first piecewise linear: a least-squares line
+//! y = a + b x over the final window's length at the end and over each stretch of the same length
+//! before it, so a slow drift of the crack is not an oscillation. The residual r = y − mean path is
+//! cut into half-periods by its crossings of zero with hysteresis ±θ, θ = hysteresis_fraction ·
+//! amp_threshold, so that noise and grid locking (|r| ≲ h/2) make no crossings. An oscillation is a
+//! chain of crossings anywhere after the transient whose half-periods all lie within gap_factor of
+//! the chain's median, over at least one period, with ½ (max r − min r) ≥ amp_threshold between
+//! its first and last crossing; of several, the one with the most crossings (the later on a tie).
+//! Once a chain gives a wavelength λ₀, the last stretch's line is refitted together with the wave
+//! (a fractional period would tilt a plain line), elsewhere the mean path becomes a moving average
+//! over λ₀, and the chain is found again. Its measurements:
+//! - amplitude A = ½ (max r − min r) between the chain's first and last crossing;
 //! - periods = (n − 1)/2 for n crossings in the chain;
 //! - wavelength λ = 2 (x_last − x_first)/(n − 1), reported only with ≥ min_periods_wavelength
 //!   periods, so a λ from half a period is never reported;
 //! - onset: the first point of the front, searched from one wavelength before the chain's first
 //!   crossing, where the residual's half peak-to-peak over the preceding half wavelength reaches
 //!   θ; reported as a distance d from x_tip(0), and v_c = v at that point of the front. The mean
-//!   path is uncertain within λ/2 of the onset, so the onset is resolved to about λ/4.
+//!   path is uncertain within λ/2 of the onset, so the onset is resolved to about λ/4;
+//! - its stretch: the times and x_tip of the chain's first and last crossing.
+//!
+//! Without an oscillation the amplitude is that of the final window (½ peak-to-peak about its
+//! line) and the periods are those its crossings make.
 
 use crate::model::observing::ClassifyConfig;
 use crate::observers::observe::TipSample;
+use crate::observers::result::Stretch;
 use serde::{Deserialize, Serialize};
 
 /// The measurements of one trace. Lengths in ξ, speeds in c_s; `None` where a quantity does not
@@ -38,6 +53,14 @@ pub struct TraceAnalysis {
     pub window_distance: f64,
     /// Start time of the final window.
     pub window_start: f64,
+    /// Half peak-to-peak of y_tip about its line over the final window.
+    pub window_amplitude: Option<f64>,
+    /// End of the start-up transient ([`settle_time`]).
+    pub settled: Option<f64>,
+    /// Where the oscillation ran, after the transient; `None` without one. With it, the amplitude,
+    /// wavelength, periods and onset below are its own; without, the amplitude is the final
+    /// window's.
+    pub oscillation: Option<Stretch>,
     pub amplitude: Option<f64>,
     pub wavelength: Option<f64>,
     pub periods: Option<f64>,
@@ -176,6 +199,77 @@ fn front(tips: &[TipSample]) -> Vec<TipSample> {
     out
 }
 
+/// The end of the start-up transient (module docs): the time at which the mean speed over the
+/// preceding `min_window_distance` of the front first comes within `v_arrest` of its largest
+/// value; the first sample's time where there is no transient to remove.
+pub fn settle_time(tips: &[TipSample], cfg: &ClassifyConfig) -> f64 {
+    let fr = front(tips);
+    let Some(first) = fr.first() else {
+        return tips.first().map_or(0.0, |s| s.t);
+    };
+    let len = cfg.min_window_distance.max(1e-9);
+    let mut s: Vec<Option<f64>> = Vec::with_capacity(fr.len());
+    let mut j = 0;
+    for k in 0..fr.len() {
+        while j + 1 < k && fr[j + 1].x_tip <= fr[k].x_tip - len {
+            j += 1;
+        }
+        let ok = fr[k].x_tip - fr[j].x_tip >= len && fr[k].t > fr[j].t;
+        s.push(ok.then(|| (fr[k].x_tip - fr[j].x_tip) / (fr[k].t - fr[j].t)));
+    }
+    let top = s.iter().flatten().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !(top > cfg.v_arrest) {
+        return first.t;
+    }
+    fr.iter()
+        .zip(&s)
+        .find(|(_, v)| v.is_some_and(|v| v >= top - cfg.v_arrest))
+        .map_or(first.t, |(p, _)| p.t)
+}
+
+/// The chain of crossings that makes the oscillation (module docs): `(first, last)` indices into
+/// `cr`, at least one period long with an amplitude of at least `amp_threshold`; `None` when no
+/// run of evenly spaced crossings has both.
+fn oscillation_chain(
+    cr: &[f64],
+    x: &[f64],
+    r: &[f64],
+    cfg: &ClassifyConfig,
+) -> Option<(usize, usize)> {
+    let halves: Vec<f64> = cr.windows(2).map(|w| w[1] - w[0]).collect();
+    let even = |h: &[f64]| {
+        let med = median(&mut h.to_vec());
+        h.iter()
+            .all(|&s| s <= cfg.gap_factor * med && s >= med / cfg.gap_factor)
+    };
+    let mut best: Option<(usize, usize)> = None;
+    let mut i = 0;
+    while i + 1 < halves.len() {
+        let mut j = i;
+        while j + 1 < halves.len() && even(&halves[i..=j + 1]) {
+            j += 1;
+        }
+        // Crossings i..=j+1: at least three (one period), and tall enough.
+        if j > i {
+            let (lo, hi) = (cr[i], cr[j + 1]);
+            let (mn, mx) = x
+                .iter()
+                .zip(r)
+                .filter(|(&xv, _)| xv >= lo && xv <= hi)
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (_, &v)| {
+                    (a.min(v), b.max(v))
+                });
+            let tall = 0.5 * (mx - mn) >= cfg.amp_threshold;
+            let n = j + 2 - i;
+            if tall && best.is_none_or(|(a, b)| n >= b + 1 - a) {
+                best = Some((i, j + 1));
+            }
+        }
+        i += 1;
+    }
+    best
+}
+
 /// Analyses a tip trace with the thresholds of `cfg` (module docs).
 pub fn analyze_trace(tips: &[TipSample], cfg: &ClassifyConfig) -> TraceAnalysis {
     let mut a = TraceAnalysis {
@@ -200,8 +294,10 @@ pub fn analyze_trace(tips: &[TipSample], cfg: &ClassifyConfig) -> TraceAnalysis 
     if a.tip_lost {
         return a;
     }
-    let fr = front(tips);
-    let fw: Vec<&TipSample> = fr.iter().filter(|s| s.t >= t0).collect();
+    let settled = settle_time(tips, cfg);
+    a.settled = Some(settled);
+    let all = front(tips);
+    let fw: Vec<&TipSample> = all.iter().filter(|s| s.t >= t0).collect();
     if fw.len() < 4 {
         return a;
     }
@@ -217,23 +313,30 @@ pub fn analyze_trace(tips: &[TipSample], cfg: &ClassifyConfig) -> TraceAnalysis 
             });
         0.5 * (hi - lo)
     };
+    // The front after the transient; the final window's stretch where the run is shorter.
+    let mut fr: Vec<TipSample> = all.iter().filter(|s| s.t >= settled).copied().collect();
+    if fr.len() < fw.len() {
+        fr = fw.iter().map(|s| **s).collect();
+    }
     let x: Vec<f64> = fr.iter().map(|s| s.x_tip).collect();
     let theta = cfg.hysteresis_fraction * cfg.amp_threshold;
-    // The mean path along the whole front: piecewise, one least-squares line per stretch as long
-    // as the final window, going back from the end (one line extrapolated back would make
-    // crossings of its own). The final window's line is fitted together with the wave once a
-    // wavelength is known, so a fractional period does not tilt it.
+    // The mean path: piecewise, one least-squares line per stretch as long as the final window,
+    // going back from the end (one line extrapolated back would make crossings of its own). The
+    // last stretch's line is fitted together with the wave once a wavelength is known, so a
+    // fractional period does not tilt it.
     let span = (xw[xw.len() - 1] - xw[0]).max(1e-9);
-    let x_end = xw[xw.len() - 1];
+    let x_end = x[x.len() - 1];
     let segment = |xv: f64| (((x_end - xv) / span).floor().max(0.0)) as usize;
     let n_seg = segment(x[0]) + 1;
     let mut lines = vec![(0.0, 0.0); n_seg];
-    for (k, line) in lines.iter_mut().enumerate() {
-        let (sx, sy): (Vec<f64>, Vec<f64>) = fr
-            .iter()
+    let seg_points = |k: usize| -> (Vec<f64>, Vec<f64>) {
+        fr.iter()
             .filter(|s| segment(s.x_tip) == k)
             .map(|s| (s.x_tip, s.y_tip))
-            .unzip();
+            .unzip()
+    };
+    for (k, line) in lines.iter_mut().enumerate() {
+        let (sx, sy) = seg_points(k);
         *line = if sx.len() >= 2 {
             linear_fit(&sx, &sy)
         } else {
@@ -250,13 +353,14 @@ pub fn analyze_trace(tips: &[TipSample], cfg: &ClassifyConfig) -> TraceAnalysis 
     };
     let mut r = resid(&lines);
     let mut cr = crossings(&x, &r, theta);
-    let w: Vec<f64> = cr.iter().copied().filter(|&c| c >= xw[0]).collect();
-    if w.len() >= 3 {
-        // With a wavelength known: the final window's line fitted together with the wave, and
+    let mut chain = oscillation_chain(&cr, &x, &r, cfg);
+    if let Some((i, j)) = chain {
+        // With a wavelength known: the last stretch's line fitted together with the wave, and
         // elsewhere a moving average over one wavelength (which removes the wave exactly and
         // follows a drift without the bias a line gets from a partial oscillation).
-        let lambda0 = 2.0 * (w[w.len() - 1] - w[0]) / (w.len() - 1) as f64;
-        if let Some(l) = line_under_wave(&xw, &yw, 2.0 * std::f64::consts::PI / lambda0) {
+        let lambda0 = 2.0 * (cr[j] - cr[i]) / (j - i) as f64;
+        let (sx, sy) = seg_points(0);
+        if let Some(l) = line_under_wave(&sx, &sy, 2.0 * std::f64::consts::PI / lambda0) {
             lines[0] = l;
         }
         let line_r = resid(&lines);
@@ -278,77 +382,62 @@ pub fn analyze_trace(tips: &[TipSample], cfg: &ClassifyConfig) -> TraceAnalysis 
             };
         }
         cr = crossings(&x, &r, theta);
+        chain = oscillation_chain(&cr, &x, &r, cfg);
     }
     let (c0, c1) = lines[0];
-    let amplitude = half_ptp(c0, c1);
-    a.amplitude = Some(amplitude);
-    let x_win = xw[0];
-    let n_win = cr.iter().filter(|&&c| c >= x_win).count();
-    if n_win == 0 || amplitude < cfg.amp_threshold {
+    let window_amplitude = half_ptp(c0, c1);
+    a.window_amplitude = Some(window_amplitude);
+    let Some((i, j)) = chain else {
+        let n_win = cr.iter().filter(|&&c| c >= xw[0]).count();
+        a.amplitude = Some(window_amplitude);
         a.periods = Some(0.5 * n_win.saturating_sub(1) as f64);
         return a;
-    }
-    // The chain: walk back from the last crossing while half-periods stay near the median of
-    // those in the final window.
-    let halves: Vec<f64> = cr.windows(2).map(|w| w[1] - w[0]).collect();
-    let mut in_win: Vec<f64> = cr
-        .windows(2)
-        .filter(|w| w[0] >= x_win)
-        .map(|w| w[1] - w[0])
-        .collect();
-    if in_win.is_empty() {
-        in_win = halves.iter().rev().take(1).copied().collect();
-    }
-    let mut end = cr.len() - 1;
-    let mut start = end;
-    if !in_win.is_empty() {
-        let med = median(&mut in_win);
-        let odd = |s: f64| s > cfg.gap_factor * med || s < med / cfg.gap_factor;
-        // A last half-period cut short by the end of the run (or a last wobble) must not hide
-        // the chain before it: skip one odd half at the end.
-        if end >= 2 && odd(halves[end - 1]) && !odd(halves[end - 2]) {
-            end -= 1;
-            start = end;
-        }
-        while start > 0 {
-            if odd(halves[start - 1]) {
-                break;
-            }
-            start -= 1;
-        }
-    }
-    let chain = &cr[start..=end];
-    let n = chain.len();
+    };
+    let c = &cr[i..=j];
+    let n = c.len();
     let periods = 0.5 * (n - 1) as f64;
+    let lambda = 2.0 * (c[n - 1] - c[0]) / (n - 1) as f64;
+    let (mn, mx) = x
+        .iter()
+        .zip(&r)
+        .filter(|(&xv, _)| xv >= c[0] && xv <= c[n - 1])
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (_, &v)| {
+            (a.min(v), b.max(v))
+        });
+    a.amplitude = Some(0.5 * (mx - mn));
     a.periods = Some(periods);
-    if n >= 2 {
-        let lambda = 2.0 * (chain[n - 1] - chain[0]) / (n - 1) as f64;
-        if periods >= cfg.min_periods_wavelength {
-            a.wavelength = Some(lambda);
-        }
-        // Onset: the first point, from a wavelength before the chain, where the residual's
-        // half peak-to-peak over the preceding half wavelength reaches θ.
-        let from = chain[0] - lambda;
-        let x_on = (0..x.len())
-            .filter(|&k| x[k] >= from && x[k] <= chain[0])
-            .find(|&k| {
-                let (lo, hi) = (0..=k)
-                    .rev()
-                    .take_while(|&m| x[m] >= x[k] - 0.5 * lambda)
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), m| {
-                        (lo.min(r[m]), hi.max(r[m]))
-                    });
-                0.5 * (hi - lo) >= theta
-            })
-            .map(|k| x[k])
-            .unwrap_or(from);
-        a.onset_distance = Some((x_on - first.x_tip).max(0.0));
-        a.v_onset = fr
-            .iter()
-            .find(|s| s.x_tip >= x_on)
-            .or(fr.last())
-            .map(|s| s.v);
+    if periods >= cfg.min_periods_wavelength {
+        a.wavelength = Some(lambda);
     }
+    let at = |xc: f64| fr.iter().find(|s| s.x_tip >= xc).or(fr.last()).map(|s| s.t);
+    a.oscillation = Some(Stretch {
+        t_from: at(c[0]).unwrap_or(settled),
+        t_to: at(c[n - 1]).unwrap_or(settled),
+        x_from: c[0],
+        x_to: c[n - 1],
+    });
+    // Onset: the first point, from a wavelength before the chain, where the residual's half
+    // peak-to-peak over the preceding half wavelength reaches θ.
+    let from = c[0] - lambda;
+    let x_on = (0..x.len())
+        .filter(|&k| x[k] >= from && x[k] <= c[0])
+        .find(|&k| {
+            let (lo, hi) = (0..=k)
+                .rev()
+                .take_while(|&m| x[m] >= x[k] - 0.5 * lambda)
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), m| {
+                    (lo.min(r[m]), hi.max(r[m]))
+                });
+            0.5 * (hi - lo) >= theta
+        })
+        .map(|k| x[k])
+        .unwrap_or(from.max(x[0]));
+    a.onset_distance = Some((x_on - first.x_tip).max(0.0));
+    a.v_onset = fr
+        .iter()
+        .find(|s| s.x_tip >= x_on)
+        .or(fr.last())
+        .map(|s| s.v);
     a
 }
 

@@ -2,28 +2,45 @@
 //! every threshold a named, stored parameter (`[classify]` in a scene, copied into `result.json`).
 //!
 //! A run's physical outcome is kept apart from its execution status: a diverged or interrupted run
-//! gets no class. The rules, in order:
+//! gets no class. The class reads the whole run after its start-up transient, whose end the trace
+//! itself gives (the tip speed reaching its plateau,
+//! [`settle_time`](crate::observers::analysis::settle_time)); an oscillation counts
+//! wherever after it it ran ([`analyze_trace`]), not only in a final window. The rules, in order:
 //! 1. `tip-split` when the φ field, at some check during the run or at its end, held two separate
 //!    broken branches ahead of a split point, each longer than `min_branch_length`
-//!    ([`find_split`]); `symmetric` when the trace before the split was straight, `asymmetric` when
-//!    it oscillated. The trace measurements of a split run (v_steady, λ, amplitude, periods,
-//!    onset) are those of the crack before the split, up to `min_branch_length` behind the split
-//!    point: after it the tracked tip is on one branch, whose turn would otherwise be read as a
-//!    swing or a long "period".
+//!    ([`find_split`]). The crack that split is the trace up to `min_branch_length` behind the
+//!    split point: after it the tracked tip is on one branch, whose turn would otherwise be read as
+//!    a swing or a long "period". `asymmetric` ("after oscillations") when that crack oscillated,
+//!    after the transient, for at least `asymmetric_min_periods` periods, and then its λ, A,
+//!    periods and onset are the oscillation's; `symmetric` ("from a straight crack") otherwise.
 //! 2. `arrested` when the tip is gone (the seed healed) or the mean speed over the final window is
 //!    below `v_arrest` (a crack that stops, retracts, or never starts).
-//! 3. `inconclusive` when the final window saw less than `min_window_distance` of propagation
+//! 3. `oscillatory` when an oscillation of at least `min_periods` periods ran on to the end of the
+//!    run (its last crossing within a wavelength of the end).
+//! 4. `inconclusive` when the final window saw less than `min_window_distance` of propagation
 //!    (too short to tell a straight crack from an oscillating one).
-//! 4. `straight` when the oscillation amplitude over the final window is below `amp_threshold`.
-//! 5. `oscillatory` when it is above and the oscillation ran for at least `min_periods` periods;
-//!    otherwise `inconclusive` (half a period, a single kink, or a slow wander).
+//! 5. `straight` when the amplitude over the final window is below `amp_threshold` (after
+//!    oscillations that died out, if the trace had them: the reason says so).
+//! 6. `inconclusive` otherwise (half a period, a single kink, a slow wander, or an oscillation
+//!    too short).
+//!
+//! v_steady is always the mean speed over the final window (of the trace before the split, for a
+//! split). The reason gives the sequence of regimes where there is one ("oscillations from x 290
+//! to 385 (…), then a tip-split: …"); `settled` and `stretch` in the result say where the
+//! transient ended and which stretch the numbers were measured over.
 
 use crate::model::observing::ClassifyConfig;
 use crate::numerics::grid::Grid;
 use crate::observers::analysis::{analyze_trace, TraceAnalysis};
 use crate::observers::observe::{Observer, ObserverError, Schedule, TipSample, View};
-use crate::observers::result::{RunResult, Split, SplitEvent, Status};
+use crate::observers::result::{RunResult, Split, SplitEvent, Status, Stretch};
 use serde::{Deserialize, Serialize};
+
+/// The classifier's version, stored with each class (`classifier` in `result.json`): raised
+/// whenever the same trace can be classified differently, so that a store can tell which of its
+/// results an older classifier decided (`pfrac sweep reclassify` brings them up to date). 2: the
+/// class reads the whole run after its start-up transient; before it (null), the final window only.
+pub const CLASSIFIER_VERSION: u32 = 2;
 
 /// What a run became (SPEC §7). Stable kebab-case strings.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -211,13 +228,45 @@ pub fn find_split(grid: &Grid, phi: &[f64], shift: u64, min_branch_length: f64) 
     best
 }
 
-/// The class of a run and why, with the trace analysis it was decided on.
+/// The class of a run and why, with the trace analysis it was decided on and the stretch of the
+/// run its numbers were measured over.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Classification {
     pub outcome: Outcome,
     pub split_kind: Option<SplitKind>,
     pub reason: String,
     pub trace: TraceAnalysis,
+    pub stretch: Option<Stretch>,
+}
+
+/// The final window of a trace, as a stretch.
+fn window_stretch(tips: &[TipSample], trace: &TraceAnalysis) -> Option<Stretch> {
+    let mut w = tips
+        .iter()
+        .filter(|s| s.t >= trace.window_start && s.x_tip.is_finite());
+    let p = w.next()?;
+    let q = w.last().unwrap_or(p);
+    Some(Stretch {
+        t_from: p.t,
+        t_to: q.t,
+        x_from: p.x_tip,
+        x_to: q.x_tip,
+    })
+}
+
+/// The oscillation of a trace in words: where it ran, its periods, λ and A.
+fn oscillation_words(trace: &TraceAnalysis) -> String {
+    let Some(o) = trace.oscillation else {
+        return String::new();
+    };
+    format!(
+        "oscillations from x {:.1} to {:.1} ({:.1} periods, λ {}, A {:.2})",
+        o.x_from,
+        o.x_to,
+        trace.periods.unwrap_or(0.0),
+        trace.wavelength.map_or("–".to_string(), |l| format!("{l:.1}")),
+        trace.amplitude.unwrap_or(0.0)
+    )
 }
 
 /// Classifies a completed run from its tip trace and the split (if one was found, with the time
@@ -240,7 +289,7 @@ pub fn classify(
             .take_while(|p| p.t < t_split && (p.x_tip < x_end || p.x_tip.is_nan()))
             .collect();
         let pre = analyze_trace(&before, cfg);
-        let oscillated = pre.amplitude.is_some_and(|a| a >= cfg.amp_threshold)
+        let oscillated = pre.oscillation.is_some()
             && pre.periods.is_some_and(|p| p >= cfg.asymmetric_min_periods);
         let kind = if oscillated {
             SplitKind::Asymmetric
@@ -249,89 +298,121 @@ pub fn classify(
         };
         // Measure the crack that split, not the branch the tracker followed after it; a split so
         // early that nothing came before it keeps the whole run's trace.
-        let trace = if pre.v_steady.is_some() {
-            TraceAnalysis {
+        let (trace, stretch) = if pre.v_steady.is_some() {
+            let stretch = if oscillated {
+                pre.oscillation
+            } else {
+                window_stretch(&before, &pre)
+            };
+            let trace = TraceAnalysis {
                 distance: trace.distance,
                 tip_lost: trace.tip_lost,
                 ..pre
-            }
+            };
+            (trace, stretch)
         } else {
-            trace
+            let stretch = window_stretch(tips, &trace);
+            (trace, stretch)
+        };
+        let at = format!(
+            "{} branches at x = {:.1} (t = {:.1}), shortest {:.1} ≥ min_branch_length {}",
+            s.branches, s.x, t_split, s.branch_length, cfg.min_branch_length,
+        );
+        let reason = if oscillated {
+            format!(
+                "{}, then a tip-split: {at}; after oscillations",
+                oscillation_words(&trace)
+            )
+        } else {
+            format!("{at}; from a straight crack")
         };
         return Classification {
             outcome: Outcome::TipSplit,
             split_kind: Some(kind),
-            reason: format!(
-                "{} branches at x = {:.1} (t = {:.1}), shortest {:.1} ≥ min_branch_length {}; {}",
-                s.branches,
-                s.x,
-                t_split,
-                s.branch_length,
-                cfg.min_branch_length,
-                if oscillated {
-                    "after oscillations"
-                } else {
-                    "from a straight crack"
-                }
-            ),
+            reason,
             trace,
+            stretch,
         };
     }
-    let decided = |outcome, reason: String| Classification {
+    let window = window_stretch(tips, &trace);
+    let decided = |outcome, reason: String, trace: &TraceAnalysis, stretch| Classification {
         outcome,
         split_kind: None,
         reason,
         trace: trace.clone(),
+        stretch,
     };
     if trace.tip_lost {
-        return decided(Outcome::Arrested, "no broken material left (healed)".into());
+        let why = "no broken material left (healed)".to_string();
+        return decided(Outcome::Arrested, why, &trace, None);
     }
     let Some(v) = trace.v_steady else {
-        return decided(
-            Outcome::Inconclusive,
-            "too few tip samples in the final window".into(),
-        );
+        let why = "too few tip samples in the final window".to_string();
+        return decided(Outcome::Inconclusive, why, &trace, window);
     };
     if v < cfg.v_arrest {
-        return decided(
-            Outcome::Arrested,
-            format!("v_steady = {v:.3} < v_arrest = {}", cfg.v_arrest),
-        );
-    }
-    if trace.window_distance < cfg.min_window_distance {
-        return decided(
-            Outcome::Inconclusive,
-            format!(
-                "the final window saw {:.1} ξ of propagation < min_window_distance = {}",
-                trace.window_distance, cfg.min_window_distance
-            ),
-        );
-    }
-    let amp = trace.amplitude.unwrap_or(0.0);
-    if amp < cfg.amp_threshold {
-        return decided(
-            Outcome::Straight,
-            format!("amplitude {amp:.3} < amp_threshold = {}", cfg.amp_threshold),
-        );
+        let why = format!("v_steady = {v:.3} < v_arrest = {}", cfg.v_arrest);
+        return decided(Outcome::Arrested, why, &trace, window);
     }
     let periods = trace.periods.unwrap_or(0.0);
-    if periods >= cfg.min_periods {
-        decided(
-            Outcome::Oscillatory,
-            format!(
-                "amplitude {amp:.3} ≥ {} over {periods:.1} ≥ {} periods",
-                cfg.amp_threshold, cfg.min_periods
-            ),
-        )
-    } else {
-        decided(
-            Outcome::Inconclusive,
-            format!(
-                "amplitude {amp:.3} ≥ {} but only {periods:.1} < {} periods",
-                cfg.amp_threshold, cfg.min_periods
-            ),
-        )
+    // An oscillation runs on to the end when its last crossing is within a wavelength of it.
+    let x_last = tips
+        .iter()
+        .map(|s| s.x_tip)
+        .filter(|x| x.is_finite())
+        .fold(f64::NEG_INFINITY, f64::max);
+    let to_end = trace
+        .oscillation
+        .filter(|o| x_last - o.x_to <= (o.x_to - o.x_from) / periods.max(0.5));
+    if let Some(o) = to_end.filter(|_| periods >= cfg.min_periods) {
+        let why = format!(
+            "amplitude {:.3} ≥ {} over {periods:.1} ≥ {} periods, from x {:.1} to the end",
+            trace.amplitude.unwrap_or(0.0),
+            cfg.amp_threshold,
+            cfg.min_periods,
+            o.x_from
+        );
+        return decided(Outcome::Oscillatory, why, &trace, Some(o));
     }
+    // An oscillation that died out before the end is not the regime the run ended in: the
+    // numbers are the final window's, and the reason tells what came before.
+    let (trace, earlier) = match trace.oscillation {
+        Some(_) if to_end.is_none() => {
+            let words = oscillation_words(&trace);
+            let last = TraceAnalysis {
+                amplitude: trace.window_amplitude,
+                wavelength: None,
+                periods: Some(0.0),
+                onset_distance: None,
+                v_onset: None,
+                ..trace
+            };
+            (last, format!("{words}, then "))
+        }
+        _ => (trace, String::new()),
+    };
+    if trace.window_distance < cfg.min_window_distance {
+        let why = format!(
+            "{earlier}the final window saw {:.1} ξ of propagation < min_window_distance = {}",
+            trace.window_distance, cfg.min_window_distance
+        );
+        return decided(Outcome::Inconclusive, why, &trace, window);
+    }
+    let amp = trace.window_amplitude.unwrap_or(0.0);
+    if amp < cfg.amp_threshold {
+        let why = format!(
+            "{earlier}{}amplitude {amp:.3} < amp_threshold = {} over the final window",
+            if earlier.is_empty() { "" } else { "straight: " },
+            cfg.amp_threshold
+        );
+        return decided(Outcome::Straight, why, &trace, window);
+    }
+    let why = format!(
+        "{earlier}amplitude {amp:.3} ≥ {} over the final window but only {periods:.1} < {} periods",
+        cfg.amp_threshold, cfg.min_periods
+    );
+    let stretch = to_end.or(window);
+    decided(Outcome::Inconclusive, why, &trace, stretch)
 }
 
 /// Looks for a split in the φ field every `observe.split_every` and at the end; fills `split`,
@@ -449,6 +530,9 @@ pub fn classify_result(cfg: &ClassifyConfig, tips: &[TipSample], result: &mut Ru
     o.distance = c.trace.distance;
     o.onset_distance = c.trace.onset_distance;
     o.classify = Some(cfg.clone());
+    o.settled = c.trace.settled;
+    o.stretch = c.stretch;
+    o.classifier = Some(CLASSIFIER_VERSION);
     match result.status {
         Status::Completed => {
             o.outcome = Some(c.outcome.as_str().to_string());

@@ -70,6 +70,16 @@ pub struct Observables {
     pub energy: Option<EnergyBudget>,
     /// The thresholds the class was decided with.
     pub classify: Option<crate::model::observing::ClassifyConfig>,
+    /// When the start-up transient ended (ξ/c_s): the class reads the run after it.
+    pub settled: Option<f64>,
+    /// The stretch of the run that the class names and its λ, A and periods were measured over:
+    /// the oscillation (oscillatory, or a split after oscillations), else the final window (of
+    /// the trace before the split, for a split).
+    pub stretch: Option<Stretch>,
+    /// The version of the classifier that decided the class
+    /// (`observers::classify::CLASSIFIER_VERSION`); null for a result classified before versions
+    /// were kept. `pfrac sweep reclassify` brings older ones up to date.
+    pub classifier: Option<u32>,
 }
 
 /// `result.json`.
@@ -145,4 +155,13 @@ pub struct Split {
     pub branch_length: f64,
     /// Number of branches just ahead of the split point.
     pub branches: usize,
+}
+
+/// A stretch of a run's crack path, from one time and x_tip (lab frame) to another.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Stretch {
+    pub t_from: f64,
+    pub t_to: f64,
+    pub x_from: f64,
+    pub x_to: f64,
 }

@@ -240,7 +240,7 @@ fn split_after_oscillations_is_asymmetric() {
 fn a_split_run_reports_the_oscillation_before_the_split_not_the_branch() {
     // λ = 25 ξ, A = 2 ξ up to the split at t = 250 (x = 245); after it the tracked tip runs
     // off along a branch at 17° (what the W/Γ0 4.5 run at h = 0.125 did): the whole run's
-    // final window would see the branch's turn, not the oscillation.
+    // final window sees the branch's turn, not the oscillation.
     let xs = 20.0 + 0.9 * 250.0;
     let s = split_at(xs);
     let osc = |x: f64| 2.0 * (2.0 * PI * x / 25.0).sin();
@@ -258,8 +258,8 @@ fn a_split_run_reports_the_oscillation_before_the_split_not_the_branch() {
     );
     let whole = analyze_trace(&tips, &ClassifyConfig::default());
     assert!(
-        whole.wavelength.is_none_or(|l| (l - 25.0).abs() > 5.0),
-        "the test needs a branch that hides the oscillation: {whole:?}"
+        whole.window_amplitude.is_some_and(|a| (a - 2.0).abs() > 0.5),
+        "the test needs a branch that fills the final window: {whole:?}"
     );
     let c = classify(&ClassifyConfig::default(), &tips, Some((250.0, s)));
     assert_eq!(c.outcome, Outcome::TipSplit);
