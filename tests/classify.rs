@@ -36,9 +36,15 @@ const FIXTURES: &[(&str, Outcome, Option<SplitKind>)] = &[
         Outcome::TipSplit,
         Some(SplitKind::Symmetric),
     ),
+    ("nh-40x20-w1.3-straight", Outcome::Straight, None),
     ("nh-80x40-w2.0-kicked-straight", Outcome::Straight, None),
     (
         "nh-80x40-w3.5-kicked-split-symmetric",
+        Outcome::TipSplit,
+        Some(SplitKind::Symmetric),
+    ),
+    (
+        "nh-150-w2.5-kicked-graded-h0.125-split-symmetric",
         Outcome::TipSplit,
         Some(SplitKind::Symmetric),
     ),
@@ -53,6 +59,158 @@ fn every_fixture_has_its_class_on_the_whole_and_on_the_thinned_trace() {
         let thin: Vec<TipSample> = tips.iter().copied().step_by(2).collect();
         let t = class_of(&thin, split);
         assert_eq!((t.outcome, t.split_kind), (outcome, kind), "{name}, thinned: {}", t.reason);
-        eprintln!("{name}: {:?} {}", c.trace.settled, c.reason);
     }
+}
+
+#[test]
+fn the_kicked_graded_150_crack_splits_from_a_straight_crack_with_waves_below_the_threshold() {
+    // sweeps/validation/graded-150.toml's h 0.125 job: after the kick's transient the path
+    // carries waves of λ ≈ 17 but A ≈ 0.1–0.2 ξ (< amp_threshold 0.5), then one swing, then the
+    // split at x 309.5. The waves and the swing are not an oscillation.
+    let (tips, split) = fixture("nh-150-w2.5-kicked-graded-h0.125-split-symmetric");
+    let c = class_of(&tips, split);
+    assert_eq!(c.split_kind, Some(SplitKind::Symmetric), "{}", c.reason);
+    assert_eq!(c.trace.oscillation, None);
+    assert_eq!(c.trace.wavelength, None);
+    // The transient ends once the crack runs at its plateau (≈ 0.91), after the kick's dip.
+    let settled = c.trace.settled.unwrap();
+    assert!((100.0..160.0).contains(&settled), "settled at t {settled}");
+}
+
+#[test]
+fn the_start_up_transient_ends_where_the_speed_reaches_its_plateau() {
+    // (fixture, the range of t the transient ends in, read off the v(d) pictures)
+    for (name, from, to) in [
+        ("nh-40x20-w2.0-straight", 5.0, 40.0),
+        ("nh-40x20-w1.3-straight", 40.0, 110.0),
+        ("nh-80x40-w2.0-kicked-straight", 15.0, 60.0),
+    ] {
+        let (tips, split) = fixture(name);
+        let c = class_of(&tips, split);
+        assert_eq!(c.outcome, Outcome::Straight, "{name}: {}", c.reason);
+        let s = c.trace.settled.unwrap();
+        assert!((from..to).contains(&s), "{name}: settled at t {s}");
+    }
+}
+
+/// A crack at 0.9 c_s that oscillates (λ 20, A 1) from x 200 to 300, then runs straight but for
+/// a side branch's bump at x 330, and splits at x 380; its trace ends 20 after the split was seen.
+fn oscillation_then_split() -> (Vec<TipSample>, SplitEvent) {
+    let pi = std::f64::consts::PI;
+    let tips = (0..=420)
+        .map(|k| {
+            let t = k as f64;
+            let x = 20.0 + 0.9 * t;
+            let wave = if (200.0..300.0).contains(&x) {
+                (2.0 * pi * (x - 200.0) / 20.0).sin()
+            } else {
+                0.0
+            };
+            let bump = if (330.0..340.0).contains(&x) {
+                1.5 * (pi * (x - 330.0) / 10.0).sin()
+            } else {
+                0.0
+            };
+            TipSample {
+                t,
+                x_tip: x,
+                y_tip: wave + bump,
+                v: 0.9,
+                ..Default::default()
+            }
+        })
+        .collect();
+    let split = serde_json::from_value(serde_json::json!({
+        "t": 400.0, "x": 380.0, "y": 0.0, "branch_length": 6.0, "branches": 2
+    }))
+    .unwrap();
+    (tips, split)
+}
+
+#[test]
+fn reclassify_brings_a_split_stored_the_old_way_up_to_date() {
+    use crate::common::{sql, sql_write, text};
+    use crate::sweep::run;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(
+        d.join("one.toml"),
+        "name = \"one\"\n[scene]\nlx = 16\nly = 8\nh = 0.5\nt_end = 5\nfreeze_phi = true\n",
+    )
+    .unwrap();
+    let db = d.join("one.db");
+    let dbs = db.to_str().unwrap().to_string();
+    let out = run(&["sweep", "run", "one.toml", "--db", &dbs], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    // What the final-window classifier stored for such a run: a split from a straight crack with
+    // half a period, and no classifier version.
+    let (tips, split) = oscillation_then_split();
+    let stored: String = sql(&db, |c| {
+        Box::pin(async move {
+            sqlx::query_scalar("SELECT result_json FROM results")
+                .fetch_one(c)
+                .await
+                .unwrap()
+        })
+    });
+    let mut old: serde_json::Value = serde_json::from_str(&stored).unwrap();
+    let o = old.as_object_mut().unwrap();
+    for k in ["classifier", "settled", "stretch"] {
+        o.remove(k);
+    }
+    o.insert("outcome".into(), "tip-split".into());
+    o.insert("split_kind".into(), "symmetric".into());
+    o.insert("periods".into(), 0.5.into());
+    o.insert("wavelength".into(), serde_json::Value::Null);
+    o.insert("split".into(), serde_json::to_value(split).unwrap());
+    let (old, csv) = (old.to_string(), pfrac_solver::output::tip_csv(&tips));
+    sql_write(&db, move |c| {
+        Box::pin(async move {
+            sqlx::query(
+                "UPDATE results SET outcome = 'tip-split', split_kind = 'symmetric', \
+                 periods = 0.5, wavelength = NULL, result_json = ?",
+            )
+            .bind(old)
+            .execute(&mut *c)
+            .await
+            .unwrap();
+            sqlx::query("UPDATE tip_series SET csv = ?")
+                .bind(csv)
+                .execute(&mut *c)
+                .await
+                .unwrap();
+        })
+    });
+    let out = run(&["sweep", "reclassify", "one", "--db", &dbs], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let said = text(&out.stdout);
+    assert!(
+        said.contains("tip-split (symmetric) → tip-split (asymmetric)")
+            && said.contains("1 changed; 1 had been decided by an older classifier"),
+        "{said}"
+    );
+    let (kind, l, json): (String, f64, String) = sql(&db, |c| {
+        Box::pin(async move {
+            sqlx::query_as("SELECT split_kind, wavelength, result_json FROM results")
+                .fetch_one(c)
+                .await
+                .unwrap()
+        })
+    });
+    assert_eq!(kind, "asymmetric");
+    assert!((l - 20.0).abs() < 1.0, "λ = {l}");
+    let now: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(
+        now["classifier"],
+        pfrac_solver::observers::classify::CLASSIFIER_VERSION
+    );
+    let x_from = now["stretch"]["x_from"].as_f64().unwrap();
+    assert!((x_from - 200.0).abs() < 5.0, "{}", now["stretch"]);
+    // Up to date now: a second pass changes nothing and finds no older result.
+    let out = run(&["sweep", "reclassify", "one", "--db", &dbs], d);
+    assert!(
+        text(&out.stdout).contains("1 finished jobs classified again, 0 changed\n"),
+        "{}",
+        text(&out.stdout)
+    );
 }

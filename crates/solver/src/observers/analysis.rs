@@ -218,7 +218,7 @@ pub fn settle_time(tips: &[TipSample], cfg: &ClassifyConfig) -> f64 {
         s.push(ok.then(|| (fr[k].x_tip - fr[j].x_tip) / (fr[k].t - fr[j].t)));
     }
     let top = s.iter().flatten().copied().fold(f64::NEG_INFINITY, f64::max);
-    if !(top > cfg.v_arrest) {
+    if top <= cfg.v_arrest {
         return first.t;
     }
     fr.iter()

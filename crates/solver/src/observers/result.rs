@@ -41,13 +41,14 @@ pub struct Observables {
     pub split_kind: Option<String>,
     /// Mean speed over the final window. For a tip-split run this and the oscillation's
     /// measurements below (v_onset, wavelength, amplitude, periods, onset_distance) are of the
-    /// crack before the split, over the final window of the trace up to it.
+    /// crack before the split, up to `classify.min_branch_length` behind the split point.
     pub v_steady: Option<f64>,
     /// Speed at the onset of oscillations, v_c.
     pub v_onset: Option<f64>,
     /// Oscillation wavelength λ (y_tip against x_tip); null below `min_periods_wavelength` periods.
     pub wavelength: Option<f64>,
-    /// Half peak-to-peak of the detrended y_tip over the final window.
+    /// Half peak-to-peak of the detrended y_tip over the oscillation (`stretch`), or over the
+    /// final window where the run ended in no oscillation.
     pub amplitude: Option<f64>,
     /// Periods of the oscillation seen (counted from crossings of the mean path).
     pub periods: Option<f64>,

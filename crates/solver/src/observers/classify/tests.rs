@@ -344,3 +344,95 @@ fn thresholds_are_validated_by_name() {
     }
     assert!(ClassifyConfig::default().validate().is_ok());
 }
+
+/// x_tip of a crack that accelerates from 0.5 to 0.91 over t 0–100 and then runs at 0.91.
+fn start_up(t: f64) -> f64 {
+    if t < 100.0 {
+        20.0 + 0.5 * t + 0.41 * t * t / 200.0
+    } else {
+        90.5 + 0.91 * (t - 100.0)
+    }
+}
+
+#[test]
+fn an_oscillation_before_the_final_window_then_a_side_branch_and_a_split_is_asymmetric() {
+    // The case of the kicked 150² crack at h 0.125 on the uniform grid: five periods of λ 17,
+    // A 0.6 that end before the trace's final window, then a side branch that the tracked tip
+    // follows for a while (a 1.5 ξ bump), then the split at x 400, seen 20 later. Read from the
+    // final window alone this is half a period and a kink: a split "from a straight crack".
+    let (xs, lambda, amp) = (400.0, 17.0, 0.6);
+    let y = |x: f64| {
+        let drift = 5.0 - 0.01 * (x - 20.0);
+        let osc = if (230.0..230.0 + 5.0 * lambda).contains(&x) {
+            amp * (2.0 * PI * (x - 230.0) / lambda).sin()
+        } else {
+            0.0
+        };
+        let bump = if (350.0..362.0).contains(&x) {
+            1.5 * (PI * (x - 350.0) / 12.0).sin()
+        } else {
+            0.0
+        };
+        drift + osc + bump + 0.05 * wiggle(x)
+    };
+    let t_seen = 100.0 + (xs + 20.0 - 90.5) / 0.91;
+    let tips = trace(t_seen + 20.0, 0.5, start_up, y);
+    let cfg = ClassifyConfig::default();
+    let split = Split {
+        x: xs,
+        ..y_split()
+    };
+    // The final window of the trace before the split holds less than a period.
+    let before: Vec<TipSample> = tips
+        .iter()
+        .copied()
+        .filter(|p| p.x_tip < xs - cfg.min_branch_length)
+        .collect();
+    let t0 = crate::observers::analysis::window_start(&before, cfg.window_fraction);
+    let window: Vec<TipSample> = before.iter().copied().filter(|p| p.t >= t0).collect();
+    let w = analyze_trace(&window, &cfg);
+    assert!(w.oscillation.is_none(), "the test needs a late window: {w:?}");
+    let c = classify(&cfg, &tips, Some((t_seen, split)));
+    assert_eq!(c.outcome, Outcome::TipSplit);
+    assert_eq!(c.split_kind, Some(SplitKind::Asymmetric), "{}", c.reason);
+    assert!(c.reason.starts_with("oscillations from x"), "{}", c.reason);
+    let t = &c.trace;
+    let l = t.wavelength.expect("a wavelength");
+    assert!((l - lambda).abs() < 0.05 * lambda, "λ = {l}");
+    let a = t.amplitude.unwrap();
+    assert!((a - amp).abs() < 0.1 * amp, "A = {a}");
+    let p = t.periods.unwrap();
+    assert!((4.0..=5.0).contains(&p), "periods = {p}");
+    let onset = t.onset_distance.unwrap() + tips[0].x_tip;
+    assert!((onset - 230.0).abs() < 0.25 * lambda, "onset at x {onset}");
+    let s = c.stretch.expect("the oscillation's stretch");
+    assert!(s.x_from > 225.0 && s.x_to < 320.0, "{s:?}");
+    // The transient (the acceleration to t 100) is over before the oscillation.
+    let settled = t.settled.unwrap();
+    assert!(settled > 60.0 && settled < 130.0, "settled at t {settled}");
+}
+
+#[test]
+fn an_oscillation_that_dies_out_leaves_a_straight_crack_and_says_so() {
+    // Four periods of λ 20, A 1.5 from x 150, then 150 ξ straight to the end.
+    let tips = trace(
+        400.0,
+        0.5,
+        start_up,
+        |x| {
+            let osc = if (150.0..230.0).contains(&x) {
+                1.5 * (2.0 * PI * (x - 150.0) / 20.0).sin()
+            } else {
+                0.0
+            };
+            osc + 0.05 * wiggle(x)
+        },
+    );
+    let c = class(&tips);
+    assert_eq!(c.outcome, Outcome::Straight, "{}", c.reason);
+    assert!(c.reason.starts_with("oscillations from x 15"), "{}", c.reason);
+    assert!(c.reason.contains("then straight"), "{}", c.reason);
+    // The numbers are those of the regime the class names: the final window's.
+    assert!(c.trace.amplitude.unwrap() < 0.2);
+    assert_eq!(c.trace.wavelength, None);
+}
