@@ -41,13 +41,14 @@ pub struct Observables {
     pub split_kind: Option<String>,
     /// Mean speed over the final window. For a tip-split run this and the oscillation's
     /// measurements below (v_onset, wavelength, amplitude, periods, onset_distance) are of the
-    /// crack before the split, over the final window of the trace up to it.
+    /// crack before the split, up to `classify.min_branch_length` behind the split point.
     pub v_steady: Option<f64>,
     /// Speed at the onset of oscillations, v_c.
     pub v_onset: Option<f64>,
     /// Oscillation wavelength λ (y_tip against x_tip); null below `min_periods_wavelength` periods.
     pub wavelength: Option<f64>,
-    /// Half peak-to-peak of the detrended y_tip over the final window.
+    /// Half peak-to-peak of the detrended y_tip over the oscillation (`stretch`), or over the
+    /// final window where the run ended in no oscillation.
     pub amplitude: Option<f64>,
     /// Periods of the oscillation seen (counted from crossings of the mean path).
     pub periods: Option<f64>,
@@ -70,6 +71,16 @@ pub struct Observables {
     pub energy: Option<EnergyBudget>,
     /// The thresholds the class was decided with.
     pub classify: Option<crate::model::observing::ClassifyConfig>,
+    /// When the start-up transient ended (ξ/c_s): the class reads the run after it.
+    pub settled: Option<f64>,
+    /// The stretch of the run that the class names and its λ, A and periods were measured over:
+    /// the oscillation (oscillatory, or a split after oscillations), else the final window (of
+    /// the trace before the split, for a split).
+    pub stretch: Option<Stretch>,
+    /// The version of the classifier that decided the class
+    /// (`observers::classify::CLASSIFIER_VERSION`); null for a result classified before versions
+    /// were kept. `pfrac sweep reclassify` brings older ones up to date.
+    pub classifier: Option<u32>,
 }
 
 /// `result.json`.
@@ -145,4 +156,13 @@ pub struct Split {
     pub branch_length: f64,
     /// Number of branches just ahead of the split point.
     pub branches: usize,
+}
+
+/// A stretch of a run's crack path, from one time and x_tip (lab frame) to another.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Stretch {
+    pub t_from: f64,
+    pub t_to: f64,
+    pub x_from: f64,
+    pub x_to: f64,
 }
