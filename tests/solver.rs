@@ -7,7 +7,7 @@
 
 use pfrac_solver::model::discretisation::Element;
 use pfrac_solver::model::material::{
-    linear_energy, linear_stress, Linear, Material, MaterialKind, NeoHookean, SaintVenantKirchhoff,
+    linear_energy, Linear, Material, MaterialKind, NeoHookean, SaintVenantKirchhoff,
     TruncatedNeoHookean, SVK_J_BARRIER,
 };
 use pfrac_solver::numerics::grid::Grid;
@@ -105,14 +105,43 @@ proptest! {
         assert_stress_is_gradient(NeoHookean, h);
         assert_stress_is_gradient(SaintVenantKirchhoff::default(), h);
         assert_stress_is_gradient(SaintVenantKirchhoff::with_barrier(0.0), h);
-        // TNH: the unregularised stress is the gradient of Eq. 2; the regulariser only acts
-        // where H:P < 0.
-        let fd = fd_gradient(|x| TruncatedNeoHookean.energy(x), h);
-        prop_assert!((fd - TruncatedNeoHookean.stress_raw(h)).norm() < 1e-6);
-        if !TruncatedNeoHookean.is_regularised(h) {
-            prop_assert_eq!(TruncatedNeoHookean.stress(h), TruncatedNeoHookean.stress_raw(h));
-        } else {
-            prop_assert_eq!(TruncatedNeoHookean.stress(h), linear_stress(h));
+        assert_stress_is_gradient(TruncatedNeoHookean, h);
+    }
+
+    #[test]
+    fn truncated_neo_hookean_stress_and_tangent_hold_however_far_a_cell_deforms(
+        (a, b, c, d) in (-3.0..3.0f64, -3.0..3.0f64, -3.0..3.0f64, -3.0..3.0f64)
+    ) {
+        // Broken cells stretch, turn and invert far. TNH's stress is its energy's gradient
+        // there too, and its stiffening (which sizes Δt and the mass scaling) is the tangent's
+        // largest |eigenvalue| over 6: the old estimate 1 + 1.5|H| + 2.5|H|² fell short of it by
+        // 1.2× at |H| = 0.1 and 2.6× at |H| = 1.
+        let m = TruncatedNeoHookean;
+        let h = Mat2::new(a, b, c, d);
+        let f = h + Mat2::IDENTITY;
+        let j = f.det();
+        // Away from the kinks of |J| at J = 0 and of the principal stretches where they meet.
+        prop_assume!(j.abs() > 1e-2 && f.ddot(f) - 2.0 * j.abs() > 1e-2);
+        prop_assume!(f.ddot(f) + 2.0 * j.abs() > 1e-2);
+        gradient_and_estimated_tangent(&m, h, 6.0)?;
+    }
+
+    #[test]
+    fn truncated_neo_hookean_is_frame_indifferent_and_agrees_with_the_seed_form(
+        h in mat2(), theta in -3.1..3.1f64
+    ) {
+        // e(RF) = e(F): the law is taken in the stretch. The seed's form in H (Eq. 2) is NH's
+        // expansion to the same order, so the two differ at O(|H|⁵) only.
+        let m = TruncatedNeoHookean;
+        let (c, s) = (theta.cos(), theta.sin());
+        let r = Mat2::new(c, -s, s, c);
+        let turned = r.matmul(h + Mat2::IDENTITY) - Mat2::IDENTITY;
+        let e = m.energy(h);
+        prop_assert!((m.energy(turned) - e).abs() <= 1e-12 * (1.0 + e.abs()), "{} vs {e}", m.energy(turned));
+        for k in [0.1, 0.01] {
+            let x = h * k;
+            let d = m.energy(x) - TruncatedNeoHookean::seed_energy(x);
+            prop_assert!(d.abs() <= 10.0 * x.norm().powi(5) + 1e-15, "{d:e} at |H| = {}", x.norm());
         }
     }
 
@@ -167,6 +196,44 @@ proptest! {
         for s in [0.1, 0.01] {
             let x = h * s;
             prop_assert!(d(x).abs() <= 10.0 * x.norm().powi(5) + 1e-15, "{:e} at |H| = {}", d(x), x.norm());
+        }
+    }
+}
+
+#[test]
+fn seed_form_of_truncated_neo_hookean_gains_energy_by_turning() {
+    // Why TNH is taken in the stretch: Eq. 2 in H gives a rigid rotation a negative energy that
+    // falls along the ray (H:P < 0), where the Supplemental Material's regulariser would put
+    // P_le(R − I) = −6(1 − cos θ)I on a body that is only turned. The law in the stretch gives
+    // the turned body neither energy nor stress.
+    for theta in [0.3f64, 0.5, 1.0] {
+        let (c, s) = (theta.cos(), theta.sin());
+        let h = Mat2::new(c - 1.0, -s, s, c - 1.0);
+        let seed = TruncatedNeoHookean::seed_energy;
+        let d = 1e-6;
+        let along_ray = (seed(h * (1.0 + d)) - seed(h * (1.0 - d))) / (2.0 * d);
+        assert!(seed(h) < 0.0 && along_ray < 0.0, "θ {theta}: e {} de {along_ray}", seed(h));
+        assert!(TruncatedNeoHookean.energy(h).abs() < 1e-12, "θ {theta}");
+        assert!(TruncatedNeoHookean.stress(h).norm() < 1e-12, "θ {theta}");
+    }
+}
+
+#[test]
+fn truncated_neo_hookean_never_needs_the_regulariser() {
+    // On principal stretches 0 < λᵢ ≤ 20 (F = U = I + X diagonal, so H = X): e ≥ 0, zero only at
+    // X = 0, and X:P ≥ 0, i.e. e((1 + δ)X) does not decrease with δ. The Supplemental Material's
+    // condition holds everywhere, so the law carries no switch.
+    let m = TruncatedNeoHookean;
+    let n = 200;
+    for i in 1..=n {
+        for k in 1..=n {
+            let l1 = 20.0 * (i as f64 / n as f64).powi(2);
+            let l2 = 20.0 * (k as f64 / n as f64).powi(2);
+            let x = Mat2::new(l1 - 1.0, 0.0, 0.0, l2 - 1.0);
+            let e = m.energy(x);
+            assert!(e > 0.0 || x.norm() < 1e-12, "e {e} at λ ({l1}, {l2})");
+            let hp = x.ddot(m.stress(x));
+            assert!(hp >= -1e-12 * (1.0 + e), "X:P {hp} at λ ({l1}, {l2})");
         }
     }
 }

@@ -440,42 +440,33 @@ impl Material for SaintVenantKirchhoff {
     }
 }
 
-/// `truncated-neo-hookean`: NH expanded to fourth order in H (seed Eq. 2),
-/// e/μ = tr ε² + tr²ε − ½a³ − (3/2)a s − (1/8)a⁴ + (9/4)a² s + (3/8)s², a = tr H, s = tr H².
+/// `truncated-neo-hookean`: NH expanded to fourth order (seed Eq. 2), with the expansion taken in
+/// the stretch X = U − I (U = √(FᵀF), the right stretch tensor) instead of in H **[ours]**:
+/// e/μ = tr X² + tr²X − ½a³ − (3/2)a s − (1/8)a⁴ + (9/4)a² s + (3/8)s², a = tr X, s = tr X².
 ///
-/// Regularised as the Supplemental Material says: wherever H:P(H) < 0 (energy decreasing along the
-/// ray (1+δ)H) the stress is replaced by its linear part P_le. [`TruncatedNeoHookean::stress_raw`] is
-/// the unregularised gradient, for tests.
+/// Why not in H, as the seed writes it ([`TruncatedNeoHookean::seed_energy`]): the polynomial in
+/// H is not frame-indifferent. A rigid rotation R(θ) − I costs e < 0 (−0.0027 at θ = 0.3, −0.050
+/// at 0.5, falling as −θ⁶ and faster) with H:P < 0, so the Supplemental Material's regulariser
+/// (P_le wherever H:P < 0) acts in every rotated cell and applies P_le(R − I) = −6(1 − cos θ)I,
+/// a pressure on a rigidly turned body. The crack's opening flanks turn through tenths of a
+/// radian at a fast tip; there the switch between the two stresses, which is not the gradient of
+/// any energy, did work until the run blew up (W/Γ0 ≥ 2.5, docs/validation.md "TNH").
+///
+/// In X the law is exact to the same order: NH is frame-indifferent, e_NH(F) = e_NH(I + X), so
+/// this polynomial is NH's fourth-order Taylor expansion too, and it differs from Eq. 2 only at
+/// O(|H|⁵), where both differ from NH. Rotations cost nothing, and on the physical range X ≥ −I
+/// the energy is bounded below, vanishes only at X = 0 and does not decrease along any ray
+/// (X:∂e/∂X ≥ 0): the regulariser's condition holds everywhere, so it never acts and is not
+/// applied (tests check both). As X is a function of the invariants, tr U = √(tr C + 2|J|) and
+/// tr X² = tr C − 2 tr U + 2: no eigen-decomposition is needed. An inverted cell (J < 0) counts
+/// as its mirror image (|J|), which only broken cells reach; a polynomial has no J⁻² barrier.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct TruncatedNeoHookean;
 
 impl TruncatedNeoHookean {
-    /// ∂e/∂H of the polynomial, without the regularisation.
-    #[inline]
-    pub fn stress_raw(&self, h: Mat2) -> Mat2 {
-        let a = h.trace();
-        let s = h.matmul(h).trace();
-        let ci = -1.5 * a * a - 1.5 * s - 0.5 * a * a * a + 4.5 * a * s;
-        let ch = 2.0 * (-1.5 * a + 2.25 * a * a + 0.75 * s);
-        linear_stress(h) + Mat2::IDENTITY * ci + h.transpose() * ch
-    }
-    /// The cubic and quartic terms add Hessians of size ~|H| and ~|H|² (coefficients from Eq. 2).
-    #[inline]
-    fn stiffening_estimate(h: Mat2) -> f64 {
-        let n = h.norm();
-        1.0 + 1.5 * n + 2.5 * n * n
-    }
-    /// True where the regulariser replaces the stress (H:P < 0).
-    #[inline]
-    pub fn is_regularised(&self, h: Mat2) -> bool {
-        h.ddot(self.stress_raw(h)) < 0.0
-    }
-}
-
-impl Material for TruncatedNeoHookean {
-    const NAME: &'static str = "truncated-neo-hookean";
-    #[inline]
-    fn energy(&self, h: Mat2) -> f64 {
+    /// Eq. 2 as the seed writes it, in H: what the law would be without the stretch (tests
+    /// compare the two).
+    pub fn seed_energy(h: Mat2) -> f64 {
         let a = h.trace();
         let s = h.matmul(h).trace();
         let a2 = a * a;
@@ -483,39 +474,134 @@ impl Material for TruncatedNeoHookean {
             + 2.25 * a2 * s
             + 0.375 * s * s
     }
+    /// F, the sign of J, tr U, a = tr X and s = tr X².
     #[inline]
-    fn stress(&self, h: Mat2) -> Mat2 {
-        let p = self.stress_raw(h);
-        if h.ddot(p) < 0.0 {
-            linear_stress(h)
-        } else {
-            p
-        }
+    fn stretch(h: Mat2) -> (Mat2, f64, f64, f64, f64) {
+        let f = h + Mat2::IDENTITY;
+        let j = f.det();
+        let i1 = f.ddot(f);
+        let (sg, aj) = if j >= 0.0 { (1.0, j) } else { (-1.0, -j) };
+        let u = (i1 + 2.0 * aj).sqrt();
+        (f, sg, u, u - 2.0, i1 - 2.0 * u + 2.0)
+    }
+    /// The polynomial ψ(a, s) and its partial derivatives ψ_a, ψ_s.
+    #[inline]
+    fn psi(a: f64, s: f64) -> (f64, f64, f64) {
+        let a2 = a * a;
+        let e = s + a2 - 0.5 * a2 * a - 1.5 * a * s - 0.125 * a2 * a2 + 2.25 * a2 * s + 0.375 * s * s;
+        let pa = 2.0 * a - 1.5 * a2 - 1.5 * s - 0.5 * a2 * a + 4.5 * a * s;
+        let ps = 1.0 - 1.5 * a + 2.25 * a2 + 0.75 * s;
+        (e, pa, ps)
+    }
+}
+
+impl Material for TruncatedNeoHookean {
+    const NAME: &'static str = "truncated-neo-hookean";
+    #[inline]
+    fn energy(&self, h: Mat2) -> f64 {
+        let (_, _, _, a, s) = Self::stretch(h);
+        Self::psi(a, s).0
     }
     #[inline]
+    fn stress(&self, h: Mat2) -> Mat2 {
+        self.energy_stress(h).1
+    }
+    /// ∂a/∂F = ∂tr U/∂F = (F + sgn J cof F)/tr U and ∂s/∂F = 2F − 2∂a/∂F, so
+    /// P = 2ψ_s F + (ψ_a − 2ψ_s)(F + sgn J cof F)/tr U (tr U = 0 only at F = 0).
+    #[inline]
+    fn energy_stress(&self, h: Mat2) -> (f64, Mat2) {
+        let (f, sg, u, a, s) = Self::stretch(h);
+        let (e, pa, ps) = Self::psi(a, s);
+        let c = (pa - 2.0 * ps) / u.max(f64::MIN_POSITIVE);
+        (e, f * (2.0 * ps) + (f + f.cofactor() * sg) * c)
+    }
+    /// The tangent's largest |eigenvalue| over 6, its value at H = 0. The law is an isotropic
+    /// function Ψ(x₁, x₂) of the principal stretches λᵢ = 1 + xᵢ, so its tangent's eigenvalues are
+    /// those of ∂²Ψ/∂xᵢ∂xⱼ and the two of the rotation modes, (Ψ₁ − Ψ₂)/(λ₁ − λ₂) = 2ψ_s and
+    /// (Ψ₁ + Ψ₂)/(λ₁ + λ₂) = (2ψ_a + 2aψ_s)/tr U (λ₁λ₂ = |J|, (λ₁ − λ₂)² = tr C − 2|J|). Exact,
+    /// not an estimate; tr U is floored at 10⁻³ (a cell crushed to a point) to keep it finite.
+    #[inline]
     fn stiffening(&self, h: Mat2) -> f64 {
-        Self::stiffening_estimate(h)
+        let (f, _, u, a, s) = Self::stretch(h);
+        let i1 = f.ddot(f);
+        let j = f.det();
+        let aj = if j >= 0.0 { j } else { -j };
+        let d = (i1 - 2.0 * aj).max(0.0).sqrt();
+        let x1 = 0.5 * (u + d) - 1.0;
+        let x2 = 0.5 * (u - d) - 1.0;
+        let (_, pa, ps) = Self::psi(a, s);
+        let paa = 2.0 - 3.0 * a - 1.5 * a * a + 4.5 * s;
+        let pas = -1.5 + 4.5 * a;
+        let k11 = paa + 4.0 * x1 * pas + 3.0 * x1 * x1 + 2.0 * ps;
+        let k22 = paa + 4.0 * x2 * pas + 3.0 * x2 * x2 + 2.0 * ps;
+        let k12 = paa + 2.0 * a * pas + 3.0 * x1 * x2;
+        let m = 0.5 * (k11 + k22);
+        let hd = 0.5 * (k11 - k22);
+        let abs = |x: f64| if x >= 0.0 { x } else { -x }; // as on lanes, to the bit
+        let block = abs(m) + (hd * hd + k12 * k12).sqrt();
+        let twist = abs(2.0 * ps);
+        let flip = abs((2.0 * pa + 2.0 * a * ps) / u.max(1e-3));
+        block.max(twist).max(flip) / 6.0
     }
     #[inline(always)]
     fn energy_stress_lanes(&self, h: M2) -> (V, M2) {
-        let a = h.trace();
-        let hh = h.matmul(h);
-        let s = hh.trace();
-        let a2 = a * a;
-        let e = lanes::linear_energy(h) - 0.5 * a2 * a - 1.5 * a * s - 0.125 * a2 * a2
-            + 2.25 * a2 * s
-            + 0.375 * s * s;
-        let ci = -1.5 * a * a - 1.5 * s - 0.5 * a * a * a + 4.5 * a * s;
-        let ch = 2.0 * (-1.5 * a + 2.25 * a * a + 0.75 * s);
-        let ple = lanes::linear_stress(h);
-        let raw = M2::new(ple.xx + ci, ple.xy, ple.yx, ple.yy + ci) + h.transpose().scale(ch);
-        let reg: Mask = h.ddot(raw).lt(V::ZERO);
-        (e, M2::select(reg, ple, raw))
+        let (f, sg, u, a, s) = Self::stretch_lanes(h);
+        let (e, pa, ps) = Self::psi_lanes(a, s);
+        let c = (pa - 2.0 * ps) / u.max(V::splat(f64::MIN_POSITIVE));
+        let fc = f + f.cofactor().scale(sg);
+        (e, f.scale(2.0 * ps) + fc.scale(c))
     }
     #[inline(always)]
     fn stiffening_lanes(&self, h: M2) -> V {
-        let n = h.norm();
-        1.0 + 1.5 * n + 2.5 * n * n
+        let (f, _, u, a, s) = Self::stretch_lanes(h);
+        let i1 = f.ddot(f);
+        let j = f.det();
+        let aj = j.ge(V::ZERO).select(j, -j);
+        let d = (i1 - 2.0 * aj).max(V::ZERO).sqrt();
+        let x1 = 0.5 * (u + d) - 1.0;
+        let x2 = 0.5 * (u - d) - 1.0;
+        let (_, pa, ps) = Self::psi_lanes(a, s);
+        let paa = 2.0 - 3.0 * a - 1.5 * a * a + 4.5 * s;
+        let pas = -1.5 + 4.5 * a;
+        let k11 = paa + 4.0 * x1 * pas + 3.0 * x1 * x1 + 2.0 * ps;
+        let k22 = paa + 4.0 * x2 * pas + 3.0 * x2 * x2 + 2.0 * ps;
+        let k12 = paa + 2.0 * a * pas + 3.0 * x1 * x2;
+        let m = 0.5 * (k11 + k22);
+        let hd = 0.5 * (k11 - k22);
+        let block = abs(m) + (hd * hd + k12 * k12).sqrt();
+        let twist = abs(2.0 * ps);
+        let flip = abs((2.0 * pa + 2.0 * a * ps) / u.max(V::splat(1e-3)));
+        block.max(twist).max(flip) / 6.0
+    }
+}
+
+/// |x| on lanes, as a select (the sign of −0 aside, what f64::abs gives).
+#[inline(always)]
+fn abs(x: V) -> V {
+    x.ge(V::ZERO).select(x, -x)
+}
+
+impl TruncatedNeoHookean {
+    /// [`TruncatedNeoHookean::stretch`] on lanes.
+    #[inline(always)]
+    fn stretch_lanes(h: M2) -> (M2, V, V, V, V) {
+        let f = h.plus_identity();
+        let j = f.det();
+        let i1 = f.ddot(f);
+        let pos = j.ge(V::ZERO);
+        let sg = pos.select(V::splat(1.0), V::splat(-1.0));
+        let aj = pos.select(j, -j);
+        let u = (i1 + 2.0 * aj).sqrt();
+        (f, sg, u, u - 2.0, i1 - 2.0 * u + 2.0)
+    }
+    /// [`TruncatedNeoHookean::psi`] on lanes.
+    #[inline(always)]
+    fn psi_lanes(a: V, s: V) -> (V, V, V) {
+        let a2 = a * a;
+        let e = s + a2 - 0.5 * a2 * a - 1.5 * a * s - 0.125 * a2 * a2 + 2.25 * a2 * s + 0.375 * s * s;
+        let pa = 2.0 * a - 1.5 * a2 - 1.5 * s - 0.5 * a2 * a + 4.5 * a * s;
+        let ps = 1.0 - 1.5 * a + 2.25 * a2 + 0.75 * s;
+        (e, pa, ps)
     }
 }
 
