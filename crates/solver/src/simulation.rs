@@ -30,8 +30,18 @@ pub const SOLVER_VERSION: &str = env!("CARGO_PKG_VERSION");
 /// same canonical scene would give another result), and not when a default does: a changed
 /// default changes the canonical form of the scenes that leave the key out, and the stored
 /// forms of before say what they meant ([`crate::Scene::upgrade_canonical`]), so a store's
-/// campaigns resume across such a version. Every pfrac so far computes what 0.1.0 did.
+/// campaigns resume across such a version. Every law but TNH computes what 0.1.0 did.
 pub const RESULTS_VERSION: &str = "0.1.0";
+
+/// The results version of one scene: [`RESULTS_VERSION`], except for a law whose computation
+/// changed since. TNH's polynomial is taken in the stretch from 0.3.0 on (CHANGELOG.md), so a TNH
+/// result or checkpoint of an earlier build, made with the polynomial in H, is never reused.
+pub fn results_version(scene: &Scene) -> &'static str {
+    match scene.material {
+        crate::model::material::MaterialKind::TruncatedNeoHookean => "0.3.0",
+        _ => RESULTS_VERSION,
+    }
+}
 
 /// How to run (not what): threads, cancellation, progress.
 #[derive(Default)]
@@ -351,9 +361,9 @@ impl<M: Material> Simulation<M> {
         std::mem::take(&mut self.observers)
     }
 
-    /// Identity of the run a checkpoint belongs to: the canonical scene and [`RESULTS_VERSION`].
+    /// Identity of the run a checkpoint belongs to: the canonical scene and [`results_version`].
     fn identity(scene: &Scene) -> String {
-        format!("{}\n{}", scene.canonical_json(), RESULTS_VERSION)
+        format!("{}\n{}", scene.canonical_json(), results_version(scene))
     }
 
     /// The full state as a checkpoint file (see [`crate::checkpoint`]).
@@ -776,10 +786,10 @@ fn check_identity(
     r: &mut crate::checkpoint::Reader<'_>,
 ) -> Result<(), CheckpointError> {
     let (their_scene, their_version) = read_identity(r)?;
-    if their_version != RESULTS_VERSION {
+    if their_version != results_version(scene) {
         return Err(CheckpointError::OtherSolver(
             their_version,
-            RESULTS_VERSION.into(),
+            results_version(scene).into(),
         ));
     }
     let (theirs, ours) = (

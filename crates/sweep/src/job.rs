@@ -6,11 +6,11 @@
 
 use crate::campaign::{Axis, Campaign, CampaignError, GAMMA0_AXIS};
 use pfrac_solver::model::scene::set_key;
-use pfrac_solver::{Scene, Setup, RESULTS_VERSION};
+use pfrac_solver::{results_version, Scene, Setup};
 use std::collections::HashMap;
 use std::fmt;
 
-/// A job's identity: blake3 of [`RESULTS_VERSION`] (the version of what a canonical scene
+/// A job's identity: blake3 of the scene's [`results_version`] (the version of what a canonical scene
 /// computes, which a changed default leaves alone), a newline and `Scene::canonical_json()`, in
 /// hex. The store keeps that version as the job's `solver_version`.
 /// Writing `3e6` or `3000000`, or keys in another order, gives the same key.
@@ -19,7 +19,7 @@ pub struct JobKey(pub String);
 
 impl JobKey {
     pub fn of(scene: &Scene) -> JobKey {
-        JobKey::of_canonical(&scene.canonical_json(), RESULTS_VERSION)
+        JobKey::of_canonical(&scene.canonical_json(), results_version(scene))
     }
 
     pub fn of_canonical(canonical_json: &str, solver_version: &str) -> JobKey {
@@ -304,5 +304,20 @@ mod tests {
         let a = JobKey::of_canonical(&s.canonical_json(), "0.1.0");
         let b = JobKey::of_canonical(&s.canonical_json(), "0.2.0");
         assert_ne!(a, b);
+    }
+
+    #[test]
+    fn a_tnh_key_is_not_the_one_an_earlier_build_gave_it() {
+        let nh = Scene::default();
+        let old =
+            |s: &Scene| JobKey::of_canonical(&s.canonical_json(), pfrac_solver::RESULTS_VERSION);
+        assert_eq!(JobKey::of(&nh), old(&nh), "NH keeps its keys");
+        let mut tnh = Scene::default();
+        tnh.material = pfrac_solver::MaterialKind::TruncatedNeoHookean;
+        assert_ne!(
+            JobKey::of(&tnh),
+            old(&tnh),
+            "TNH's law changed: its results run again"
+        );
     }
 }

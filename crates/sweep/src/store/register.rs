@@ -306,7 +306,7 @@ pub(super) async fn insert_jobs(
             .bind(s.dt_factor)
             .bind(s.lx)
             .bind(s.ly)
-            .bind(pfrac_solver::RESULTS_VERSION)
+            .bind(pfrac_solver::results_version(s))
             .bind(j.wave as i64)
             .fetch_one(&mut **tx)
             .await?
