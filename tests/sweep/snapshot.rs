@@ -133,7 +133,7 @@ fn a_snapshot_of_a_running_campaign_is_consistent_and_resumes() {
     let rows = full.len() - 1;
     assert_eq!(
         kept.len(),
-        1 + rows.div_ceil(3) + usize::from((rows - 1) % 3 != 0)
+        1 + rows.div_ceil(3) + usize::from(!(rows - 1).is_multiple_of(3))
     );
     assert_eq!((kept.first(), kept.last()), (full.first(), full.last()));
     assert_eq!(results(&thin), results(&live));

@@ -436,13 +436,7 @@ pub(super) async fn create_new(path: &Path) -> Result<(), StoreError> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| io(e.to_string()))?;
     }
-    let tmp = path.with_file_name(format!(
-        ".{}.new-{}",
-        path.file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        std::process::id()
-    ));
+    let tmp = temp_beside(path, "new");
     let _ = std::fs::remove_file(&tmp);
     {
         let opts = base_options(&tmp)
@@ -469,14 +463,30 @@ pub(super) async fn create_new(path: &Path) -> Result<(), StoreError> {
             .map_err(|e| io(format!("creating: {e}")))?;
     }
     let linked = std::fs::hard_link(&tmp, path);
-    for suffix in ["", "-wal", "-shm"] {
-        let mut name = tmp.clone().into_os_string();
-        name.push(suffix);
-        let _ = std::fs::remove_file(name);
-    }
+    remove_db_files(&tmp);
     match linked {
         Ok(()) => Ok(()),
         Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => check_existing(path).await,
         Err(e) => Err(io(format!("creating: {e}"))),
+    }
+}
+
+/// A name beside `path` for this process's temporary database: `.NAME.TAG-PID`.
+pub(super) fn temp_beside(path: &Path, tag: &str) -> PathBuf {
+    path.with_file_name(format!(
+        ".{}.{tag}-{}",
+        path.file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        std::process::id()
+    ))
+}
+
+/// Removes a database file and its `-wal`, `-shm` and `-journal`, where they are.
+pub(super) fn remove_db_files(path: &Path) {
+    for suffix in ["", "-wal", "-shm", "-journal"] {
+        let mut name = path.as_os_str().to_os_string();
+        name.push(suffix);
+        let _ = std::fs::remove_file(name);
     }
 }

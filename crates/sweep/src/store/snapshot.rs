@@ -81,25 +81,11 @@ impl Store {
                 )));
             }
         }
-        let dir = out
-            .parent()
-            .filter(|d| !d.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        std::fs::create_dir_all(dir).map_err(|e| io(e.to_string()))?;
-        let tmp = dir.join(format!(
-            ".{}.snapshot-{}",
-            out.file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            std::process::id()
-        ));
-        let remove_tmp = || {
-            for suffix in ["", "-wal", "-shm", "-journal"] {
-                let mut name = tmp.clone().into_os_string();
-                name.push(suffix);
-                let _ = std::fs::remove_file(name);
-            }
-        };
+        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| io(e.to_string()))?;
+        }
+        let tmp = open::temp_beside(out, "snapshot");
+        let remove_tmp = || open::remove_db_files(&tmp);
         remove_tmp();
         let tip_bytes: i64 = sqlx::query("SELECT COALESCE(SUM(LENGTH(csv)), 0) FROM tip_series")
             .fetch_one(&self.pool)
