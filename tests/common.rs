@@ -99,6 +99,7 @@ fn connect_and_run<T: Send + 'static>(
             let mut c = SqliteConnectOptions::new()
                 .filename(&db)
                 .read_only(read_only)
+                .create_if_missing(!read_only)
                 .busy_timeout(Duration::from_secs(30))
                 .connect()
                 .await

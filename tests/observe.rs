@@ -2,7 +2,7 @@
 //! seed, a straight crack, and Γ(v) = W on the straight one. Physics is asserted with tolerances,
 //! not pinned bits, since the numerics may still change.
 
-use pfrac_solver::{run, RunOptions, Scene};
+use pfrac_solver::{run, Outcome, RunOptions, Scene};
 
 fn small(w_over_gamma0: f64, t_end: f64) -> Scene {
     let mut s = Scene::from_toml_with_sets(
@@ -37,7 +37,7 @@ fn subcritical_seed_is_classified_arrested() {
     let out = go(&small(0.8, 30.0));
     let r = &out.result;
     assert_eq!(r.status, pfrac_solver::Status::Completed, "{:?}", r.reason);
-    assert_eq!(r.observables.outcome.as_deref(), Some("arrested"), "{r:?}");
+    assert_eq!(r.observables.outcome, Some(Outcome::Arrested), "{r:?}");
     assert_eq!(r.observables.split_kind, None);
     assert!(r.observables.v_steady.unwrap() < 0.05);
     assert!(r.observables.distance.unwrap() < 5.0);
@@ -56,12 +56,7 @@ fn straight_crack_is_straight_and_its_gamma_is_w() {
     let r = &out.result;
     let o = &r.observables;
     assert_eq!(r.status, pfrac_solver::Status::Completed, "{:?}", r.reason);
-    assert_eq!(
-        o.outcome.as_deref(),
-        Some("straight"),
-        "{:?}",
-        o.outcome_reason
-    );
+    assert_eq!(o.outcome, Some(Outcome::Straight), "{:?}", o.outcome_reason);
     let v = o.v_steady.unwrap();
     assert!(v > 0.4 && v < 0.99, "v_steady = {v}");
     assert!(o.amplitude.unwrap() < 0.25, "{:?}", o.amplitude);
@@ -132,7 +127,7 @@ fn a_split_run_stops_after_the_split_and_keeps_its_class() {
     );
     let (stopped, ran_on) = (go(&scene(20.0)).result, go(&scene(0.0)).result);
     let (a, b) = (&stopped.observables, &ran_on.observables);
-    assert_eq!(b.outcome.as_deref(), Some("tip-split"), "{b:?}");
+    assert_eq!(b.outcome, Some(Outcome::TipSplit), "{b:?}");
     let split = b.split.expect("a split event");
     assert!(
         split.t < 60.0,

@@ -12,6 +12,7 @@
 
 use crate::common::{sql, text};
 use crate::sweep::{run, spawn};
+use pfrac_solver::{Outcome, SplitKind};
 use serde_json::Value;
 use sqlx::Row;
 use std::collections::BTreeMap;
@@ -84,8 +85,8 @@ fn sweep_run(c: &Path, db: &str, jobs: usize, dir: &Path) -> String {
 struct Stored {
     wave: i64,
     status: String,
-    outcome: Option<String>,
-    split_kind: Option<String>,
+    outcome: Option<Outcome>,
+    split_kind: Option<SplitKind>,
     attempts: i64,
     finished_at: Option<String>,
     reused: bool,
@@ -126,8 +127,8 @@ fn stored(db: &Path, campaign: &str) -> (BTreeMap<(String, String), Stored>, i64
                         Stored {
                             wave: r.get(2),
                             status: r.get(3),
-                            outcome: r.get(4),
-                            split_kind: r.get(5),
+                            outcome: r.get::<Option<String>, _>(4).map(|o| o.parse().unwrap()),
+                            split_kind: r.get::<Option<String>, _>(5).map(|k| k.parse().unwrap()),
                             attempts: r.get(6),
                             finished_at: r.get(7),
                             reused: r.get(8),
@@ -143,11 +144,7 @@ fn stored(db: &Path, campaign: &str) -> (BTreeMap<(String, String), Stored>, i64
 
 /// The label refinement gives a stored job.
 fn label(s: &Stored) -> String {
-    match (
-        s.status.as_str(),
-        s.outcome.as_deref(),
-        s.split_kind.as_deref(),
-    ) {
+    match (s.status.as_str(), s.outcome, s.split_kind) {
         ("completed", Some(o), Some(k)) => format!("{o} ({k})"),
         ("completed", Some(o), None) => o.to_string(),
         ("completed", None, _) => "unclassified".into(),
@@ -455,7 +452,7 @@ fn a_column_with_inconclusive_points_brackets_them_from_both_sides() {
     let (jobs, _) = stored(&d.join("inc.db"), "inc");
     assert!(
         jobs.values()
-            .any(|s| s.outcome.as_deref() == Some("inconclusive")),
+            .any(|s| s.outcome == Some(Outcome::Inconclusive)),
         "the box gave no inconclusive point: {jobs:?}"
     );
     let b = boundaries("inc.db", "inc", d);

@@ -14,7 +14,7 @@ use pfrac_solver::numerics::grid::Grid;
 use pfrac_solver::numerics::state::State;
 use pfrac_solver::numerics::stepper::Stepper;
 use pfrac_solver::simulation::step_params;
-use pfrac_solver::{run, Mat2, RunOptions, Scene, Setup, Status};
+use pfrac_solver::{run, Mat2, Outcome, RunOptions, Scene, Setup, Status};
 use proptest::prelude::*;
 
 fn mat2() -> impl Strategy<Value = Mat2> {
@@ -1011,11 +1011,11 @@ fn a_scene_with_every_default_ends_in_a_class() {
     let out = run(&scene, RunOptions::default(), vec![]).unwrap();
     let r = &out.result;
     assert_eq!(r.status, Status::Completed, "{:?}", r.reason);
-    let outcome = r.observables.outcome.as_deref();
+    let outcome = r.observables.outcome;
     assert!(
         matches!(
             outcome,
-            Some("arrested" | "straight" | "oscillatory" | "tip-split")
+            Some(Outcome::Arrested | Outcome::Straight | Outcome::Oscillatory | Outcome::TipSplit)
         ),
         "{outcome:?}: {:?}",
         r.observables.outcome_reason

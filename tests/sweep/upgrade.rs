@@ -249,6 +249,19 @@ const THEN: &str =
                     g_floor = 1e-4\ndrag_gamma = 20\n[scene.observe]\ntip_every = 100\n[axes]\n\
                     material = [\"nh\", \"svk\"]\n";
 
+/// The store of tests/fixtures/store-0.1.0.sql, as `dir/then.db`.
+fn store_0_1_0(dir: &Path) -> PathBuf {
+    let db = dir.join("then.db");
+    sql_write(&db, |c| {
+        Box::pin(async move {
+            sqlx::Executor::execute(&mut *c, include_str!("../fixtures/store-0.1.0.sql"))
+                .await
+                .unwrap();
+        })
+    });
+    db
+}
+
 #[test]
 fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
     // A real store of pfrac 0.1.0: its migrations 0004-0007 were applied from their old texts
@@ -257,22 +270,7 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
     // which meant the Gauss points then and means the expanded quadrature now.
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let db = d.join("then.db");
-    let dump = include_str!("../fixtures/store-0.1.0.sql");
-    let path = db.clone();
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .unwrap()
-        .block_on(async move {
-            let mut c = SqliteConnectOptions::new()
-                .filename(&path)
-                .create_if_missing(true)
-                .connect()
-                .await
-                .unwrap();
-            sqlx::raw_sql(dump).execute(&mut c).await.unwrap();
-        });
+    let db = store_0_1_0(d);
     assert_eq!(one(&db, "SELECT MAX(version) FROM _sqlx_migrations"), 7);
     let c = d.join("then.toml");
     let (cs, dbs) = (c.to_str().unwrap(), db.to_str().unwrap());
@@ -338,4 +336,66 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
     let out = run(&["sweep", "resume", cs, "--db", dbs], d);
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 3);
+}
+
+/// result.json and the `results` columns hold an outcome and a split kind as text; in between
+/// they are enums. Each stored result of the 0.1.0 store, read into a [`pfrac_solver::RunResult`]
+/// and written again as the store writes it, is its stored bytes (but for fields results gained
+/// later), with every outcome and split kind in it; its `outcome` column is its outcome's name;
+/// and the store's own typed reads of the column count them under it.
+#[test]
+fn stored_outcomes_round_trip_through_the_enums_unchanged() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let db = store_0_1_0(d);
+    let rows: Vec<(Option<String>, Option<String>, String)> = sql(&db, |c| {
+        Box::pin(async move {
+            sqlx::query("SELECT outcome, split_kind, result_json FROM results ORDER BY job_id")
+                .fetch_all(c)
+                .await
+                .unwrap()
+                .iter()
+                .map(|r| (r.get(0), r.get(1), r.get(2)))
+                .collect()
+        })
+    });
+    assert_eq!(rows.len(), 2);
+    let again = |json: &str| -> String {
+        let r: pfrac_solver::RunResult = serde_json::from_str(json).unwrap();
+        let stored: serde_json::Value = serde_json::from_str(json).unwrap();
+        let mut v = serde_json::to_value(&r).unwrap();
+        v.as_object_mut()
+            .unwrap()
+            .retain(|k, _| stored.get(k).is_some());
+        v.to_string()
+    };
+    for (outcome, split_kind, json) in &rows {
+        let r: pfrac_solver::RunResult = serde_json::from_str(json).unwrap();
+        assert_eq!(outcome.as_deref(), Some("inconclusive"));
+        assert_eq!(
+            r.observables.outcome,
+            Some(pfrac_solver::Outcome::Inconclusive)
+        );
+        assert_eq!(r.observables.outcome.map(|o| o.to_string()), *outcome);
+        assert_eq!(*split_kind, None);
+        assert_eq!(again(json), *json);
+    }
+    let json = &rows[0].2;
+    for o in pfrac_solver::Outcome::ALL {
+        for k in [None, Some("symmetric"), Some("asymmetric")] {
+            let k = k.map_or("null".to_string(), |k| format!("\"{k}\""));
+            let text = json
+                .replace(
+                    "\"outcome\":\"inconclusive\"",
+                    &format!("\"outcome\":\"{o}\""),
+                )
+                .replace("\"split_kind\":null", &format!("\"split_kind\":{k}"));
+            assert!(text.contains(&format!("\"split_kind\":{k}")), "{text}");
+            assert_eq!(again(&text), text);
+        }
+    }
+    let out = run(&["sweep", "status", "--db", db.to_str().unwrap()], d);
+    let said = text(&out.stdout);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(said.contains("outcome: inconclusive 2"), "{said}");
 }

@@ -94,7 +94,7 @@ pub fn main(a: BoundariesArgs) -> anyhow::Result<ExitCode> {
             let class = c
                 .samples
                 .iter()
-                .find_map(|s| s.class.as_ref().map(|k| k.label().to_string()))
+                .find_map(|s| s.class.as_ref().map(|k| k.to_string()))
                 .unwrap_or_else(|| "no results yet".into());
             eprintln!(
                 "{}: no boundary along {axis} ({class} at all {} finished of {} jobs)",

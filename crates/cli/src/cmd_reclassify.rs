@@ -34,7 +34,7 @@ fn num(x: Option<f64>) -> String {
 fn outcome(s: &Observables) -> String {
     match (&s.outcome, &s.split_kind) {
         (Some(o), Some(k)) => format!("{o} ({k})"),
-        (Some(o), None) => o.clone(),
+        (Some(o), None) => o.to_string(),
         (None, _) => "null".into(),
     }
 }

@@ -4,7 +4,7 @@ use crate::BadInput;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use pfrac_solver::simulation::CheckpointPolicy;
-use pfrac_solver::{output, RunOptions, Scene, Status};
+use pfrac_solver::{output, Outcome, RunOptions, Scene, Status};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -250,7 +250,7 @@ pub(crate) fn r_outcome(r: &pfrac_solver::RunResult) -> Option<String> {
     let f = |v: Option<f64>| v.map_or("null".to_string(), |x| format!("{x:.3}"));
     Some(format!(
         "outcome: {}{} ({}); v_steady = {}, amplitude = {}, λ = {}, periods = {}, ℓ0.5 = {}, ℓ0.3 = {}, Γ = {}, d = {}",
-        o.outcome.as_deref().unwrap_or("none"),
+        o.outcome.map_or("none", Outcome::as_str),
         o.split_kind.as_ref().map(|k| format!(" {k}")).unwrap_or_default(),
         o.outcome_reason.as_deref()?,
         f(o.v_steady),

@@ -7,6 +7,7 @@
 use crate::BadInput;
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+use pfrac_solver::Outcome;
 use pfrac_sweep::refine::{self, FileColumns, Next};
 use pfrac_sweep::{
     checkpoint_dir, expand, Campaign, Event, Expansion, JobStatus, Registration, Runner,
@@ -601,7 +602,7 @@ async fn status(a: SweepStatusArgs) -> anyhow::Result<ExitCode> {
             let oc: Vec<String> = n
                 .by_outcome
                 .iter()
-                .map(|(o, k)| format!("{} {k}", o.as_deref().unwrap_or("unclassified")))
+                .map(|(o, k)| format!("{} {k}", o.map_or("unclassified", Outcome::as_str)))
                 .collect();
             println!("  outcome: {}", oc.join(", "));
         }

@@ -7,7 +7,7 @@
 
 use crate::BadInput;
 use clap::Args;
-use pfrac_solver::{run, RunOptions, RunResult, Scene};
+use pfrac_solver::{run, Outcome, RunOptions, RunResult, Scene};
 use plotters::prelude::*;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -133,7 +133,7 @@ pub fn main(a: ConvergenceArgs) -> anyhow::Result<ExitCode> {
             eprintln!(
                 "{key} = {v}: {} {} in {:.1} s, v_steady = {:?}",
                 out.result.status.as_str(),
-                out.result.observables.outcome.as_deref().unwrap_or("-"),
+                out.result.observables.outcome.map_or("-", Outcome::as_str),
                 out.result.wall_seconds,
                 out.result.observables.v_steady
             );
@@ -239,11 +239,7 @@ fn report(a: &ConvergenceArgs, rungs: &[Rung]) -> anyhow::Result<()> {
         md.push('\n');
         for (i, r) in ladder.iter().enumerate() {
             let res = &r.result;
-            let outcome = res
-                .observables
-                .outcome
-                .clone()
-                .unwrap_or_else(|| "-".into());
+            let outcome = res.observables.outcome.map_or("-", Outcome::as_str);
             let same_class = res.observables.outcome == finest.result.observables.outcome;
             csv.push_str(&format!(
                 "{key},{},{},{},{}",

@@ -9,7 +9,7 @@
 
 use pfrac_solver::model::observing::ClassifyConfig;
 use pfrac_solver::observers::analysis::analyze_trace;
-use pfrac_solver::observers::classify::classify_result;
+use pfrac_solver::observers::classify::{classify_result, Outcome, SplitKind};
 use pfrac_solver::observers::observe::TipSample;
 use pfrac_solver::observers::result::RunResult;
 use pfrac_solver::output::parse_tip_csv;
@@ -33,8 +33,8 @@ fn main() {
         let o = &result.observables;
         println!(
             "{} {}: {}\nv_steady {:?}, amplitude {:?}, λ {:?}, periods {:?}, onset {:?}",
-            o.outcome.as_deref().unwrap_or("-"),
-            o.split_kind.as_deref().unwrap_or(""),
+            o.outcome.map_or("-", Outcome::as_str),
+            o.split_kind.map_or("", SplitKind::as_str),
             o.outcome_reason.as_deref().unwrap_or(""),
             o.v_steady,
             o.amplitude,

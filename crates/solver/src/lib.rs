@@ -33,6 +33,7 @@ pub use model::error::SceneError;
 pub use model::material::{Material, MaterialKind};
 pub use model::scene::Scene;
 pub use model::setup::Setup;
+pub use observers::classify::{Outcome, SplitKind, UnknownName};
 pub use observers::result::{Observables, RunResult, Status};
 pub use simulation::{peek, run, RunOptions, RunOutput, RESULTS_VERSION, SOLVER_VERSION};
 pub use tensor::Mat2;

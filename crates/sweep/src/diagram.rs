@@ -6,6 +6,7 @@
 //! ([`PhysicalPoint`]).
 
 use crate::store::{JobStatus, QueryRow};
+use pfrac_solver::{Outcome, SplitKind};
 use serde_json::Value;
 
 /// What a point of the diagram shows. Outcomes (SPEC §7) apart from failures of the run.
@@ -54,15 +55,15 @@ impl PointClass {
     }
 
     /// From a job's status and its result's outcome.
-    pub fn of(status: JobStatus, outcome: Option<&str>) -> PointClass {
+    pub fn of(status: JobStatus, outcome: Option<Outcome>) -> PointClass {
         match status {
             JobStatus::Completed => match outcome {
-                Some("straight") => PointClass::Straight,
-                Some("oscillatory") => PointClass::Oscillatory,
-                Some("tip-split") => PointClass::TipSplit,
-                Some("arrested") => PointClass::Arrested,
-                Some("inconclusive") => PointClass::Inconclusive,
-                Some(_) | None => PointClass::Unclassified,
+                Some(Outcome::Straight) => PointClass::Straight,
+                Some(Outcome::Oscillatory) => PointClass::Oscillatory,
+                Some(Outcome::TipSplit) => PointClass::TipSplit,
+                Some(Outcome::Arrested) => PointClass::Arrested,
+                Some(Outcome::Inconclusive) => PointClass::Inconclusive,
+                None => PointClass::Unclassified,
             },
             JobStatus::Diverged => PointClass::Diverged,
             JobStatus::Failed => PointClass::Failed,
@@ -96,8 +97,8 @@ pub struct DiagramPoint {
     pub job: String,
     pub physical: PhysicalPoint,
     pub class: PointClass,
-    /// `symmetric` or `asymmetric` for tip-split points.
-    pub split_kind: Option<String>,
+    /// Symmetric or asymmetric for tip-split points.
+    pub split_kind: Option<SplitKind>,
     pub resolution: Resolution,
 }
 
@@ -125,7 +126,8 @@ impl PhaseDiagram {
             let status = text(r, "job_status")
                 .and_then(|s| JobStatus::parse(&s))
                 .unwrap_or(JobStatus::Pending);
-            let outcome = text(r, "outcome");
+            // A name this build does not know reads as no outcome: the point is unclassified.
+            let outcome = text(r, "outcome").and_then(|o| o.parse().ok());
             let point = DiagramPoint {
                 job: text(r, "job").unwrap_or_default(),
                 physical: PhysicalPoint {
@@ -134,8 +136,8 @@ impl PhaseDiagram {
                     gamma0_over_mu_xi: num(r, "gamma0_over_mu_xi"),
                     beta: num(r, "beta"),
                 },
-                class: PointClass::of(status, outcome.as_deref()),
-                split_kind: text(r, "split_kind"),
+                class: PointClass::of(status, outcome),
+                split_kind: text(r, "split_kind").and_then(|k| k.parse().ok()),
                 resolution: Resolution {
                     h: num(r, "h"),
                     dt_factor: num(r, "dt_factor"),

@@ -28,14 +28,15 @@
 use crate::campaign::{round_sig, Campaign, CampaignError};
 use crate::job::{resolve, toml_to_json, Expansion, Job, JobKey};
 use crate::store::{JobStatus, RefineRow};
+use pfrac_solver::{Outcome, SplitKind};
 use serde_json::{Map, Value};
 use std::collections::HashMap;
 
 /// What a sample shows along the refine axis.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Class {
-    /// An outcome with its split kind: `tip-split (asymmetric)`.
-    Outcome(String),
+    /// An outcome with its split kind: `tip-split (asymmetric)`. Never `inconclusive`.
+    Outcome(Outcome, Option<SplitKind>),
     /// Not a class: `inconclusive`, `unclassified`, `diverged` or `failed`.
     NoClass(&'static str),
 }
@@ -45,17 +46,16 @@ impl Class {
     /// failed fewer than `max_failures` times).
     pub fn of(
         status: JobStatus,
-        outcome: Option<&str>,
-        split_kind: Option<&str>,
+        outcome: Option<Outcome>,
+        split_kind: Option<SplitKind>,
         failures: i64,
         max_failures: u32,
     ) -> Option<Class> {
         match status {
-            JobStatus::Completed => Some(match (outcome, split_kind) {
-                (Some("inconclusive"), _) => Class::NoClass("inconclusive"),
-                (None, _) => Class::NoClass("unclassified"),
-                (Some(o), Some(k)) => Class::Outcome(format!("{o} ({k})")),
-                (Some(o), None) => Class::Outcome(o.to_string()),
+            JobStatus::Completed => Some(match outcome {
+                Some(Outcome::Inconclusive) => Class::NoClass(Outcome::Inconclusive.as_str()),
+                None => Class::NoClass("unclassified"),
+                Some(o) => Class::Outcome(o, split_kind),
             }),
             JobStatus::Diverged => Some(Class::NoClass("diverged")),
             JobStatus::Failed if failures >= max_failures as i64 => Some(Class::NoClass("failed")),
@@ -66,15 +66,19 @@ impl Class {
         }
     }
 
-    pub fn label(&self) -> &str {
-        match self {
-            Class::Outcome(s) => s,
-            Class::NoClass(s) => s,
-        }
-    }
-
     pub fn is_class(&self) -> bool {
-        matches!(self, Class::Outcome(_))
+        matches!(self, Class::Outcome(..))
+    }
+}
+
+/// The label: `tip-split (asymmetric)`, `straight`, `diverged`.
+impl std::fmt::Display for Class {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Class::Outcome(o, Some(k)) => write!(f, "{o} ({k})"),
+            Class::Outcome(o, None) => write!(f, "{o}"),
+            Class::NoClass(s) => f.write_str(s),
+        }
     }
 }
 
@@ -239,13 +243,7 @@ pub fn columns(axis: &str, rows: &[RefineRow], max_failures: u32) -> Vec<Column>
         c.reused += r.reused as usize;
         c.samples.push(Sample {
             x,
-            class: Class::of(
-                r.status,
-                r.outcome.as_deref(),
-                r.split_kind.as_deref(),
-                r.failures,
-                max_failures,
-            ),
+            class: Class::of(r.status, r.outcome, r.split_kind, r.failures, max_failures),
             key: r.key.clone(),
             wave: r.wave,
             plane: (r.w_over_gamma0, r.gamma0_over_mu_xi),
@@ -426,8 +424,8 @@ pub fn boundary_rows(axis: &str, tol: f64, columns: &[Column]) -> Vec<crate::Que
                 .collect();
             row.extend([
                 ("axis".to_string(), Value::from(axis)),
-                ("below".into(), Value::from(b.below.label())),
-                ("above".into(), Value::from(b.above.label())),
+                ("below".into(), Value::from(b.below.to_string())),
+                ("above".into(), Value::from(b.above.to_string())),
                 ("lo".into(), Value::from(b.lo)),
                 ("hi".into(), Value::from(b.hi)),
                 ("width".into(), Value::from(round_sig(b.width(), 12))),
@@ -509,10 +507,10 @@ mod tests {
                 .map(|&(x, c)| Sample {
                     x,
                     class: c.map(|c| match c {
-                        "inconclusive" => Class::NoClass("inconclusive"),
                         "diverged" => Class::NoClass("diverged"),
                         "failed" => Class::NoClass("failed"),
-                        o => Class::Outcome(o.into()),
+                        o => Class::of(JobStatus::Completed, Some(o.parse().unwrap()), None, 0, 1)
+                            .unwrap(),
                     }),
                     key: format!("k{x}"),
                     wave: 0,
@@ -527,18 +525,19 @@ mod tests {
     fn classes_keep_split_kinds_and_failures_apart() {
         use JobStatus::*;
         let c = |st, o, k, f| Class::of(st, o, k, f, 3);
+        let split = Some(Outcome::TipSplit);
         assert_eq!(
-            c(Completed, Some("tip-split"), Some("asymmetric"), 0)
+            c(Completed, split, Some(SplitKind::Asymmetric), 0)
                 .unwrap()
-                .label(),
+                .to_string(),
             "tip-split (asymmetric)"
         );
         assert_ne!(
-            c(Completed, Some("tip-split"), Some("asymmetric"), 0),
-            c(Completed, Some("tip-split"), Some("symmetric"), 0)
+            c(Completed, split, Some(SplitKind::Asymmetric), 0),
+            c(Completed, split, Some(SplitKind::Symmetric), 0)
         );
         assert_eq!(
-            c(Completed, Some("inconclusive"), None, 0),
+            c(Completed, Some(Outcome::Inconclusive), None, 0),
             Some(Class::NoClass("inconclusive"))
         );
         assert_eq!(
@@ -584,17 +583,17 @@ mod tests {
         assert_eq!(p, vec![(0, 1.2), (0, 1.4), (0, 1.6), (0, 1.8)]);
         // Two brackets, five slots: the wider gets more points.
         let cols = vec![column(&[
-            (0.0, Some("a")),
-            (3.0, Some("b")),
-            (4.0, Some("c")),
+            (0.0, Some("arrested")),
+            (3.0, Some("straight")),
+            (4.0, Some("oscillatory")),
         ])];
         let p = plan(&cols, 0.01, 5);
         assert_eq!(p, vec![(0, 0.6), (0, 1.2), (0, 1.8), (0, 2.4), (0, 3.5)]);
         // Never more points than bring a bracket to tol: 0.35 wide at tol 0.1 needs 3.
-        let cols = vec![column(&[(1.0, Some("a")), (1.35, Some("b"))])];
+        let cols = vec![column(&[(1.0, Some("arrested")), (1.35, Some("straight"))])];
         assert_eq!(plan(&cols, 0.1, 16).len(), 3);
         // At tol, nothing more.
-        let cols = vec![column(&[(1.0, Some("a")), (1.1, Some("b"))])];
+        let cols = vec![column(&[(1.0, Some("arrested")), (1.1, Some("straight"))])];
         assert!(plan(&cols, 0.1, 16).is_empty());
     }
 
@@ -609,12 +608,12 @@ mod tests {
         let b = c.brackets();
         assert_eq!(b.len(), 2);
         assert_eq!(
-            (b[0].below.label(), b[0].above.label()),
-            ("straight", "inconclusive")
+            (b[0].below.to_string(), b[0].above.to_string()),
+            ("straight".into(), "inconclusive".into())
         );
         assert_eq!(
-            (b[1].below.label(), b[1].above.label()),
-            ("inconclusive", "tip-split")
+            (b[1].below.to_string(), b[1].above.to_string()),
+            ("inconclusive".into(), "tip-split".into())
         );
         assert!(b.iter().all(|b| b.state(0.1) == BracketState::Unresolved));
         // Both sides are cut.

@@ -93,7 +93,7 @@ pub enum Event {
         key: String,
         label: String,
         status: JobStatus,
-        outcome: Option<String>,
+        outcome: Option<pfrac_solver::Outcome>,
         /// The solver's wall time (0 for failures).
         wall_seconds: f64,
         error: Option<String>,
@@ -318,7 +318,7 @@ async fn record(
             (
                 how,
                 status,
-                result.observables.outcome.clone(),
+                result.observables.outcome,
                 result.wall_seconds,
                 result.reason.clone(),
             )

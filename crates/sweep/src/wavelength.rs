@@ -8,6 +8,7 @@
 
 use crate::diagram::{material_order, num, text};
 use crate::store::QueryRow;
+use pfrac_solver::{Outcome, SplitKind};
 
 /// The paper's intercept, λ → αξ as Γ0/μξ → 0: α = 13 ± 1 for NH and SVK (SPEC §8).
 pub const PAPER_ALPHA: (f64, f64) = (13.0, 1.0);
@@ -24,8 +25,8 @@ pub struct WavePoint {
     pub ell_05: Option<f64>,
     /// Half peak-to-peak of y_tip, ξ.
     pub amplitude: Option<f64>,
-    /// `oscillatory` or `tip-split`.
-    pub outcome: String,
+    /// Oscillatory, or a tip-split after oscillations.
+    pub outcome: Outcome,
     pub h: f64,
 }
 
@@ -62,18 +63,21 @@ impl WavelengthCurves {
         let mut series: Vec<Series> = Vec::new();
         let mut left_out = 0;
         for r in rows {
-            let outcome = text(r, "outcome");
+            let outcome: Option<Outcome> = text(r, "outcome").and_then(|o| o.parse().ok());
             let counts = text(r, "job_status").as_deref() == Some("completed")
-                && match outcome.as_deref() {
-                    Some("oscillatory") => true,
-                    Some("tip-split") => text(r, "split_kind").as_deref() == Some("asymmetric"),
+                && match outcome {
+                    Some(Outcome::Oscillatory) => true,
+                    Some(Outcome::TipSplit) => {
+                        text(r, "split_kind").and_then(|k| k.parse().ok())
+                            == Some(SplitKind::Asymmetric)
+                    }
                     _ => false,
                 };
             let wavelength = num(r, "wavelength");
-            if !counts || !wavelength.is_finite() {
+            let Some(outcome) = outcome.filter(|_| counts && wavelength.is_finite()) else {
                 left_out += 1;
                 continue;
-            }
+            };
             let finite = |v: f64| v.is_finite().then_some(v);
             let material = text(r, "material").unwrap_or_default();
             let p = WavePoint {
@@ -83,7 +87,7 @@ impl WavelengthCurves {
                 wavelength,
                 ell_05: finite(num(r, "ell_05")),
                 amplitude: finite(num(r, "amplitude")),
-                outcome: outcome.unwrap_or_default(),
+                outcome,
                 h: num(r, "h"),
             };
             match series.iter_mut().find(|s| s.material == material) {

@@ -24,9 +24,12 @@ use crate::observers::analysis::{analyze_trace, TraceAnalysis};
 use crate::observers::observe::{Observer, ObserverError, Schedule, TipSample, View};
 use crate::observers::result::{RunResult, Split, SplitEvent, Status};
 use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
 
-/// What a run became (SPEC §7). Stable kebab-case strings.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+/// What a run became (SPEC §7). Stable kebab-case strings: result.json and the store's `outcome`
+/// column hold [`Outcome::as_str`], which `Display` writes and `FromStr` reads. Ordered as listed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Outcome {
     Arrested,
@@ -58,8 +61,9 @@ impl Outcome {
     }
 }
 
-/// How a tip split: from a straight crack or after oscillations (Fig. 4, Movies S1–S2).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+/// How a tip split: from a straight crack or after oscillations (Fig. 4, Movies S1–S2). Stored and
+/// written as [`SplitKind::as_str`], like [`Outcome`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum SplitKind {
     Symmetric,
@@ -79,6 +83,52 @@ impl SplitKind {
             "asymmetric" => Some(SplitKind::Asymmetric),
             _ => None,
         }
+    }
+}
+
+/// A string that is not one of an enum's names, and the names it could have been.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {what} `{got}` (one of {})", expected.join(", "))]
+pub struct UnknownName {
+    pub what: &'static str,
+    pub got: String,
+    pub expected: Vec<&'static str>,
+}
+
+impl fmt::Display for Outcome {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for Outcome {
+    type Err = UnknownName;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Outcome::parse(s).ok_or_else(|| UnknownName {
+            what: "outcome",
+            got: s.to_string(),
+            expected: Outcome::ALL.map(Outcome::as_str).to_vec(),
+        })
+    }
+}
+
+impl fmt::Display for SplitKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for SplitKind {
+    type Err = UnknownName;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        SplitKind::parse(s).ok_or_else(|| UnknownName {
+            what: "split kind",
+            got: s.to_string(),
+            expected: vec![
+                SplitKind::Symmetric.as_str(),
+                SplitKind::Asymmetric.as_str(),
+            ],
+        })
     }
 }
 
@@ -451,8 +501,8 @@ pub fn classify_result(cfg: &ClassifyConfig, tips: &[TipSample], result: &mut Ru
     o.classify = Some(cfg.clone());
     match result.status {
         Status::Completed => {
-            o.outcome = Some(c.outcome.as_str().to_string());
-            o.split_kind = c.split_kind.map(|k| k.as_str().to_string());
+            o.outcome = Some(c.outcome);
+            o.split_kind = c.split_kind;
             o.outcome_reason = Some(c.reason);
         }
         Status::Diverged | Status::Interrupted => {

@@ -1,6 +1,7 @@
 //! The result of a run, as `result.json` holds it: execution status kept apart from the physical
 //! outcome, the derived constants, the final tip, and the observables (null where they do not exist).
 
+use crate::observers::classify::{Outcome, SplitKind};
 use serde::{Deserialize, Serialize};
 
 /// Version of the `result.json` format.
@@ -36,9 +37,9 @@ impl Status {
 pub struct Observables {
     /// The class (SPEC §7): arrested, straight, oscillatory, tip-split, inconclusive; null for a
     /// run that did not complete.
-    pub outcome: Option<String>,
+    pub outcome: Option<Outcome>,
     /// symmetric or asymmetric, with tip-split only.
-    pub split_kind: Option<String>,
+    pub split_kind: Option<SplitKind>,
     /// Mean speed over the final window. For a tip-split run this and the oscillation's
     /// measurements below (v_onset, wavelength, amplitude, periods, onset_distance) are of the
     /// crack before the split, over the final window of the trace up to it.

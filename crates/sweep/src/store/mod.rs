@@ -14,7 +14,7 @@
 use crate::campaign::Campaign;
 use crate::job::{toml_to_json, Job, JobKey};
 use pfrac_solver::model::upgrade::CHANGED_DEFAULTS;
-use pfrac_solver::{RunResult, Scene, SOLVER_VERSION};
+use pfrac_solver::{Outcome, RunResult, Scene, SplitKind, SOLVER_VERSION};
 use serde_json::{json, Value};
 use sqlx::sqlite::{
     SqliteConnectOptions, SqliteJournalMode, SqlitePool, SqlitePoolOptions, SqliteSynchronous,
@@ -246,8 +246,8 @@ pub struct RefineRow {
     pub params: Value,
     pub status: JobStatus,
     pub failures: i64,
-    pub outcome: Option<String>,
-    pub split_kind: Option<String>,
+    pub outcome: Option<Outcome>,
+    pub split_kind: Option<SplitKind>,
     pub wave: u32,
     /// It took another campaign's result of the same key instead of running.
     pub reused: bool,
@@ -292,7 +292,7 @@ pub enum Finish<'a> {
 pub struct Counts {
     pub by_status: BTreeMap<JobStatus, i64>,
     /// Outcome of finished jobs; `None` is "unclassified" (the classifier gave null).
-    pub by_outcome: BTreeMap<Option<String>, i64>,
+    pub by_outcome: BTreeMap<Option<Outcome>, i64>,
     /// Running jobs with their owner process and heartbeat age in seconds.
     pub running: Vec<(String, String, f64)>,
 }
@@ -339,6 +339,25 @@ impl Store {
             context,
             source,
         }
+    }
+
+    /// A TEXT column that holds one of an enum's names ([`pfrac_solver::Outcome`],
+    /// [`pfrac_solver::SplitKind`]), or NULL. A name this build does not know is a damaged store.
+    pub(crate) fn named<T>(
+        &self,
+        r: &sqlx::sqlite::SqliteRow,
+        i: usize,
+    ) -> Result<Option<T>, StoreError>
+    where
+        T: FromStr<Err = pfrac_solver::UnknownName>,
+    {
+        r.get::<Option<String>, _>(i)
+            .map(|s| s.parse())
+            .transpose()
+            .map_err(|e: pfrac_solver::UnknownName| StoreError::Corrupt {
+                path: self.path.clone(),
+                why: e.to_string(),
+            })
     }
 
     /// Closes the pool (checkpoints the WAL when this was the last connection).
@@ -591,7 +610,7 @@ impl Store {
         .await
         .map_err(self.db("status"))?
         {
-            c.by_outcome.insert(r.get(0), r.get(1));
+            c.by_outcome.insert(self.named(&r, 0)?, r.get(1));
         }
         let now = unix_now();
         for r in sqlx::query(

@@ -205,22 +205,23 @@ impl Store {
         .fetch_all(&self.pool)
         .await
         .map_err(self.db("refine"))?;
-        Ok(rows
-            .iter()
-            .map(|r| RefineRow {
-                key: r.get(0),
-                params: serde_json::from_str(&r.get::<String, _>(1)).unwrap_or(Value::Null),
-                status: JobStatus::parse(&r.get::<String, _>(2)).unwrap_or(JobStatus::Pending),
-                failures: r.get(3),
-                outcome: r.get(4),
-                split_kind: r.get(5),
-                wave: r.get::<i64, _>(6) as u32,
-                reused: r.get(7),
-                material: r.get(8),
-                gamma0_over_mu_xi: r.get(9),
-                w_over_gamma0: r.get(10),
+        rows.iter()
+            .map(|r| -> Result<RefineRow, StoreError> {
+                Ok(RefineRow {
+                    key: r.get(0),
+                    params: serde_json::from_str(&r.get::<String, _>(1)).unwrap_or(Value::Null),
+                    status: JobStatus::parse(&r.get::<String, _>(2)).unwrap_or(JobStatus::Pending),
+                    failures: r.get(3),
+                    outcome: self.named(r, 4)?,
+                    split_kind: self.named(r, 5)?,
+                    wave: r.get::<i64, _>(6) as u32,
+                    reused: r.get(7),
+                    material: r.get(8),
+                    gamma0_over_mu_xi: r.get(9),
+                    w_over_gamma0: r.get(10),
+                })
             })
-            .collect())
+            .collect()
     }
 
     /// The axis values and wave of the jobs that refinement added to the campaign called `name`
