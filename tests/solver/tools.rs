@@ -1,0 +1,104 @@
+//! What the repository ships around the solver: the committed scene and campaign files, and
+//! `pfrac bench`.
+
+use super::*;
+
+#[test]
+fn committed_scene_files_parse_and_validate() {
+    // The scene and campaign files under sweeps/ are run by hand from the docs: they must stay
+    // valid as keys change. A file with `[axes]` is a campaign: every job of it must expand.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sweeps");
+    let mut n = 0;
+    for dir in ["convergence", "validation", "paper"] {
+        for e in std::fs::read_dir(root.join(dir)).unwrap().flatten() {
+            let p = e.path();
+            if p.extension().is_none_or(|x| x != "toml") {
+                continue;
+            }
+            let text = std::fs::read_to_string(&p).unwrap();
+            if text.parse::<toml::Table>().unwrap().contains_key("axes") {
+                let c = pfrac_sweep::Campaign::from_file(&p)
+                    .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+                let jobs = pfrac_sweep::expand(&c)
+                    .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+                    .jobs;
+                assert_eq!(jobs.len(), c.size(), "{}", p.display());
+                continue;
+            }
+            let scene = Scene::from_toml_with_sets(&text, &[])
+                .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            scene
+                .validate()
+                .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            n += 1;
+        }
+    }
+    assert!(n >= 9, "found only {n} scene files");
+}
+
+/// `pfrac bench` (issue 6) prints one JSON line per material and thread count with the fields the
+/// issue names, and refuses to report a run that stopped before its timed steps were done (each
+/// step after the stop returns at once: the figure would be the speed of doing nothing).
+#[test]
+fn bench_prints_one_line_per_case_and_never_times_a_stopped_run() {
+    let bench = |extra: &[&str]| {
+        std::process::Command::new(crate::common::pfrac())
+            .args(["bench", "--material", "nh", "--material", "linear"])
+            .args(["--threads", "1", "--nx", "33", "--ny", "33"])
+            .args([
+                "--steps",
+                "5",
+                "--repeats",
+                "2",
+                "--warmup",
+                "1",
+                "--no-stream",
+            ])
+            .args(extra)
+            .output()
+            .expect("pfrac runs")
+    };
+    let out = bench(&[]);
+    assert!(out.status.success(), "{}", crate::common::text(&out.stderr));
+    let lines: Vec<serde_json::Value> = crate::common::text(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect();
+    assert_eq!(lines.len(), 2);
+    // The default expansion is named where it acts (NH on Q1), and only there.
+    for ((l, m), q) in lines
+        .iter()
+        .zip(["neo-hookean", "linear"])
+        .zip(["expanded", "gauss"])
+    {
+        assert_eq!(l["material"], m);
+        assert_eq!(l["quadrature"], q, "the default, {m}");
+        assert_eq!(
+            (l["threads"].as_u64(), l["nx"].as_u64()),
+            (Some(1), Some(33))
+        );
+        assert_eq!((l["ny"].as_u64(), l["steps"].as_u64()), (Some(33), Some(5)));
+        let (s, rate) = (
+            l["seconds"].as_f64().unwrap(),
+            l["mcells_per_s"].as_f64().unwrap(),
+        );
+        assert!(
+            s > 0.0 && (rate - 32.0 * 32.0 * 5.0 / s / 1e6).abs() < 1e-9 * rate,
+            "{l}"
+        );
+    }
+    // The Gauss points on request, for every law.
+    let out = bench(&["--set", "quadrature=gauss"]);
+    assert!(out.status.success(), "{}", crate::common::text(&out.stderr));
+    let q: Vec<String> = crate::common::text(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["quadrature"].to_string())
+        .collect();
+    assert_eq!(q, ["\"gauss\"", "\"gauss\""]);
+    // t_end inside the timed steps: refused, with when and why.
+    let out = bench(&["--set", "t_end=1.2"]);
+    let err = crate::common::text(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("the run stopped at t = 1.2 (t_end)"), "{err}");
+    assert!(out.stdout.is_empty(), "no figure for a stopped run");
+}
