@@ -67,30 +67,9 @@ impl Field {
     }
 }
 
-/// Viridis, from nine control points.
+/// Viridis (plotters' colormap) at t in [0, 1], clamped; a non-finite t is its low end.
 fn viridis(t: f64) -> RGBColor {
-    const C: [(u8, u8, u8); 9] = [
-        (68, 1, 84),
-        (71, 44, 122),
-        (59, 81, 139),
-        (44, 113, 142),
-        (33, 144, 141),
-        (39, 173, 129),
-        (92, 200, 99),
-        (170, 220, 50),
-        (253, 231, 37),
-    ];
-    let t = if t.is_finite() {
-        t.clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let x = t * 8.0;
-    let k = (x.floor() as usize).min(7);
-    let f = x - k as f64;
-    let lerp = |a: u8, b: u8| (a as f64 + f * (b as f64 - a as f64)).round() as u8;
-    let (a, b) = (C[k], C[k + 1]);
-    RGBColor(lerp(a.0, b.0), lerp(a.1, b.1), lerp(a.2, b.2))
+    ViridisRGB.get_color(if t.is_finite() { t } else { 0.0 })
 }
 
 const BROKEN: RGBColor = RGBColor(40, 40, 40);
@@ -642,6 +621,20 @@ pub fn write_gif(frames: &[PathBuf], out: &Path, shrink: u32) -> Result<(), Stri
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn viridis_runs_from_purple_to_yellow_and_clamps() {
+        assert_eq!(viridis(0.0), RGBColor(68, 1, 84));
+        assert_eq!(viridis(1.0), RGBColor(254, 232, 37));
+        assert_eq!(viridis(-1.0), viridis(0.0));
+        assert_eq!(viridis(f64::NAN), viridis(0.0));
+        assert_eq!(viridis(7.0), viridis(1.0));
+        let mid = viridis(0.5);
+        assert!(
+            mid.1 > mid.0 && mid.2 > mid.0,
+            "teal in the middle: {mid:?}"
+        );
+    }
 
     #[test]
     fn field_names_round_trip() {
