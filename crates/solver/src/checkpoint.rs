@@ -6,6 +6,24 @@
 //! Layout: `PFRACCKP` magic, u32 format version, u64 body length, body, 32-byte blake3 of the
 //! body. The body starts with the scene's canonical JSON and the solver version; a checkpoint of
 //! another scene or version is refused, never loaded.
+//!
+//! The body is written value by value with [`Writer`] and read back with [`Reader`] rather than by
+//! serde with a binary format (bincode, postcard, rmp), for these reasons:
+//! - **Observers are trait objects.** Each `Box<dyn Observer>` saves and loads its own state, in
+//!   the scene's order of observers; serde cannot serialise a `dyn` without a registry of
+//!   concrete types (typetag), and every observer would still need its state split out into a
+//!   serialisable struct. The hand-off stays one `save`/`load` pair per observer.
+//! - **Fields are read in place.** [`Reader::f64s_into`] fills the state's preallocated field
+//!   arrays (u, p, φ and the mass: six arrays of nx·ny values, nearly all of the file) straight
+//!   from the bytes and checks their length against the grid; a serde format builds a `Vec` per
+//!   field first.
+//! - **The layout is ours.** It is little-endian u64/f64 bits with u64 lengths, fixed by this
+//!   file and [`CHECKPOINT_VERSION`]; a crate's encoding can change between its major versions
+//!   (bincode's did from 1 to 2), which would make old checkpoints unreadable without a version
+//!   of our own bump. Fixed-width integers also make it the size bincode's would be; postcard's
+//!   varints save nothing on f64 bits.
+//! - **Integrity is outside the encoding.** The magic, version, length and blake3 checksum
+//!   ([`seal`], [`unseal`]) would be the same with any of them.
 
 use thiserror::Error;
 
