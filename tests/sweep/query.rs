@@ -2,12 +2,46 @@
 
 use super::*;
 
+/// [`two_material_campaign`] run to the end into `dir/<db>`: (the folder, the store).
+fn two_material_store(db: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let c = two_material_campaign(dir.path());
+    let db = run_into(&c, dir.path(), db);
+    (dir, db)
+}
+
+/// `pfrac <what> --db DB --campaign CAMPAIGN --out OUT` and any further arguments: a figure.
+fn draw(what: &str, db: &Path, campaign: &str, out: &Path, more: &[&str], dir: &Path) -> Output {
+    let args = [
+        what,
+        "--db",
+        db.to_str().unwrap(),
+        "--campaign",
+        campaign,
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    run(&[&args[..], more].concat(), dir)
+}
+
+/// Asserts that a PNG has more than 20 colours (axes, text, markers: not a blank or flat image);
+/// returns it.
+fn drawn(png: &Path) -> image::RgbImage {
+    let img = image::open(png).unwrap().to_rgb8();
+    let colours: std::collections::HashSet<[u8; 3]> = img.pixels().map(|p| p.0).collect();
+    assert!(
+        colours.len() > 20,
+        "{}: only {} colours, no axes, text or markers",
+        png.display(),
+        colours.len()
+    );
+    img
+}
+
 #[test]
 fn query_gives_one_object_per_job_keyed_by_scene_and_result_fields() {
-    let dir = tempfile::tempdir().unwrap();
+    let (dir, db) = two_material_store("q.db");
     let d = dir.path();
-    let c = two_material_campaign(d);
-    let db = run_into(&c, d, "q.db");
     let dbs = db.to_str().unwrap();
     let out = run(
         &[
@@ -70,26 +104,12 @@ fn query_gives_one_object_per_job_keyed_by_scene_and_result_fields() {
 
 #[test]
 fn diagram_writes_valid_svg_and_png() {
-    let dir = tempfile::tempdir().unwrap();
+    let (dir, db) = two_material_store("dia.db");
     let d = dir.path();
-    let c = two_material_campaign(d);
-    let db = run_into(&c, d, "dia.db");
-    let dbs = db.to_str().unwrap();
     let svg = d.join("dia.svg");
     let png = d.join("dia.png");
     for f in [&svg, &png] {
-        let out = run(
-            &[
-                "diagram",
-                "--db",
-                dbs,
-                "--campaign",
-                "dia",
-                "--out",
-                f.to_str().unwrap(),
-            ],
-            d,
-        );
+        let out = draw("diagram", &db, "dia", f, &[], d);
         assert!(out.status.success(), "{}", text(&out.stderr));
     }
     let s = std::fs::read_to_string(&svg).unwrap();
@@ -101,66 +121,29 @@ fn diagram_writes_valid_svg_and_png() {
     assert!(
         s.contains("W/Γ₀") && s.contains("saint-venant-kirchhoff") && s.contains("neo-hookean")
     );
-    let img = image::open(&png).unwrap().to_rgb8();
+    let img = drawn(&png);
     // Two panels of 520 px, a legend strip under them.
     assert_eq!(img.width(), 1040);
     assert!(img.height() >= 480, "{:?}", img.dimensions());
     let white = img.pixels().filter(|p| p.0 == [255, 255, 255]).count();
     let total = (img.width() * img.height()) as usize;
     assert!(white < total * 99 / 100, "the PNG is blank");
-    let colours: std::collections::HashSet<[u8; 3]> = img.pixels().map(|p| p.0).collect();
-    assert!(
-        colours.len() > 20,
-        "only {} colours: no text or markers",
-        colours.len()
-    );
-    let out = run(
-        &[
-            "diagram",
-            "--db",
-            dbs,
-            "--campaign",
-            "dia",
-            "--out",
-            "x.pdf",
-        ],
-        d,
-    );
+    let out = draw("diagram", &db, "dia", Path::new("x.pdf"), &[], d);
     assert_eq!(out.status.code(), Some(2));
 }
 
 #[test]
 fn wavelength_and_tips_read_a_real_store() {
-    let dir = tempfile::tempdir().unwrap();
+    let (dir, db) = two_material_store("w.db");
     let d = dir.path();
-    let c = two_material_campaign(d);
-    let db = run_into(&c, d, "w.db");
     let dbs = db.to_str().unwrap();
     // Frozen φ: nothing oscillates, so the figure is drawn with no points and says so.
     let png = d.join("w.png");
-    let out = run(
-        &[
-            "wavelength",
-            "--db",
-            dbs,
-            "--campaign",
-            "dia",
-            "--out",
-            png.to_str().unwrap(),
-        ],
-        d,
-    );
+    let out = draw("wavelength", &db, "dia", &png, &[], d);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let err = text(&out.stderr);
     assert!(err.contains("0 oscillating runs, 8 jobs left out"), "{err}");
-    let img = image::open(&png).unwrap().to_rgb8();
-    assert_eq!(img.width(), 3 * 460, "three panels");
-    let colours: std::collections::HashSet<[u8; 3]> = img.pixels().map(|p| p.0).collect();
-    assert!(
-        colours.len() > 20,
-        "no axes or text: {} colours",
-        colours.len()
-    );
+    assert_eq!(drawn(&png).width(), 3 * 460, "three panels");
     // One job's tip series, by a prefix of its key: the CSV as stored, and its trace picture.
     let rows: serde_json::Value = serde_json::from_str(&text(
         &run(&["query", "--db", dbs, "--format", "json"], d).stdout,
@@ -278,21 +261,8 @@ fn diagram_marks_points_whose_class_changes_with_resolution() {
     )
     .unwrap();
     let db = run_into(&c, d, "mc.db");
-    let dbs = db.to_str().unwrap();
     let svg = d.join("mc.svg");
-    let out = run(
-        &[
-            "diagram",
-            "--db",
-            dbs,
-            "--campaign",
-            "mc",
-            "--out",
-            svg.to_str().unwrap(),
-            "--mark-changes",
-        ],
-        d,
-    );
+    let out = draw("diagram", &db, "mc", &svg, &["--mark-changes"], d);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let err = text(&out.stderr);
     let changed: Vec<&str> = err

@@ -47,9 +47,10 @@ pub struct TipSample {
 }
 
 impl TipSample {
-    /// Writes the sample bit for bit (checkpoints).
-    pub fn save(&self, w: &mut crate::checkpoint::Writer) {
-        for v in [
+    /// The f64 columns, in the order of the struct and of [`TipSample::CSV_HEADER`] (without
+    /// `shift` and `healed`, the integers).
+    fn floats(&self) -> [f64; 13] {
+        [
             self.t,
             self.x_tip,
             self.y_tip,
@@ -63,7 +64,11 @@ impl TipSample {
             self.injected,
             self.total,
             self.min_j,
-        ] {
+        ]
+    }
+    /// Writes the sample bit for bit (checkpoints).
+    pub fn save(&self, w: &mut crate::checkpoint::Writer) {
+        for v in self.floats() {
             w.f64(v);
         }
         w.u64(self.shift);
@@ -100,25 +105,15 @@ impl TipSample {
 
     pub const CSV_HEADER: &'static str =
         "t,x_tip,y_tip,v,shift,elastic,kinetic,surface,dissipated,drag,dropped,injected,total,min_j,healed";
+    /// One line of `tip.csv`, in [`TipSample::CSV_HEADER`]'s order (`shift` after `v`).
     pub fn csv_row(&self) -> String {
-        format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            self.t,
-            self.x_tip,
-            self.y_tip,
-            self.v,
-            self.shift,
-            self.elastic,
-            self.kinetic,
-            self.surface,
-            self.dissipated,
-            self.drag,
-            self.dropped,
-            self.injected,
-            self.total,
-            self.min_j,
-            self.healed
-        )
+        let f = self.floats();
+        let (before, after) = f.split_at(4);
+        let mut row: Vec<String> = before.iter().map(f64::to_string).collect();
+        row.push(self.shift.to_string());
+        row.extend(after.iter().map(f64::to_string));
+        row.push(self.healed.to_string());
+        row.join(",")
     }
 }
 
@@ -191,5 +186,39 @@ pub trait Observer: Send {
     /// Called once at the end; fills the fields of the result the observer owns.
     fn finish(&mut self, _view: &View<'_>, _result: &mut RunResult) -> Result<(), ObserverError> {
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_csv_row_is_its_columns_in_the_header_order() {
+        let s = TipSample {
+            t: 1.5,
+            x_tip: 2.0,
+            y_tip: -3.25,
+            v: 4.0,
+            shift: 5,
+            elastic: 6.0,
+            kinetic: 7.0,
+            surface: 8.0,
+            dissipated: 9.0,
+            drag: 1e-3,
+            dropped: 11.0,
+            injected: 12.0,
+            total: f64::NAN,
+            min_j: 0.1,
+            healed: 15,
+        };
+        assert_eq!(
+            s.csv_row(),
+            "1.5,2,-3.25,4,5,6,7,8,9,0.001,11,12,NaN,0.1,15"
+        );
+        assert_eq!(
+            TipSample::CSV_HEADER.split(',').count(),
+            s.csv_row().split(',').count()
+        );
     }
 }
