@@ -3,6 +3,10 @@
 
 use super::*;
 
+#[path = "../../crates/solver/src/numerics/peak.rs"]
+mod peak;
+use peak::peak_time;
+
 /// The two elements: every elastodynamic check below holds for both.
 const ELEMENTS: [Element; 2] = [Element::Q1, Element::P1Alternating];
 
@@ -37,16 +41,6 @@ fn elastic_problem_on(
     p.dt = dt_factor * h / 5.0f64.sqrt();
     p.dt_prev = 0.0;
     (Stepper::new(Linear, p, grid), State::intact(grid, 0.0))
-}
-
-/// Time of the peak of a sampled signal, refined by a parabola through the top three samples.
-fn peak_time(ts: &[f64], vs: &[f64]) -> f64 {
-    let k = (1..vs.len() - 1)
-        .max_by(|&a, &b| vs[a].total_cmp(&vs[b]))
-        .unwrap();
-    let (a, b, c) = (vs[k - 1], vs[k], vs[k + 1]);
-    let s = 0.5 * (a - c) / (a - 2.0 * b + c);
-    ts[k] + s * (ts[k + 1] - ts[k])
 }
 
 #[test]

@@ -2,37 +2,22 @@
 //! gradient on stretched cells, wave speeds and energy conservation across the grading, and the
 //! fraction of a pulse's energy the grading reflects.
 
-use crate::model::discretisation::{Element, Grips, Quadrature as Scheme};
 use crate::model::grading::graded_rows;
 use crate::model::material::{Linear, Material, NeoHookean};
 use crate::numerics::grid::Grid;
+use crate::numerics::peak::peak_time;
 use crate::numerics::state::State;
 use crate::numerics::stepper::{StepParams, Stepper};
 use crate::tensor::Mat2;
 
-fn params(dt: f64, freeze_phi: bool) -> StepParams {
+/// The unit-test patches' step parameters ([`crate::numerics::stepper::tests::params`]) with φ
+/// frozen, without the drag and the mass scaling.
+fn params(dt: f64) -> StepParams {
     StepParams {
-        e_c: 0.1,
-        kappa: 0.2,
-        chi: 1.0,
-        dt,
-        dt_prev: dt,
-        n_sub: 1,
-        dt_phi_max: dt,
-        kinetic_term: true,
-        irreversible_below: 0.0,
-        freeze_phi,
-        g_floor: 1e-4,
+        freeze_phi: true,
         drag_gamma: 0.0,
-        drag_g_thr: 0.05,
         mass_scaling: false,
-        s_allow: 1.0,
-        eps0: 0.0,
-        damping: 0.0,
-        mass_mix: 0.0,
-        element: Element::Q1,
-        grips: Grips::Sliding,
-        quadrature: Scheme::Gauss,
+        ..crate::numerics::stepper::tests::params(dt)
     }
 }
 
@@ -58,7 +43,7 @@ fn forces_are_the_energy_gradient_on_stretched_cells() {
         }
     }
     let energy_and_forces = |s: &State| {
-        let mut st = Stepper::new(NeoHookean, params(dt, true), grid);
+        let mut st = Stepper::new(NeoHookean, params(dt), grid);
         let mut s2 = s.clone();
         let stats = st.step(&mut s2);
         let fx: Vec<f64> = s2.f.px.iter().map(|p| p / dt).collect();
@@ -110,19 +95,9 @@ fn forces_are_the_energy_gradient_on_stretched_cells() {
 fn elastic_box(lx: f64, y: Vec<f64>, h: f64, dt_factor: f64) -> (Stepper<Linear>, State) {
     let grid = Grid::with_rows((lx / h).round() as usize + 1, h, y);
     let dt = dt_factor * grid.h_min() / 5.0f64.sqrt();
-    let mut p = params(dt, true);
+    let mut p = params(dt);
     p.dt_prev = 0.0;
     (Stepper::new(Linear, p, grid), State::intact(grid, 0.0))
-}
-
-/// Time of the peak of a sampled signal, refined by a parabola through the top three samples.
-fn peak_time(ts: &[f64], vs: &[f64]) -> f64 {
-    let k = (1..vs.len() - 1)
-        .max_by(|&a, &b| vs[a].total_cmp(&vs[b]))
-        .unwrap();
-    let (a, b, c) = (vs[k - 1], vs[k], vs[k + 1]);
-    let s = 0.5 * (a - c) / (a - 2.0 * b + c);
-    ts[k] + s * (ts[k + 1] - ts[k])
 }
 
 /// P waves along x keep c_d = 2 in the coarse rows (columns stay at h), and S waves along y

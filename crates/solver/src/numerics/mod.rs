@@ -7,3 +7,5 @@ pub mod stepper;
 
 #[cfg(test)]
 mod graded_tests;
+#[cfg(test)]
+mod peak;

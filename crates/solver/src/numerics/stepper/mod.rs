@@ -42,7 +42,7 @@ mod phi;
 mod quiet;
 mod scratch;
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;
 
 pub use driver::Stepper;
 pub use expanded::EXPANSION_TAU;

@@ -287,7 +287,7 @@ fn expanded_quadrature_steps_the_quiet_blocks_as_the_gauss_points_do() {
 }
 
 /// The step parameters of the small unit-test patches, Δt = s.
-fn params(s: f64) -> StepParams {
+pub(crate) fn params(s: f64) -> StepParams {
     StepParams {
         e_c: 0.1,
         kappa: 0.2,
