@@ -3,9 +3,9 @@
 
 use super::*;
 
-#[path = "../../crates/solver/src/numerics/peak.rs"]
-mod peak;
-use peak::peak_time;
+#[path = "../../crates/solver/src/numerics/wave_checks.rs"]
+mod wave_checks;
+use wave_checks::{peak_time, pulse, spread};
 
 /// The two elements: every elastodynamic check below holds for both.
 const ELEMENTS: [Element; 2] = [Element::Q1, Element::P1Alternating];
@@ -88,23 +88,16 @@ fn energy_spread(element: Element, dt_factor: f64) -> f64 {
     let g = s.grid;
     for i in 0..g.nx {
         for j in 0..g.ny {
-            let (x, y) = (g.x(i) - 10.0, g.y(j));
             let a = g.idx(i, j);
-            let b = 2e-3 * (-(x * x + y * y) / 4.0).exp();
-            s.f.ux[a] = b;
-            s.f.uy[a] = 0.5 * b;
+            (s.f.ux[a], s.f.uy[a]) = pulse(g.x(i) - 10.0, g.y(j));
         }
     }
-    let (mut lo, mut hi, mut sum, mut n) = (f64::MAX, f64::MIN, 0.0, 0.0);
-    while s.t < 15.0 {
-        let e = st.step(&mut s);
-        let tot = e.elastic + e.kinetic;
-        lo = lo.min(tot);
-        hi = hi.max(tot);
-        sum += tot;
-        n += 1.0;
-    }
-    (hi - lo) / (sum / n)
+    spread(std::iter::from_fn(|| {
+        (s.t < 15.0).then(|| {
+            let e = st.step(&mut s);
+            e.elastic + e.kinetic
+        })
+    }))
 }
 
 #[test]

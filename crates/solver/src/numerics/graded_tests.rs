@@ -5,9 +5,9 @@
 use crate::model::grading::graded_rows;
 use crate::model::material::{Linear, Material, NeoHookean};
 use crate::numerics::grid::Grid;
-use crate::numerics::peak::peak_time;
 use crate::numerics::state::State;
 use crate::numerics::stepper::{StepParams, Stepper};
+use crate::numerics::wave_checks::{peak_time, pulse, spread};
 use crate::tensor::Mat2;
 
 /// The unit-test patches' step parameters ([`crate::numerics::stepper::tests::params`]) with φ
@@ -284,23 +284,16 @@ fn energy_is_conserved_across_the_grading() {
         let g = s.grid;
         for i in 0..g.nx {
             for j in 0..g.ny {
-                let (x, y) = (g.x(i) - 10.0, g.y(j) - 2.0);
                 let a = g.idx(i, j);
-                let b = 2e-3 * (-(x * x + y * y) / 4.0).exp();
-                s.f.ux[a] = b;
-                s.f.uy[a] = 0.5 * b;
+                (s.f.ux[a], s.f.uy[a]) = pulse(g.x(i) - 10.0, g.y(j) - 2.0);
             }
         }
-        let (mut lo, mut hi, mut sum, mut n) = (f64::MAX, f64::MIN, 0.0, 0.0);
-        while s.t < 15.0 {
-            let e = st.step(&mut s);
-            let tot = e.elastic + e.kinetic;
-            lo = lo.min(tot);
-            hi = hi.max(tot);
-            sum += tot;
-            n += 1.0;
-        }
-        (hi - lo) / (sum / n)
+        spread(std::iter::from_fn(|| {
+            (s.t < 15.0).then(|| {
+                let e = st.step(&mut s);
+                e.elastic + e.kinetic
+            })
+        }))
     };
     let (a, b) = (spread(0.8), spread(0.4));
     let order = (a / b).log2();

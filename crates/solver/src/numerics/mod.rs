@@ -8,4 +8,4 @@ pub mod stepper;
 #[cfg(test)]
 mod graded_tests;
 #[cfg(test)]
-mod peak;
+mod wave_checks;
