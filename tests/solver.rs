@@ -951,6 +951,7 @@ fn bench_prints_one_line_per_case_and_never_times_a_stopped_run() {
                 "--warmup",
                 "1",
                 "--no-stream",
+                "--no-peak",
             ])
             .args(extra)
             .output()
@@ -999,6 +1000,75 @@ fn bench_prints_one_line_per_case_and_never_times_a_stopped_run() {
     assert!(!out.status.success(), "{err}");
     assert!(err.contains("the run stopped at t = 1.2 (t_end)"), "{err}");
     assert!(out.stdout.is_empty(), "no figure for a stopped run");
+}
+
+/// `pfrac bench --scene FILE --pair-uniform` steps a graded scene and the same on uniform rows,
+/// one line each and their ratios, with the lane throughputs and each line's arithmetic bound;
+/// the built-in box checks `--set` keys against the box it runs (a band wider than the default
+/// 40 ξ box allows is fine in a taller one).
+#[test]
+fn bench_pairs_a_graded_scene_with_its_uniform_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("graded.toml");
+    std::fs::write(
+        &file,
+        "lx = 30.0\nly = 40.0\nh = 0.5\nh_far = 1.0\ngrading = 1.1\nfine_band = 10.0\n\
+         w_over_gamma0 = 2.5\nt_end = 800.0\n",
+    )
+    .unwrap();
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new(crate::common::pfrac())
+            .arg("bench")
+            .args(["--threads", "1", "--steps", "3", "--repeats", "2"])
+            .args(["--warmup", "0.5", "--no-stream"])
+            .args(args)
+            .output()
+            .expect("pfrac runs");
+        assert!(out.status.success(), "{}", crate::common::text(&out.stderr));
+        crate::common::text(&out.stdout)
+            .lines()
+            .map(|l| serde_json::from_str::<serde_json::Value>(l).expect("a JSON line"))
+            .collect::<Vec<_>>()
+    };
+    let lines = run(&["--scene", file.to_str().unwrap(), "--pair-uniform"]);
+    assert_eq!(lines.len(), 4, "{lines:?}");
+    let peak = &lines[0]["lane_ops_per_s"];
+    for k in ["add", "mul", "add_mul", "div", "sqrt"] {
+        assert!(peak[k].as_f64().unwrap() > 1e6, "{peak}");
+    }
+    let (g, u, r) = (&lines[1], &lines[2], &lines[3]);
+    assert_eq!(
+        (g["variant"].as_str(), u["variant"].as_str()),
+        (Some("graded"), Some("uniform"))
+    );
+    let cells = |l: &serde_json::Value| l["cells"].as_f64().unwrap();
+    assert_eq!(cells(u), 60.0 * 80.0);
+    assert!(cells(g) < 0.8 * cells(u), "{g}");
+    assert_eq!(r["cells"].as_f64(), Some(cells(u) / cells(g)));
+    for l in [g, u] {
+        let per_time = l["wall_s_per_time"].as_f64().unwrap();
+        assert_eq!(l["wall_s_to_t_end"].as_f64(), Some(per_time * 800.0));
+        let share = l["share_of_bound"].as_f64().unwrap();
+        assert!(share > 0.0 && share < 1.5, "{l}");
+    }
+    // A 25 ξ band needs ly ≥ 58 at h_far 1 (ly/2 − 4 h_far ≥ 25): refused against the default box, not in this one.
+    let lines = run(&[
+        "--material",
+        "nh",
+        "--nx",
+        "41",
+        "--ny",
+        "281",
+        "--no-peak",
+        "--set",
+        "h_far=1",
+        "--set",
+        "grading=1.1",
+        "--set",
+        "fine_band=25",
+    ]);
+    assert_eq!(lines.len(), 1);
+    assert!(cells(&lines[0]) < 40.0 * 280.0, "graded: {}", lines[0]);
 }
 
 #[test]

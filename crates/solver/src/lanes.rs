@@ -13,15 +13,45 @@
 use crate::tensor::Mat2;
 use std::ops::{Add, Div, Mul, Sub};
 
+/// Counts one lane operation of kind `$k` ([`count::Kind`]) under `--cfg pfrac_count_lanes`;
+/// nothing otherwise.
+macro_rules! tick {
+    ($k:ident) => {
+        #[cfg(pfrac_count_lanes)]
+        crate::lanes::count::tick(crate::lanes::count::Kind::$k);
+    };
+}
+
+/// Counts the lane operations that follow in section `$s` ([`count::Section`]) under
+/// `--cfg pfrac_count_lanes`; nothing otherwise.
+macro_rules! count_section {
+    ($s:ident) => {
+        #[cfg(pfrac_count_lanes)]
+        crate::lanes::count::enter(crate::lanes::count::Section::$s);
+    };
+}
+pub(crate) use count_section;
+
 // `--cfg pfrac_portable_lanes` builds the portable lanes on x86_64 too, so that CI compiles and
 // tests the path other architectures take (.ci/portable-lanes.sh); the ISA modules then run them.
-#[cfg(all(target_arch = "x86_64", not(pfrac_portable_lanes)))]
+// `--cfg pfrac_count_lanes` builds them with operation counters ([`count`]).
+#[cfg(all(
+    target_arch = "x86_64",
+    not(pfrac_portable_lanes),
+    not(pfrac_count_lanes)
+))]
 mod avx;
-#[cfg(all(target_arch = "x86_64", not(pfrac_portable_lanes)))]
+#[cfg(all(
+    target_arch = "x86_64",
+    not(pfrac_portable_lanes),
+    not(pfrac_count_lanes)
+))]
 pub use avx::{Mask, V};
-#[cfg(any(not(target_arch = "x86_64"), pfrac_portable_lanes))]
+#[cfg(pfrac_count_lanes)]
+pub mod count;
+#[cfg(any(not(target_arch = "x86_64"), pfrac_portable_lanes, pfrac_count_lanes))]
 mod portable;
-#[cfg(any(not(target_arch = "x86_64"), pfrac_portable_lanes))]
+#[cfg(any(not(target_arch = "x86_64"), pfrac_portable_lanes, pfrac_count_lanes))]
 pub use portable::{Mask, V};
 
 /// Lanes per vector: four, one ymm register. With eight (a zmm, or two ymm), the cell kernel on
@@ -72,12 +102,14 @@ impl V {
     /// Loads the first `n` of s[at..], the rest of the lanes set to `pad`.
     #[inline(always)]
     pub fn load_partial(s: &[f64], at: usize, n: usize, pad: f64) -> V {
+        tick!(Load);
         let mut r = [pad; LANES];
         r[..n].copy_from_slice(&s[at..at + n]);
         V::from_array(r)
     }
     #[inline(always)]
     pub fn store_partial(self, s: &mut [f64], at: usize, n: usize) {
+        tick!(Store);
         s[at..at + n].copy_from_slice(&self.to_array()[..n]);
     }
     /// Sum of the lanes in lane order (fixed, so reductions are reproducible).

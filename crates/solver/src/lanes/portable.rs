@@ -15,25 +15,27 @@ pub struct V([f64; LANES]);
 pub struct Mask([u64; LANES]);
 
 macro_rules! binop {
-    ($tr:ident, $f:ident, $op:tt) => {
+    ($tr:ident, $f:ident, $op:tt, $kind:ident) => {
         impl $tr for V {
             type Output = V;
             #[inline(always)]
             fn $f(self, o: V) -> V {
+                tick!($kind);
                 V(std::array::from_fn(|l| self.0[l] $op o.0[l]))
             }
         }
     };
 }
-binop!(Add, add, +);
-binop!(Sub, sub, -);
-binop!(Mul, mul, *);
-binop!(Div, div, /);
+binop!(Add, add, +, Add);
+binop!(Sub, sub, -, Add);
+binop!(Mul, mul, *, Mul);
+binop!(Div, div, /, Div);
 
 impl Neg for V {
     type Output = V;
     #[inline(always)]
     fn neg(self) -> V {
+        tick!(Other);
         V(self.0.map(|x| -x))
     }
 }
@@ -42,6 +44,7 @@ macro_rules! cmp {
     ($f:ident, $op:tt) => {
         #[inline(always)]
         pub fn $f(self, o: V) -> Mask {
+            tick!(Other);
             Mask(std::array::from_fn(|l| if self.0[l] $op o.0[l] { !0 } else { 0 }))
         }
     };
@@ -65,15 +68,18 @@ impl V {
     /// Loads s[at..at + LANES].
     #[inline(always)]
     pub fn load(s: &[f64], at: usize) -> V {
+        tick!(Load);
         V(s[at..at + LANES].try_into().unwrap())
     }
     #[inline(always)]
     pub fn store(self, s: &mut [f64], at: usize) {
+        tick!(Store);
         s[at..at + LANES].copy_from_slice(&self.0);
     }
     /// Lane-wise minimum as `if a < b { a } else { b }`.
     #[inline(always)]
     pub fn min(self, o: V) -> V {
+        tick!(Other);
         V(std::array::from_fn(|l| {
             if self.0[l] < o.0[l] {
                 self.0[l]
@@ -85,6 +91,7 @@ impl V {
     /// `if a > b { a } else { b }`.
     #[inline(always)]
     pub fn max(self, o: V) -> V {
+        tick!(Other);
         V(std::array::from_fn(|l| {
             if self.0[l] > o.0[l] {
                 self.0[l]
@@ -101,15 +108,21 @@ impl V {
     /// x.clamp(0, 1) with f64::clamp's semantics (NaN and −0 stay).
     #[inline(always)]
     pub fn clamp01(self) -> V {
+        tick!(Other);
+        tick!(Other);
         V(self.0.map(|x| x.clamp(0.0, 1.0)))
     }
     #[inline(always)]
     pub fn sqrt(self) -> V {
+        tick!(Sqrt);
         V(self.0.map(f64::sqrt))
     }
     /// Lanes that are finite.
     #[inline(always)]
     pub fn is_finite(self) -> Mask {
+        // x − x == 0 on AVX: a subtraction and a compare.
+        tick!(Add);
+        tick!(Other);
         Mask(self.0.map(|x| if x.is_finite() { !0 } else { 0 }))
     }
     cmp!(lt, <);
@@ -135,24 +148,29 @@ impl Mask {
     /// `if self { a } else { b }`, lane by lane.
     #[inline(always)]
     pub fn select(self, a: V, b: V) -> V {
+        tick!(Other);
         V(std::array::from_fn(|l| {
             f64::from_bits((a.0[l].to_bits() & self.0[l]) | (b.0[l].to_bits() & !self.0[l]))
         }))
     }
     #[inline(always)]
     pub fn and(self, o: Mask) -> Mask {
+        tick!(Other);
         Mask(std::array::from_fn(|l| self.0[l] & o.0[l]))
     }
     #[inline(always)]
     pub fn or(self, o: Mask) -> Mask {
+        tick!(Other);
         Mask(std::array::from_fn(|l| self.0[l] | o.0[l]))
     }
     #[inline(always)]
     pub fn any(self) -> bool {
+        tick!(Other);
         self.0.iter().any(|&x| x != 0)
     }
     #[inline(always)]
     pub fn all(self) -> bool {
+        tick!(Other);
         self.0.iter().all(|&x| x != 0)
     }
 }
@@ -161,6 +179,7 @@ impl std::ops::Not for Mask {
     type Output = Mask;
     #[inline(always)]
     fn not(self) -> Mask {
+        tick!(Other);
         Mask(self.0.map(|x| !x))
     }
 }

@@ -9,7 +9,7 @@ use super::params::{StepParams, StepStats};
 use super::quiet::Quiet;
 use super::scratch::Scratch;
 use super::{CHUNK, PAD};
-use crate::lanes::{Mask, LANES, V};
+use crate::lanes::{count_section, Mask, LANES, V};
 use crate::model::discretisation::{Element, Grips};
 use crate::model::material::Material;
 use crate::numerics::grid::Grid;
@@ -288,6 +288,7 @@ impl<M: Material> Stepper<M> {
         if substeps {
             self.find_active(grid);
             let cell_rows = self.cell_rows(grid);
+            count_section!(Fill);
             // D_q for active cells outside the stored band, from the old fields (now in `next`).
             {
                 let old = &self.next;
@@ -303,6 +304,7 @@ impl<M: Material> Stepper<M> {
                     });
             }
             sync_halo(grid, &cell_rows, &s.f.phi, &mut self.next.phi);
+            count_section!(Sub);
             for sub in 1..p.n_sub {
                 let (src, dst) = if sub % 2 == 1 {
                     (&s.f.phi, &mut self.next.phi)
@@ -327,6 +329,7 @@ impl<M: Material> Stepper<M> {
                     stats.healed += sc.sub.1;
                 }
             }
+            count_section!(Rest);
             self.raw.clear();
             for sc in &self.scratch {
                 self.raw.extend_from_slice(&sc.raw);

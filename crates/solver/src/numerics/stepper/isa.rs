@@ -4,11 +4,12 @@
 use super::cell::{cell_column, CellAcc, CellCol, ColumnJob};
 use super::element::{speed2_column, union, v2_rows, Consts};
 use super::node::{fastest_node, node_column};
+use super::ops::{probe, Probe};
 use super::params::StepStats;
 use super::phi::{fill_chunk, sub_chunk};
 use super::scratch::Scratch;
 use super::{CHUNK, PAD};
-use crate::lanes::V;
+use crate::lanes::{count_section, V};
 use crate::model::material::Material;
 use crate::numerics::grid::Grid;
 use crate::numerics::state::Fields;
@@ -94,6 +95,22 @@ macro_rules! dispatch {
             $f::<$m>($($a),*)
         }
     }};
+    ($isa:expr, $f:ident ($($a:expr),* $(,)?)) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY: as above.
+            match $isa {
+                Isa::Avx512 => unsafe { isa_avx512::$f($($a),*) },
+                Isa::Avx2 => unsafe { isa_avx2::$f($($a),*) },
+                Isa::Baseline => unsafe { isa_avx::$f($($a),*) },
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = $isa;
+            $f($($a),*)
+        }
+    }};
 }
 pub(super) use dispatch;
 
@@ -122,6 +139,7 @@ pub(super) fn main_chunk_with<M: Material, C: Columns>(
         measure,
         skip_quiet,
     } = *pass;
+    count_section!(Cells);
     let p = &k.p;
     let ny = grid.ny;
     let i0 = kc * CHUNK;
@@ -238,6 +256,7 @@ pub(super) fn main_chunk_with<M: Material, C: Columns>(
         } else {
             &areas.0
         };
+        count_section!(Nodes);
         let [a, b, c, d, f, g] = &mut ch.out;
         let (ke_col, raw, vmax2) = node_column(
             k,
@@ -260,7 +279,9 @@ pub(super) fn main_chunk_with<M: Material, C: Columns>(
         sc.raw.push(raw);
         sc.col_energy[i - i0][2] = ke_col;
         std::mem::swap(&mut sc.left, &mut sc.right);
+        count_section!(Cells);
     }
+    count_section!(Rest);
     if fastest.0 > 0.0 {
         let (best, i) = fastest;
         let area = if i == 0 || i + 1 == grid.nx {
@@ -294,7 +315,8 @@ pub(super) fn main_chunk<M: Material>(pass: &MainPass<'_, M>, kc: usize, ch: &mu
     main_chunk_with::<M, Plain>(pass, kc, ch)
 }
 
-/// The same three entry points, and the [`Columns`] they call, compiled for one instruction set:
+/// The same entry points (the main pass, the sub-steps, the D_q fill, the throughput probe),
+/// and the [`Columns`] they call, compiled for one instruction set:
 /// `$features` is the `target_feature` list, so each ISA gets its own machine code of the one
 /// generic body.
 macro_rules! isa_module {
@@ -334,6 +356,10 @@ macro_rules! isa_module {
                 areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
             ) {
                 super::sub_chunk::<M>(k, grid, kc, phi, ophi, sc, dstore, active, cell_rows, areas)
+            }
+            #[target_feature(enable = $features)]
+            pub unsafe fn probe(kind: Probe, n: u64) -> f64 {
+                super::probe(kind, n)
             }
             #[target_feature(enable = $features)]
             #[allow(clippy::too_many_arguments)]

@@ -26,7 +26,8 @@
 //! skip φ work), `element` (the cell's element on lanes: corners, points, gradients, scatter),
 //! `cell` (the cell kernel, the quiet cells' expanded path among it), `expanded` (the expansion's
 //! algebra), `node` (the gather and the leapfrog update), `phi` (the φ sub-steps and the D_q they
-//! read), `scratch` (what a chunk keeps between steps), `isa` (the main pass compiled per
+//! read), `ops` (the operations a step asks for, and the bound they give), `scratch` (what a
+//! chunk keeps between steps), `isa` (the main pass compiled per
 //! instruction set, and the dispatch) and `driver` ([`Stepper`]). The per-block kernels are
 //! `#[inline(always)]`, so that they are compiled inside the `#[target_feature]` functions `isa`
 //! makes; a kernel left out of line runs every lane operation as a call (`.ci/lane-calls.sh`).
@@ -37,6 +38,7 @@ mod element;
 mod expanded;
 mod isa;
 mod node;
+mod ops;
 mod params;
 mod phi;
 mod quiet;
@@ -47,6 +49,7 @@ mod tests;
 pub use driver::Stepper;
 pub use expanded::EXPANSION_TAU;
 pub use isa::Isa;
+pub use ops::{bound_seconds, throughput, Census, Ops, PathOps, Throughput, NH_OPS};
 pub use params::{Failure, StepParams, StepStats};
 
 use crate::lanes::LANES;

@@ -384,3 +384,78 @@ fn row_sum_weight_keeps_the_wide_open_phi_update_stable() {
     assert!((row - 1.0 / 41.0).abs() < 0.01, "row-sum factor {row}");
     assert!(diag < -1.0, "diagonal factor {diag}");
 }
+
+/// The lane operations per block of each path of a plain NH step ([`super::ops::NH_OPS`]),
+/// counted by the counting lanes (docs/performance/scripts/count.sh runs this with
+/// `--cfg pfrac_count_lanes`): the second step of a 32 × 1025 node patch (one chunk, no halo),
+/// intact (every block quiet), intact with the quiet map off, and damaged everywhere.
+#[cfg(pfrac_count_lanes)]
+#[test]
+fn nh_op_counts_are_the_table() {
+    use super::ops::{Ops, NH_OPS};
+    use crate::lanes::count::{self, Section};
+    use crate::model::material::NeoHookean;
+    use crate::numerics::state::State;
+    use crate::{Scene, Setup};
+    let scene = Scene::default();
+    let setup = Setup::new(&scene).unwrap();
+    let p0 = crate::simulation::step_params(&scene, &setup);
+    let grid = Grid::new(32, 1025, scene.h);
+    let cell_blocks = (31 * 1024 / LANES) as f64;
+    let node_blocks = (32 * 1025usize.div_ceil(LANES)) as f64;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let per = |c: [u64; 7], n: f64| Ops::of(c.map(|x| x as f64 / n));
+    // (cells, nodes, sub-step per node block) of the second step from φ = `phi` everywhere.
+    let run = |quad: Quadrature, phi: f64, skip_quiet: bool| {
+        let mut p = p0;
+        p.quadrature = quad;
+        let mut st = Stepper::new(NeoHookean, p, grid);
+        st.measure = false;
+        st.skip_quiet = skip_quiet;
+        let mut s = State::intact(grid, p.eps0);
+        s.f.phi.fill(phi);
+        pool.install(|| {
+            st.step(&mut s);
+            count::reset();
+            st.step(&mut s);
+        });
+        let blocks: f64 = st
+            .active
+            .iter()
+            .map(|&(lo, hi)| hi.saturating_sub(lo).div_ceil(LANES) as f64)
+            .sum();
+        let subs = (st.p.n_sub - 1) as f64 * blocks;
+        (
+            per(count::read(Section::Cells), cell_blocks),
+            per(count::read(Section::Nodes), node_blocks),
+            per(count::read(Section::Sub), subs.max(1.0)),
+        )
+    };
+    let (quiet_expanded, node_quiet, _) = run(Quadrature::Expanded, 1.0, true);
+    let (quiet_gauss, _, _) = run(Quadrature::Gauss, 1.0, true);
+    let (intact, node_active, _) = run(Quadrature::Expanded, 1.0, false);
+    let (crack, _, sub) = run(Quadrature::Expanded, 0.7, true);
+    let counted = [
+        ("quiet_expanded", quiet_expanded, NH_OPS.quiet_expanded),
+        ("quiet_gauss", quiet_gauss, NH_OPS.quiet_gauss),
+        ("intact", intact, NH_OPS.intact),
+        ("crack", crack, NH_OPS.crack),
+        ("node_quiet", node_quiet, NH_OPS.node_quiet),
+        ("node_active", node_active, NH_OPS.node_active),
+        ("sub", sub, NH_OPS.sub),
+    ];
+    let mut off = Vec::new();
+    for (name, c, table) in counted {
+        let c = c.to_array();
+        eprintln!("{name}: {}", c.map(|x| format!("{x:.1}")).join(", "));
+        for (x, y) in c.iter().zip(table.to_array()) {
+            if (x - y).abs() > (0.01 * y).max(0.06) {
+                off.push(name);
+            }
+        }
+    }
+    assert!(off.is_empty(), "NH_OPS is off the counts at {off:?}");
+}
