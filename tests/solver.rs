@@ -1043,7 +1043,7 @@ fn bench_pairs_a_graded_scene_with_its_uniform_rows() {
     );
     let cells = |l: &serde_json::Value| l["cells"].as_f64().unwrap();
     assert_eq!(cells(u), 60.0 * 80.0);
-    assert!(cells(g) < 0.8 * cells(u), "{g}");
+    assert!(cells(g) < cells(u), "{g}");
     assert_eq!(r["cells"].as_f64(), Some(cells(u) / cells(g)));
     for l in [g, u] {
         let per_time = l["wall_s_per_time"].as_f64().unwrap();

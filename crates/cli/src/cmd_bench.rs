@@ -287,23 +287,28 @@ fn bench_group(
                 .map(|s| (s.tips.last().map(|s| s.x_tip), s.state.t))
                 .collect();
             let mut times = vec![Vec::new(); sims.len()];
-            for _ in 0..a.repeats {
-                for i in 0..sims.len() {
+            let mut stopped = None;
+            'rounds: for _ in 0..a.repeats {
+                for (i, (sim, times)) in sims.iter_mut().zip(&mut times).enumerate() {
                     let t0 = Instant::now();
                     for _ in 0..a.steps {
-                        if sims[i].step() == Control::Stop {
-                            // The steps that follow would do nothing: no figure from them.
-                            let sim = sims.swap_remove(i);
-                            let t = sim.state.t;
-                            let why = sim.finish().result.reason.unwrap_or_else(|| "t_end".into());
-                            anyhow::bail!(
-                                "the run stopped at t = {t:.1} ({why}): fewer --steps or \
-                                 --repeats, or a calmer --set"
-                            );
+                        if sim.step() == Control::Stop {
+                            stopped = Some(i);
+                            break 'rounds;
                         }
                     }
-                    times[i].push(t0.elapsed().as_secs_f64());
+                    times.push(t0.elapsed().as_secs_f64());
                 }
+            }
+            if let Some(i) = stopped {
+                // The steps that follow would do nothing: no figure from them.
+                let sim = sims.swap_remove(i);
+                let t = sim.state.t;
+                let why = sim.finish().result.reason.unwrap_or_else(|| "t_end".into());
+                anyhow::bail!(
+                    "the run stopped at t = {t:.1} ({why}): fewer --steps or --repeats, or a \
+                     calmer --set"
+                );
             }
             let mut lines = Vec::new();
             for ((sim, mut times), (v, (tip0, t_sim0))) in
