@@ -81,9 +81,9 @@ fn the_kicked_graded_150_crack_splits_from_a_straight_crack_with_waves_below_the
 fn the_start_up_transient_ends_where_the_speed_reaches_its_plateau() {
     // (fixture, the range of t the transient ends in, read off the v(d) pictures)
     for (name, from, to) in [
-        ("nh-40x20-w2.0-straight", 5.0, 40.0),
-        ("nh-40x20-w1.3-straight", 40.0, 110.0),
-        ("nh-80x40-w2.0-kicked-straight", 15.0, 60.0),
+        ("nh-40x20-w2.0-straight", 20.0, 50.0),
+        ("nh-40x20-w1.3-straight", 30.0, 80.0),
+        ("nh-80x40-w2.0-kicked-straight", 40.0, 80.0),
     ] {
         let (tips, split) = fixture(name);
         let c = class_of(&tips, split);
