@@ -39,7 +39,8 @@ use serde::{Deserialize, Serialize};
 /// The classifier's version, stored with each class (`classifier` in `result.json`): raised
 /// whenever the same trace can be classified differently, so that a store can tell which of its
 /// results an older classifier decided (`pfrac sweep reclassify` brings them up to date). 2: the
-/// class reads the whole run after its start-up transient; before it (null), the final window only.
+/// class reads the whole run after its start-up transient; a stored null: a classifier that read
+/// the final window only.
 pub const CLASSIFIER_VERSION: u32 = 2;
 
 /// What a run became (SPEC §7). Stable kebab-case strings.
@@ -245,7 +246,7 @@ fn window_stretch(tips: &[TipSample], trace: &TraceAnalysis) -> Option<Stretch> 
         .iter()
         .filter(|s| s.t >= trace.window_start && s.x_tip.is_finite());
     let p = w.next()?;
-    let q = w.last().unwrap_or(p);
+    let q = w.next_back().unwrap_or(p);
     Some(Stretch {
         t_from: p.t,
         t_to: q.t,
