@@ -312,8 +312,10 @@ mod tests {
         let old =
             |s: &Scene| JobKey::of_canonical(&s.canonical_json(), pfrac_solver::RESULTS_VERSION);
         assert_eq!(JobKey::of(&nh), old(&nh), "NH keeps its keys");
-        let mut tnh = Scene::default();
-        tnh.material = pfrac_solver::MaterialKind::TruncatedNeoHookean;
+        let tnh = Scene {
+            material: pfrac_solver::MaterialKind::TruncatedNeoHookean,
+            ..Scene::default()
+        };
         assert_ne!(
             JobKey::of(&tnh),
             old(&tnh),
