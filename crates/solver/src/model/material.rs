@@ -10,7 +10,6 @@ use crate::lanes::{self, Mask, M2, V};
 use crate::tensor::Mat2;
 use serde::{Deserialize, Serialize};
 use std::fmt;
-use std::ops::{Add, Mul, Sub};
 
 /// The linear part shared by every law: e_le = μ[tr(ε²) + (tr ε)²], ε = ½(H + Hᵀ) (Lamé λ̃ = 2μ).
 #[inline]
@@ -485,31 +484,13 @@ impl TruncatedNeoHookean {
         let u = (i1 + 2.0 * aj).sqrt();
         (f, sg, u, u - 2.0, i1 - 2.0 * u + 2.0)
     }
-    /// [`TruncatedNeoHookean::stretch`] on lanes.
-    #[inline(always)]
-    fn stretch_lanes(h: M2) -> (M2, V, V, V, V) {
-        let f = h.plus_identity();
-        let j = f.det();
-        let i1 = f.ddot(f);
-        let pos = j.ge(V::ZERO);
-        let sg = pos.select(V::splat(1.0), V::splat(-1.0));
-        let aj = pos.select(j, -j);
-        let u = (i1 + 2.0 * aj).sqrt();
-        (f, sg, u, u - 2.0, i1 - 2.0 * u + 2.0)
-    }
-    /// ψ(a, s) = tr X² + tr²X − ½a³ − (3/2)a s − (1/8)a⁴ + (9/4)a² s + (3/8)s² and ψ_a, ψ_s:
-    /// one expression for the scalar law and its lanes, so the two agree to the bit.
-    #[inline(always)]
-    fn psi<T>(a: T, s: T) -> (T, T, T)
-    where
-        T: Copy + Add<Output = T> + Sub<Output = T> + Mul<Output = T> + Mul<f64, Output = T>,
-        T: Add<f64, Output = T>,
-    {
+    /// The polynomial ψ(a, s) and its partial derivatives ψ_a, ψ_s.
+    #[inline]
+    fn psi(a: f64, s: f64) -> (f64, f64, f64) {
         let a2 = a * a;
-        let e =
-            s + a2 - a2 * a * 0.5 - a * s * 1.5 - a2 * a2 * 0.125 + a2 * s * 2.25 + s * s * 0.375;
-        let pa = a * 2.0 - a2 * 1.5 - s * 1.5 - a2 * a * 0.5 + a * s * 4.5;
-        let ps = a * -1.5 + a2 * 2.25 + s * 0.75 + 1.0;
+        let e = s + a2 - 0.5 * a2 * a - 1.5 * a * s - 0.125 * a2 * a2 + 2.25 * a2 * s + 0.375 * s * s;
+        let pa = 2.0 * a - 1.5 * a2 - 1.5 * s - 0.5 * a2 * a + 4.5 * a * s;
+        let ps = 1.0 - 1.5 * a + 2.25 * a2 + 0.75 * s;
         (e, pa, ps)
     }
 }
@@ -539,15 +520,33 @@ impl Material for TruncatedNeoHookean {
     /// those of ∂²Ψ/∂xᵢ∂xⱼ and the two of the rotation modes, (Ψ₁ − Ψ₂)/(λ₁ − λ₂) = 2ψ_s and
     /// (Ψ₁ + Ψ₂)/(λ₁ + λ₂) = (2ψ_a + 2aψ_s)/tr U (λ₁λ₂ = |J|, (λ₁ − λ₂)² = tr C − 2|J|). Exact,
     /// not an estimate; tr U is floored at 10⁻³ (a cell crushed to a point) to keep it finite.
-    /// Computed on lanes (it is not in a hot loop here), so the two agree to the bit.
     #[inline]
     fn stiffening(&self, h: Mat2) -> f64 {
-        self.stiffening_lanes(M2::splat(h)).lane(0)
+        let (f, _, u, a, s) = Self::stretch(h);
+        let i1 = f.ddot(f);
+        let j = f.det();
+        let aj = if j >= 0.0 { j } else { -j };
+        let d = (i1 - 2.0 * aj).max(0.0).sqrt();
+        let x1 = 0.5 * (u + d) - 1.0;
+        let x2 = 0.5 * (u - d) - 1.0;
+        let (_, pa, ps) = Self::psi(a, s);
+        let paa = 2.0 - 3.0 * a - 1.5 * a * a + 4.5 * s;
+        let pas = -1.5 + 4.5 * a;
+        let k11 = paa + 4.0 * x1 * pas + 3.0 * x1 * x1 + 2.0 * ps;
+        let k22 = paa + 4.0 * x2 * pas + 3.0 * x2 * x2 + 2.0 * ps;
+        let k12 = paa + 2.0 * a * pas + 3.0 * x1 * x2;
+        let m = 0.5 * (k11 + k22);
+        let hd = 0.5 * (k11 - k22);
+        let abs = |x: f64| if x >= 0.0 { x } else { -x }; // as on lanes, to the bit
+        let block = abs(m) + (hd * hd + k12 * k12).sqrt();
+        let twist = abs(2.0 * ps);
+        let flip = abs((2.0 * pa + 2.0 * a * ps) / u.max(1e-3));
+        block.max(twist).max(flip) / 6.0
     }
     #[inline(always)]
     fn energy_stress_lanes(&self, h: M2) -> (V, M2) {
         let (f, sg, u, a, s) = Self::stretch_lanes(h);
-        let (e, pa, ps) = Self::psi(a, s);
+        let (e, pa, ps) = Self::psi_lanes(a, s);
         let c = (pa - 2.0 * ps) / u.max(V::splat(f64::MIN_POSITIVE));
         let fc = f + f.cofactor().scale(sg);
         (e, f.scale(2.0 * ps) + fc.scale(c))
@@ -561,7 +560,7 @@ impl Material for TruncatedNeoHookean {
         let d = (i1 - 2.0 * aj).max(V::ZERO).sqrt();
         let x1 = 0.5 * (u + d) - 1.0;
         let x2 = 0.5 * (u - d) - 1.0;
-        let (_, pa, ps) = Self::psi(a, s);
+        let (_, pa, ps) = Self::psi_lanes(a, s);
         let paa = 2.0 - 3.0 * a - 1.5 * a * a + 4.5 * s;
         let pas = -1.5 + 4.5 * a;
         let k11 = paa + 4.0 * x1 * pas + 3.0 * x1 * x1 + 2.0 * ps;
@@ -580,6 +579,30 @@ impl Material for TruncatedNeoHookean {
 #[inline(always)]
 fn abs(x: V) -> V {
     x.ge(V::ZERO).select(x, -x)
+}
+
+impl TruncatedNeoHookean {
+    /// [`TruncatedNeoHookean::stretch`] on lanes.
+    #[inline(always)]
+    fn stretch_lanes(h: M2) -> (M2, V, V, V, V) {
+        let f = h.plus_identity();
+        let j = f.det();
+        let i1 = f.ddot(f);
+        let pos = j.ge(V::ZERO);
+        let sg = pos.select(V::splat(1.0), V::splat(-1.0));
+        let aj = pos.select(j, -j);
+        let u = (i1 + 2.0 * aj).sqrt();
+        (f, sg, u, u - 2.0, i1 - 2.0 * u + 2.0)
+    }
+    /// [`TruncatedNeoHookean::psi`] on lanes.
+    #[inline(always)]
+    fn psi_lanes(a: V, s: V) -> (V, V, V) {
+        let a2 = a * a;
+        let e = s + a2 - 0.5 * a2 * a - 1.5 * a * s - 0.125 * a2 * a2 + 2.25 * a2 * s + 0.375 * s * s;
+        let pa = 2.0 * a - 1.5 * a2 - 1.5 * s - 0.5 * a2 * a + 4.5 * a * s;
+        let ps = 1.0 - 1.5 * a + 2.25 * a2 + 0.75 * s;
+        (e, pa, ps)
+    }
 }
 
 /// The runtime name of a law, as scene files and the store spell it.
