@@ -55,10 +55,20 @@ fn every_fixture_has_its_class_on_the_whole_and_on_the_thinned_trace() {
     for &(name, outcome, kind) in FIXTURES {
         let (tips, split) = fixture(name);
         let c = class_of(&tips, split);
-        assert_eq!((c.outcome, c.split_kind), (outcome, kind), "{name}: {}", c.reason);
+        assert_eq!(
+            (c.outcome, c.split_kind),
+            (outcome, kind),
+            "{name}: {}",
+            c.reason
+        );
         let thin: Vec<TipSample> = tips.iter().copied().step_by(2).collect();
         let t = class_of(&thin, split);
-        assert_eq!((t.outcome, t.split_kind), (outcome, kind), "{name}, thinned: {}", t.reason);
+        assert_eq!(
+            (t.outcome, t.split_kind),
+            (outcome, kind),
+            "{name}, thinned: {}",
+            t.reason
+        );
     }
 }
 

@@ -198,7 +198,11 @@ fn seed_form_of_truncated_neo_hookean_gains_energy_by_turning() {
         let seed = TruncatedNeoHookean::seed_energy;
         let d = 1e-6;
         let along_ray = (seed(h * (1.0 + d)) - seed(h * (1.0 - d))) / (2.0 * d);
-        assert!(seed(h) < 0.0 && along_ray < 0.0, "θ {theta}: e {} de {along_ray}", seed(h));
+        assert!(
+            seed(h) < 0.0 && along_ray < 0.0,
+            "θ {theta}: e {} de {along_ray}",
+            seed(h)
+        );
         assert!(TruncatedNeoHookean.energy(h).abs() < 1e-12, "θ {theta}");
         assert!(TruncatedNeoHookean.stress(h).norm() < 1e-12, "θ {theta}");
     }

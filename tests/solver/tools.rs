@@ -171,4 +171,3 @@ fn bench_pairs_a_graded_scene_with_its_uniform_rows() {
     assert_eq!(lines.len(), 1);
     assert!(cells(&lines[0]) < 40.0 * 280.0, "graded: {}", lines[0]);
 }
-

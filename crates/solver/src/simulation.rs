@@ -2,8 +2,9 @@
 //! keeps the energy ledger, runs the observers on their schedules, and turns a blow-up into a
 //! recorded failure instead of a panic.
 //!
-//! Just over 800 lines on purpose: [`Simulation`]'s step, its checkpoint save and its restore
-//! must name the same state in the same order, and are checked by reading them side by side.
+//! Over 800 lines, and not split, on purpose: [`Simulation`]'s step, its checkpoint save and its
+//! restore must name the same state in the same order, and are checked by reading them side by
+//! side; split into files they would drift apart unseen.
 
 use crate::checkpoint::CheckpointError;
 use crate::model::discretisation::Quadrature;

@@ -488,7 +488,8 @@ impl TruncatedNeoHookean {
     #[inline]
     fn psi(a: f64, s: f64) -> (f64, f64, f64) {
         let a2 = a * a;
-        let e = s + a2 - 0.5 * a2 * a - 1.5 * a * s - 0.125 * a2 * a2 + 2.25 * a2 * s + 0.375 * s * s;
+        let e =
+            s + a2 - 0.5 * a2 * a - 1.5 * a * s - 0.125 * a2 * a2 + 2.25 * a2 * s + 0.375 * s * s;
         let pa = 2.0 * a - 1.5 * a2 - 1.5 * s - 0.5 * a2 * a + 4.5 * a * s;
         let ps = 1.0 - 1.5 * a + 2.25 * a2 + 0.75 * s;
         (e, pa, ps)
@@ -598,7 +599,8 @@ impl TruncatedNeoHookean {
     #[inline(always)]
     fn psi_lanes(a: V, s: V) -> (V, V, V) {
         let a2 = a * a;
-        let e = s + a2 - 0.5 * a2 * a - 1.5 * a * s - 0.125 * a2 * a2 + 2.25 * a2 * s + 0.375 * s * s;
+        let e =
+            s + a2 - 0.5 * a2 * a - 1.5 * a * s - 0.125 * a2 * a2 + 2.25 * a2 * s + 0.375 * s * s;
         let pa = 2.0 * a - 1.5 * a2 - 1.5 * s - 0.5 * a2 * a + 4.5 * a * s;
         let ps = 1.0 - 1.5 * a + 2.25 * a2 + 0.75 * s;
         (e, pa, ps)

@@ -217,7 +217,11 @@ pub fn settle_time(tips: &[TipSample], cfg: &ClassifyConfig) -> f64 {
         let ok = fr[k].x_tip - fr[j].x_tip >= len && fr[k].t > fr[j].t;
         s.push(ok.then(|| (fr[k].x_tip - fr[j].x_tip) / (fr[k].t - fr[j].t)));
     }
-    let top = s.iter().flatten().copied().fold(f64::NEG_INFINITY, f64::max);
+    let top = s
+        .iter()
+        .flatten()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
     if top <= cfg.v_arrest {
         return first.t;
     }

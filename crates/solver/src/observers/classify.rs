@@ -315,7 +315,9 @@ fn oscillation_words(trace: &TraceAnalysis) -> String {
         o.x_from,
         o.x_to,
         trace.periods.unwrap_or(0.0),
-        trace.wavelength.map_or("–".to_string(), |l| format!("{l:.1}")),
+        trace
+            .wavelength
+            .map_or("–".to_string(), |l| format!("{l:.1}")),
         trace.amplitude.unwrap_or(0.0)
     )
 }

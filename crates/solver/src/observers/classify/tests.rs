@@ -258,7 +258,9 @@ fn a_split_run_reports_the_oscillation_before_the_split_not_the_branch() {
     );
     let whole = analyze_trace(&tips, &ClassifyConfig::default());
     assert!(
-        whole.window_amplitude.is_some_and(|a| (a - 2.0).abs() > 0.5),
+        whole
+            .window_amplitude
+            .is_some_and(|a| (a - 2.0).abs() > 0.5),
         "the test needs a branch that fills the final window: {whole:?}"
     );
     let c = classify(&ClassifyConfig::default(), &tips, Some((250.0, s)));
@@ -378,10 +380,7 @@ fn an_oscillation_before_the_final_window_then_a_side_branch_and_a_split_is_asym
     let t_seen = 100.0 + (xs + 20.0 - 90.5) / 0.91;
     let tips = trace(t_seen + 20.0, 0.5, start_up, y);
     let cfg = ClassifyConfig::default();
-    let split = Split {
-        x: xs,
-        ..y_split()
-    };
+    let split = Split { x: xs, ..y_split() };
     // The final window of the trace before the split holds less than a period.
     let before: Vec<TipSample> = tips
         .iter()
@@ -391,7 +390,10 @@ fn an_oscillation_before_the_final_window_then_a_side_branch_and_a_split_is_asym
     let t0 = crate::observers::analysis::window_start(&before, cfg.window_fraction);
     let window: Vec<TipSample> = before.iter().copied().filter(|p| p.t >= t0).collect();
     let w = analyze_trace(&window, &cfg);
-    assert!(w.oscillation.is_none(), "the test needs a late window: {w:?}");
+    assert!(
+        w.oscillation.is_none(),
+        "the test needs a late window: {w:?}"
+    );
     let c = classify(&cfg, &tips, Some((t_seen, split)));
     assert_eq!(c.outcome, Outcome::TipSplit);
     assert_eq!(c.split_kind, Some(SplitKind::Asymmetric), "{}", c.reason);
@@ -415,22 +417,21 @@ fn an_oscillation_before_the_final_window_then_a_side_branch_and_a_split_is_asym
 #[test]
 fn an_oscillation_that_dies_out_leaves_a_straight_crack_and_says_so() {
     // Four periods of λ 20, A 1.5 from x 150, then 150 ξ straight to the end.
-    let tips = trace(
-        400.0,
-        0.5,
-        start_up,
-        |x| {
-            let osc = if (150.0..230.0).contains(&x) {
-                1.5 * (2.0 * PI * (x - 150.0) / 20.0).sin()
-            } else {
-                0.0
-            };
-            osc + 0.05 * wiggle(x)
-        },
-    );
+    let tips = trace(400.0, 0.5, start_up, |x| {
+        let osc = if (150.0..230.0).contains(&x) {
+            1.5 * (2.0 * PI * (x - 150.0) / 20.0).sin()
+        } else {
+            0.0
+        };
+        osc + 0.05 * wiggle(x)
+    });
     let c = class(&tips);
     assert_eq!(c.outcome, Outcome::Straight, "{}", c.reason);
-    assert!(c.reason.starts_with("oscillations from x 15"), "{}", c.reason);
+    assert!(
+        c.reason.starts_with("oscillations from x 15"),
+        "{}",
+        c.reason
+    );
     assert!(c.reason.contains("then straight"), "{}", c.reason);
     // The numbers are those of the regime the class names: the final window's.
     assert!(c.trace.amplitude.unwrap() < 0.2);
