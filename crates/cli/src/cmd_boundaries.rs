@@ -2,8 +2,8 @@
 //! each column (see `pfrac_sweep::refine`), as a table, CSV or JSON; and the brackets as the
 //! diagram draws them.
 
+use crate::campaign::{campaign_name, store_error, DEFAULT_DB};
 use crate::cmd_query::{write_rows, Format};
-use crate::cmd_sweep::{campaign_name, store_error, DEFAULT_DB};
 use crate::BadInput;
 use clap::Args;
 use pfrac_sweep::refine::{self, Column};

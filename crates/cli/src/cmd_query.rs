@@ -1,7 +1,7 @@
 //! `pfrac query`: one row per job with its parameters and observables, as an aligned table, CSV or
 //! a JSON array of objects keyed by the scene keys and the `result.json` fields.
 
-use crate::cmd_sweep::{campaign_name, read_rows, DEFAULT_DB};
+use crate::campaign::{campaign_name, read_rows, DEFAULT_DB};
 use crate::BadInput;
 use clap::{Args, ValueEnum};
 use pfrac_sweep::query::{self, Filter};

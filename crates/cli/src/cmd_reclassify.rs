@@ -1,7 +1,7 @@
 //! `pfrac sweep reclassify`: the classifier again over a campaign's stored results, and what
 //! changed, job by job; results an older classifier decided are brought up to date.
 
-use crate::cmd_sweep::{campaign_name, store_error, DEFAULT_DB};
+use crate::campaign::{campaign_name, store_error, DEFAULT_DB};
 use crate::BadInput;
 use clap::Args;
 use pfrac_solver::observers::classify::CLASSIFIER_VERSION;

@@ -5,7 +5,7 @@
 //! one is over), and `collect`, once every task of a wave has its result, derives the next wave
 //! and submits it.
 
-use crate::cmd_sweep::{next_wave, store_error, WaveStep, DEFAULT_DB};
+use crate::campaign::{next_wave, store_error, WaveStep, DEFAULT_DB};
 use crate::BadInput;
 use anyhow::Context;
 use clap::Args;
@@ -111,9 +111,9 @@ fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
 
 async fn open(campaign: &Path, db: &Path) -> anyhow::Result<(Campaign, Store, i64, FileColumns)> {
     let c = Campaign::from_file(campaign).map_err(|e| BadInput(e.to_string()))?;
-    let expansion = crate::cmd_sweep::expand_noted(&c)?;
+    let expansion = crate::campaign::expand_noted(&c)?;
     let store = Store::open(db).await.map_err(store_error)?;
-    let (reg, cols) = crate::cmd_sweep::register(&store, &c, expansion, false).await?;
+    let (reg, cols) = crate::campaign::register(&store, &c, expansion, false).await?;
     Ok((c, store, reg.campaign_id, cols))
 }
 

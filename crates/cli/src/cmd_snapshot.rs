@@ -2,7 +2,7 @@
 //! (the SQL is the store's, `Store::snapshot`); the copy is what goes into git, never the live
 //! file. Not the run pictures of `snapshot.rs`.
 
-use crate::cmd_sweep::{store_error, DEFAULT_DB};
+use crate::campaign::{store_error, DEFAULT_DB};
 use clap::Args;
 use pfrac_sweep::Store;
 use std::path::PathBuf;

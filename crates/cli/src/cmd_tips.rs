@@ -2,7 +2,7 @@
 //! too), as CSV, as the trace picture of `pfrac run --snapshots` (v(d), and the crack path
 //! y_tip(x_tip)) and/or as the trace analysis.
 
-use crate::cmd_sweep::{store_error, DEFAULT_DB};
+use crate::campaign::{store_error, DEFAULT_DB};
 use crate::BadInput;
 use clap::Args;
 use pfrac_solver::model::observing::ClassifyConfig;

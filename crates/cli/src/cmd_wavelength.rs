@@ -4,7 +4,7 @@
 //! paper. Prints every point, and each line's α and β with their standard errors (`--fit`: as
 //! text or one JSON object per material).
 
-use crate::cmd_sweep::{campaign_name, read_rows, DEFAULT_DB};
+use crate::campaign::{campaign_name, read_rows, DEFAULT_DB};
 use crate::figure::{self, DrawResult, Figure};
 use clap::{Args, ValueEnum};
 use pfrac_sweep::{LineFit, Series, WavelengthCurves, PAPER_ALPHA};

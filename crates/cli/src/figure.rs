@@ -2,7 +2,7 @@
 //! format by its extension (.svg or .png), writing a figure to it with the embedded font, and axis
 //! ranges.
 
-use crate::cmd_sweep::{campaign_name, read_rows, DEFAULT_DB};
+use crate::campaign::{campaign_name, read_rows, DEFAULT_DB};
 use crate::BadInput;
 use clap::Args;
 use plotters::coord::Shift;

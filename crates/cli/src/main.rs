@@ -3,6 +3,7 @@
 
 #![forbid(unsafe_code)]
 
+mod campaign;
 mod cmd_bench;
 mod cmd_boundaries;
 mod cmd_diagram;
@@ -80,6 +81,9 @@ impl std::fmt::Display for BadInput {
 impl std::error::Error for BadInput {}
 
 fn main() -> ExitCode {
+    // A closed pipe (`pfrac query | head`) ends the process quietly, as it does a C tool, instead
+    // of making the next println! panic.
+    sigpipe::reset();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("PFRAC_LOG")

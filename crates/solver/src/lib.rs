@@ -33,7 +33,7 @@ pub use model::error::SceneError;
 pub use model::material::{Material, MaterialKind};
 pub use model::scene::Scene;
 pub use model::setup::Setup;
-pub use observers::classify::{Outcome, SplitKind, UnknownName};
+pub use observers::outcome::{Outcome, SplitKind, UnknownName};
 pub use observers::result::{Observables, RunResult, Status};
 pub use simulation::{
     peek, results_version, run, RunOptions, RunOutput, RESULTS_VERSION, SOLVER_VERSION,

@@ -8,6 +8,7 @@ pub mod classify;
 pub mod ell;
 pub mod grip;
 pub mod observe;
+pub mod outcome;
 pub mod result;
 pub mod tip;
 

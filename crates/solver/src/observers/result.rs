@@ -1,7 +1,7 @@
 //! The result of a run, as `result.json` holds it: execution status kept apart from the physical
 //! outcome, the derived constants, the final tip, and the observables (null where they do not exist).
 
-use crate::observers::classify::{Outcome, SplitKind};
+use crate::observers::outcome::{Outcome, SplitKind};
 use serde::{Deserialize, Serialize};
 
 /// Version of the `result.json` format.
