@@ -31,9 +31,10 @@ pub struct TipsArgs {
     /// Draw v(d)/c_s and y_tip(x_tip) into this PNG.
     #[arg(long)]
     png: Option<PathBuf>,
-    /// Print the trace analysis (SPEC §6: v_steady, amplitude, wavelength, periods, onset, over
-    /// the final window of the series read) as one JSON line: is a running run oscillating yet?
-    /// The thresholds are the run directory's scene.toml [classify], or the defaults.
+    /// Print the trace analysis (SPEC §6) of the series read as one JSON line: v_steady over its
+    /// final window, and the oscillation (amplitude, wavelength, periods, onset) wherever it ran
+    /// after the start-up transient: is a running run oscillating yet? The thresholds are the run
+    /// directory's scene.toml [classify], or the defaults.
     #[arg(long)]
     analyse: bool,
     /// Only the samples with x_tip > X (ξ), for every output: the trace after a kick or a swing.

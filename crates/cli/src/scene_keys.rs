@@ -322,8 +322,9 @@ pub const CLASSIFY: &[Key] = &[
         &["window_fraction"],
         &["0.25"],
         "(0, 1]",
-        "the final window as a fraction of the run's time: v_steady, the amplitude, Γ and ℓ are \
-         taken over it",
+        "the final window as a fraction of the run's time: v_steady, Γ, ℓ and the amplitude \
+         that tells straight from inconclusive are taken over it; an oscillation counts wherever \
+         it ran after the start-up transient",
     ),
     key(
         &["v_arrest"],

@@ -133,8 +133,10 @@ impl ObserveConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ClassifyConfig {
-    /// The final window, as a fraction of the run's time: v_steady, the amplitude, Γ and ℓ are
-    /// taken over t ≥ (1 − window_fraction)·t_end. Range (0, 1].
+    /// The final window, as a fraction of the run's time: v_steady, Γ and ℓ are taken over its
+    /// last `window_fraction`, and so is the amplitude that tells a straight crack from an
+    /// inconclusive one. The oscillation (its amplitude, λ, periods and onset) is sought over the
+    /// whole run after the start-up transient, not only here. Range (0, 1].
     pub window_fraction: f64,
     /// Mean speed over the final window below which the crack is `arrested` (c_s).
     pub v_arrest: f64,
