@@ -48,7 +48,55 @@ const FIXTURES: &[(&str, Outcome, Option<SplitKind>)] = &[
         Outcome::TipSplit,
         Some(SplitKind::Symmetric),
     ),
+    (
+        "nh-150-w2.5-kicked-h0.125-oscillations-split-asymmetric",
+        Outcome::TipSplit,
+        Some(SplitKind::Asymmetric),
+    ),
+    (
+        "nh-150-w2.5-kicked-graded-band40-h0.125-oscillations-split-asymmetric",
+        Outcome::TipSplit,
+        Some(SplitKind::Asymmetric),
+    ),
 ];
+
+#[test]
+fn oscillations_before_a_split_are_read_over_their_whole_stretch() {
+    // (fixture, the stretch of x the oscillation ran over, λ and A, read off `pfrac tips --png`:
+    // the uniform run oscillates from x ≈ 300 to the split's approach at ≈ 460, the graded run
+    // with the band at ±40 ξ from x ≈ 300 to ≈ 365, both while the mean path drifts down by
+    // ≈ 2 ξ; λ ≈ 16, peaks and troughs ≈ 1.2–2 ξ apart.)
+    for (name, from, to, periods) in [
+        (
+            "nh-150-w2.5-kicked-h0.125-oscillations-split-asymmetric",
+            (285.0, 310.0),
+            (445.0, 462.0),
+            8.0,
+        ),
+        (
+            "nh-150-w2.5-kicked-graded-band40-h0.125-oscillations-split-asymmetric",
+            (285.0, 310.0),
+            (350.0, 367.0),
+            3.0,
+        ),
+    ] {
+        let (tips, split) = fixture(name);
+        let c = class_of(&tips, split);
+        let o = c.trace.oscillation.expect(name);
+        assert!(
+            (from.0..from.1).contains(&o.x_from) && (to.0..to.1).contains(&o.x_to),
+            "{name}: oscillation from x {} to {}",
+            o.x_from,
+            o.x_to
+        );
+        let p = c.trace.periods.unwrap();
+        assert!(p >= periods, "{name}: {p} periods");
+        let lambda = c.trace.wavelength.unwrap();
+        assert!((14.5..18.5).contains(&lambda), "{name}: λ {lambda}");
+        let a = c.trace.amplitude.unwrap();
+        assert!((0.5..1.2).contains(&a), "{name}: A {a}");
+    }
+}
 
 #[test]
 fn every_fixture_has_its_class_on_the_whole_and_on_the_thinned_trace() {

@@ -12,17 +12,23 @@
 //! runs (s ≤ v_arrest everywhere) or never covers that stretch has no transient to remove.
 //!
 //! **The oscillation** is read off the advancing front after the transient (samples where x_tip
-//! exceeds every earlier x_tip). The mean path is first piecewise linear: a least-squares line
+//! exceeds every earlier x_tip), twice, from two first mean paths, and the reading whose chain
+//! (below) holds more crossings is kept. One is piecewise linear: a least-squares line
 //! y = a + b x over the final window's length at the end and over each stretch of the same length
-//! before it, so a slow drift of the crack is not an oscillation. The residual r = y − mean path is
+//! before it, so a slow drift of the crack is not an oscillation. The other is a moving average
+//! over `min_window_distance` (twice the paper's smallest wavelength), which follows a drift
+//! within a stretch and keeps a wander longer than the wave from making the chain, but takes a
+//! wave longer than itself for drift; within half that of either end, where the average has no
+//! full window, it is the lines. The residual r = y − mean path is
 //! cut into half-periods by its crossings of zero with hysteresis ±θ, θ = hysteresis_fraction ·
 //! amp_threshold, so that noise and grid locking (|r| ≲ h/2) make no crossings. An oscillation is a
 //! chain of crossings anywhere after the transient whose half-periods all lie within gap_factor of
 //! the chain's median, over at least one period, with ½ (max r − min r) ≥ amp_threshold between
 //! its first and last crossing; of several, the one with the most crossings (the later on a tie).
-//! Once a chain gives a wavelength λ₀, the last stretch's line is refitted together with the wave
-//! (a fractional period would tilt a plain line), elsewhere the mean path becomes a moving average
-//! over λ₀, and the chain is found again. Its measurements:
+//! Once a chain gives a wavelength λ₀, the mean path becomes a moving average over λ₀ (which
+//! removes the wave exactly), the last stretch's line, used within λ₀/2 of the end, is refitted
+//! together with the wave (a fractional period would tilt a plain line), and the chain is found
+//! again. Its measurements:
 //! - amplitude A = ½ (max r − min r) between the chain's first and last crossing;
 //! - periods = (n − 1)/2 for n crossings in the chain;
 //! - wavelength λ = 2 (x_last − x_first)/(n − 1), reported only with ≥ min_periods_wavelength
@@ -175,6 +181,33 @@ pub fn crossings(x: &[f64], r: &[f64], theta: f64) -> Vec<f64> {
     out
 }
 
+/// y − its moving average over `width` of x (the samples within ±width/2 of each point), where
+/// that window lies inside the trace; `fallback` within width/2 of either end.
+fn moving_residual(x: &[f64], y: &[f64], width: f64, fallback: &[f64]) -> Vec<f64> {
+    let (Some(&x0), Some(&x1)) = (x.first(), x.last()) else {
+        return Vec::new();
+    };
+    let half = 0.5 * width;
+    let (mut lo, mut hi, mut sum) = (0usize, 0usize, 0.0);
+    (0..x.len())
+        .map(|k| {
+            while hi < x.len() && x[hi] <= x[k] + half {
+                sum += y[hi];
+                hi += 1;
+            }
+            while x[lo] < x[k] - half {
+                sum -= y[lo];
+                lo += 1;
+            }
+            if x[k] - half >= x0 && x[k] + half <= x1 {
+                y[k] - sum / (hi - lo) as f64
+            } else {
+                fallback[k]
+            }
+        })
+        .collect()
+}
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     let n = v.len();
@@ -323,11 +356,12 @@ pub fn analyze_trace(tips: &[TipSample], cfg: &ClassifyConfig) -> TraceAnalysis 
         fr = fw.iter().map(|s| **s).collect();
     }
     let x: Vec<f64> = fr.iter().map(|s| s.x_tip).collect();
+    let y: Vec<f64> = fr.iter().map(|s| s.y_tip).collect();
     let theta = cfg.hysteresis_fraction * cfg.amp_threshold;
-    // The mean path: piecewise, one least-squares line per stretch as long as the final window,
-    // going back from the end (one line extrapolated back would make crossings of its own). The
-    // last stretch's line is fitted together with the wave once a wavelength is known, so a
-    // fractional period does not tilt it.
+    // The mean path near the ends, where a moving average has no full window: piecewise, one
+    // least-squares line per stretch as long as the final window, going back from the end (one
+    // line extrapolated back would make crossings of its own). The last stretch's line is fitted
+    // together with the wave once a wavelength is known, so a fractional period does not tilt it.
     let span = (xw[xw.len() - 1] - xw[0]).max(1e-9);
     let x_end = x[x.len() - 1];
     let segment = |xv: f64| (((x_end - xv) / span).floor().max(0.0)) as usize;
@@ -355,39 +389,44 @@ pub fn analyze_trace(tips: &[TipSample], cfg: &ClassifyConfig) -> TraceAnalysis 
             })
             .collect()
     };
-    let mut r = resid(&lines);
-    let mut cr = crossings(&x, &r, theta);
-    let mut chain = oscillation_chain(&cr, &x, &r, cfg);
-    if let Some((i, j)) = chain {
-        // With a wavelength known: the last stretch's line fitted together with the wave, and
-        // elsewhere a moving average over one wavelength (which removes the wave exactly and
-        // follows a drift without the bias a line gets from a partial oscillation).
-        let lambda0 = 2.0 * (cr[j] - cr[i]) / (j - i) as f64;
-        let (sx, sy) = seg_points(0);
-        if let Some(l) = line_under_wave(&sx, &sy, 2.0 * std::f64::consts::PI / lambda0) {
-            lines[0] = l;
-        }
-        let line_r = resid(&lines);
-        let (mut lo, mut hi, mut sum) = (0usize, 0usize, 0.0);
-        for k in 0..x.len() {
-            while hi < x.len() && x[hi] <= x[k] + 0.5 * lambda0 {
-                sum += fr[hi].y_tip;
-                hi += 1;
+    // One reading from a first mean path: its chain, then with a wavelength known the last
+    // stretch's line fitted together with the wave and elsewhere a moving average over one
+    // wavelength (which removes the wave exactly and follows a drift without the bias a line
+    // gets from a partial oscillation), and the chain found again.
+    let read = |r0: Vec<f64>| {
+        let mut lines = lines.clone();
+        let mut r = r0;
+        let mut cr = crossings(&x, &r, theta);
+        let mut chain = oscillation_chain(&cr, &x, &r, cfg);
+        if let Some((i, j)) = chain {
+            let lambda0 = 2.0 * (cr[j] - cr[i]) / (j - i) as f64;
+            let (sx, sy) = seg_points(0);
+            if let Some(l) = line_under_wave(&sx, &sy, 2.0 * std::f64::consts::PI / lambda0) {
+                lines[0] = l;
             }
-            while x[lo] < x[k] - 0.5 * lambda0 {
-                sum -= fr[lo].y_tip;
-                lo += 1;
-            }
-            let full = x[k] - 0.5 * lambda0 >= x[0] && x[k] + 0.5 * lambda0 <= x_end;
-            r[k] = if full && segment(x[k]) > 0 {
-                fr[k].y_tip - sum / (hi - lo) as f64
-            } else {
-                line_r[k]
-            };
+            r = moving_residual(&x, &y, lambda0, &resid(&lines));
+            cr = crossings(&x, &r, theta);
+            chain = oscillation_chain(&cr, &x, &r, cfg);
         }
-        cr = crossings(&x, &r, theta);
-        chain = oscillation_chain(&cr, &x, &r, cfg);
-    }
+        (lines, r, cr, chain)
+    };
+    // Two first mean paths: the lines (which keep a wave longer than min_window_distance, which
+    // the average would take for drift) and the moving average over min_window_distance (which
+    // follows a drift within a stretch, and keeps a wander longer than the wave from making the
+    // chain that sets λ). The reading whose chain holds more crossings is the trace's.
+    let by_lines = read(resid(&lines));
+    let by_average = read(moving_residual(
+        &x,
+        &y,
+        cfg.min_window_distance,
+        &resid(&lines),
+    ));
+    let held = |c: Option<(usize, usize)>| c.map_or(0, |(i, j)| j + 1 - i);
+    let (lines, r, cr, chain) = if held(by_average.3) > held(by_lines.3) {
+        by_average
+    } else {
+        by_lines
+    };
     let (c0, c1) = lines[0];
     let window_amplitude = half_ptp(c0, c1);
     a.window_amplitude = Some(window_amplitude);

@@ -39,10 +39,12 @@ pub use crate::observers::outcome::{Outcome, SplitKind, UnknownName};
 
 /// The classifier's version, stored with each class (`classifier` in `result.json`): raised
 /// whenever the same trace can be classified differently, so that a store can tell which of its
-/// results an older classifier decided (`pfrac sweep reclassify` brings them up to date). 2: the
-/// class reads the whole run after its start-up transient; a stored null: a classifier that read
-/// the final window only.
-pub const CLASSIFIER_VERSION: u32 = 2;
+/// results an older classifier decided (`pfrac sweep reclassify` brings them up to date). 3: the
+/// oscillation's mean path is a moving average from the start (one over `min_window_distance`,
+/// then one over the wavelength found), so a drifting crack's oscillation is read over its whole
+/// stretch; 2: the class reads the whole run after its start-up transient; a stored null: a
+/// classifier that read the final window only.
+pub const CLASSIFIER_VERSION: u32 = 3;
 
 /// A run of broken nodes (φ < ½) in one column: rows lo..=hi.
 #[derive(Clone, Copy, Debug)]
