@@ -85,7 +85,7 @@ pub const TOP: &[Key] = &[
         "(1, 1.25]",
         "graded rows: the largest ratio of neighbouring row spacings between the band and h_far; \
          1.03 keeps the kicked 150² NH crack's oscillations and split where uniform rows have \
-         them, 1.1 splits it 150 ξ early (docs/validation.md), so the campaign files take 1.03",
+         them, 1.1 splits it 70–155 ξ early (docs/validation.md), so the campaign files take 1.03",
     ),
     key(&["t_end"], &["200.0"], "(0, 1e6], ξ/c_s", "end time"),
     key(

@@ -582,6 +582,10 @@ fn abs(x: V) -> V {
     x.ge(V::ZERO).select(x, -x)
 }
 
+// The lane forms below repeat the scalar ones expression for expression, on purpose: the scalar
+// law runs in `Setup::new` and the observers, before and outside the stepper's ISA check, where
+// lane code would be compiled as out-of-line AVX calls (`.ci/lane-calls.sh` refuses them). The
+// test `lane_laws_give_the_bits_of_the_scalar_laws` keeps the two forms bit for bit equal.
 impl TruncatedNeoHookean {
     /// [`TruncatedNeoHookean::stretch`] on lanes.
     #[inline(always)]

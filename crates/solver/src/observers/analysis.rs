@@ -414,13 +414,9 @@ pub fn analyze_trace(tips: &[TipSample], cfg: &ClassifyConfig) -> TraceAnalysis 
     // the average would take for drift) and the moving average over min_window_distance (which
     // follows a drift within a stretch, and keeps a wander longer than the wave from making the
     // chain that sets λ). The reading whose chain holds more crossings is the trace's.
-    let by_lines = read(resid(&lines));
-    let by_average = read(moving_residual(
-        &x,
-        &y,
-        cfg.min_window_distance,
-        &resid(&lines),
-    ));
+    let r_lines = resid(&lines);
+    let by_average = read(moving_residual(&x, &y, cfg.min_window_distance, &r_lines));
+    let by_lines = read(r_lines);
     let held = |c: Option<(usize, usize)>| c.map_or(0, |(i, j)| j + 1 - i);
     let (lines, r, cr, chain) = if held(by_average.3) > held(by_lines.3) {
         by_average
