@@ -6,7 +6,8 @@ use super::*;
 #[test]
 fn committed_scene_files_parse_and_validate() {
     // The scene and campaign files under sweeps/ are run by hand from the docs: they must stay
-    // valid as keys change. A file with `[axes]` is a campaign: every job of it must expand.
+    // valid as keys change. A file with a `[scene]` table (and `[axes]`, where it has several
+    // jobs) is a campaign: every job of it must expand.
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sweeps");
     let mut n = 0;
     for dir in ["convergence", "validation", "paper"] {
@@ -16,7 +17,8 @@ fn committed_scene_files_parse_and_validate() {
                 continue;
             }
             let text = std::fs::read_to_string(&p).unwrap();
-            if text.parse::<toml::Table>().unwrap().contains_key("axes") {
+            let table = text.parse::<toml::Table>().unwrap();
+            if table.contains_key("scene") || table.contains_key("axes") {
                 let c = pfrac_sweep::Campaign::from_file(&p)
                     .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
                 let jobs = pfrac_sweep::expand(&c)
