@@ -107,7 +107,7 @@ fn bench_prints_one_line_per_case_and_never_times_a_stopped_run() {
 }
 /// `pfrac bench --scene FILE --pair-uniform` steps a graded scene and the same on uniform rows,
 /// one line each and their ratios, with the lane throughputs and each line's arithmetic bound;
-/// the built-in box checks `--set` keys against the box it runs (a band wider than the default
+/// `--pair-set` pairs it with itself under other settings; the built-in box checks `--set` keys against the box it runs (a band wider than the default
 /// 40 ξ box allows is fine in a taller one).
 #[test]
 fn bench_pairs_a_graded_scene_with_its_uniform_rows() {
@@ -154,6 +154,26 @@ fn bench_pairs_a_graded_scene_with_its_uniform_rows() {
         let share = l["share_of_bound"].as_f64().unwrap();
         assert!(share > 0.0 && share < 1.5, "{l}");
     }
+    // `--pair-set`: any setting against the scene as it is, here the band's width.
+    let lines = run(&[
+        "--scene",
+        file.to_str().unwrap(),
+        "--no-peak",
+        "--pair-set",
+        "fine_band=5",
+    ]);
+    assert_eq!(lines.len(), 3, "{lines:?}");
+    let (b, n, r) = (&lines[0], &lines[1], &lines[2]);
+    assert_eq!(
+        (
+            b["variant"].as_str(),
+            n["variant"].as_str(),
+            r["pair"].as_str()
+        ),
+        (Some("base"), Some("set"), Some("set/base"))
+    );
+    assert!(cells(n) < cells(b), "a narrower band: {n}");
+    assert_eq!(r["cells"].as_f64(), Some(cells(n) / cells(b)));
     // A 25 ξ band needs ly ≥ 58 at h_far 1 (ly/2 − 4 h_far ≥ 25): refused against the default box, not in this one.
     let lines = run(&[
         "--material",

@@ -24,8 +24,13 @@ pub struct BenchArgs {
     scene: Option<PathBuf>,
     /// With a graded `--scene` (h_far > h): also step it on uniform rows (h_far = 0), after the
     /// same warm-up, the two alternating repeat by repeat; prints a line of their ratios.
-    #[arg(long, requires = "scene")]
+    #[arg(long, requires = "scene", conflicts_with = "pair_set")]
     pair_uniform: bool,
+    /// With a `--scene`: also step it with these settings on top (repeatable, as `--set`), after
+    /// the same warm-up, the two alternating repeat by repeat; prints a line of the ratios
+    /// set/base (e.g. `--pair-set phi_integrator='"rkl2"'`).
+    #[arg(long, requires = "scene", value_name = "KEY=VALUE")]
+    pair_set: Vec<String>,
     /// Materials to measure (repeatable); all four by default.
     #[arg(long = "material")]
     materials: Vec<String>,
@@ -88,8 +93,9 @@ fn stream_triad(threads: usize) -> f64 {
     })
 }
 
-/// One scene a bench steps, with its label in the JSON lines ("graded" or "uniform" in a
-/// `--pair-uniform` run, else none) and the t_end its file asks for (the extrapolation's).
+/// One scene a bench steps, with its label in the JSON lines ("graded" and "uniform" in a
+/// `--pair-uniform` run, "base" and "set" with `--pair-set`, else none) and the t_end its file
+/// asks for (the extrapolation's).
 struct Variant {
     label: Option<&'static str>,
     scene: Scene,
@@ -161,7 +167,13 @@ pub fn main(a: BenchArgs) -> anyhow::Result<ExitCode> {
             .map_err(|e| BadInput(format!("{}: {e}", path.display())))?;
         let at = |e: BadInput| BadInput(format!("{}: {}", path.display(), e.0));
         let mut first = bench_scene(&text, &a.sets, None, false).map_err(at)?;
-        if !a.pair_uniform {
+        if !a.pair_set.is_empty() {
+            let sets: Vec<String> = a.sets.iter().chain(&a.pair_set).cloned().collect();
+            let mut set = bench_scene(&text, &sets, None, false).map_err(at)?;
+            first.label = Some("base");
+            set.label = Some("set");
+            vec![vec![first, set]]
+        } else if !a.pair_uniform {
             vec![vec![first]]
         } else if !first.scene.graded() {
             return Err(BadInput(format!(
@@ -231,6 +243,12 @@ pub fn main(a: BenchArgs) -> anyhow::Result<ExitCode> {
                 println!("{l}");
             }
             if let [g, u] = &lines[..] {
+                // The second variant over the first: uniform/graded, set/base.
+                let pair = format!(
+                    "{}/{}",
+                    u["variant"].as_str().unwrap_or("?"),
+                    g["variant"].as_str().unwrap_or("?")
+                );
                 let ratio = |k: &str| match (u[k].as_f64(), g[k].as_f64()) {
                     (Some(u), Some(g)) => serde_json::json!(u / g),
                     _ => serde_json::Value::Null,
@@ -238,7 +256,7 @@ pub fn main(a: BenchArgs) -> anyhow::Result<ExitCode> {
                 println!(
                     "{}",
                     serde_json::json!({
-                        "pair": "uniform/graded",
+                        "pair": pair,
                         "threads": t,
                         "cells": ratio("cells"),
                         "wall_s_per_time": ratio("wall_s_per_time"),
