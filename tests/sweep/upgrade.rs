@@ -266,8 +266,9 @@ fn store_0_1_0(dir: &Path) -> PathBuf {
 fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
     // A real store of pfrac 0.1.0: its migrations 0004-0007 were applied from their old texts
     // (sqlx refuses a store whose applied checksum differs from the text's, unless the store
-    // brings them to the reworded texts' first), and its neo-Hookean scene has no `quadrature`,
-    // which meant the Gauss points then and means the expanded quadrature now.
+    // brings them to the reworded texts' first), its neo-Hookean scene has no `quadrature`,
+    // which meant the Gauss points then and means the expanded quadrature now, and neither
+    // scene has `phi_tail`, which meant 10⁻⁹ then and means 10⁻⁶ now.
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let db = store_0_1_0(d);
@@ -275,8 +276,8 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
     let c = d.join("then.toml");
     let (cs, dbs) = (c.to_str().unwrap(), db.to_str().unwrap());
 
-    // The file as it was written then now means the expanded quadrature for the NH job: refused,
-    // with the cure, the version and the one job it concerns.
+    // The file as it was written then now means the expanded quadrature for the NH job and
+    // phi_tail 10⁻⁶ for both: refused, with each cure and its version.
     std::fs::write(&c, THEN).unwrap();
     let out = run(&["sweep", "resume", cs, "--db", dbs], d);
     let err = text(&out.stderr);
@@ -286,11 +287,16 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
         "{err}"
     );
     assert!(err.contains("before pfrac 0.2.0"), "{err}");
-    assert!(err.contains("1 of its 2 stored jobs"), "{err}");
+    assert!(
+        err.contains("add phi_tail = 1e-9 to the file's scene"),
+        "{err}"
+    );
+    assert!(err.contains("before pfrac 0.3.0"), "{err}");
+    assert!(err.contains("2 of its 2 stored jobs"), "{err}");
     assert!(!err.contains("add svk_j_barrier"), "{err}");
     // Opened: the reworded migrations were accepted, the new one applied, and the NH scene
     // holds what it meant.
-    assert_eq!(one(&db, "SELECT MAX(version) FROM _sqlx_migrations"), 9);
+    assert_eq!(one(&db, "SELECT MAX(version) FROM _sqlx_migrations"), 10);
     assert_eq!(
         one(
             &db,
@@ -313,15 +319,25 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
         ),
         1
     );
+    assert_eq!(
+        one(
+            &db,
+            "SELECT COUNT(*) FROM jobs WHERE scene_json LIKE '%\"phi_tail\":1e-9%'"
+        ),
+        2
+    );
 
     // With the key given, the campaign resumes: nothing added, nothing run again; the solver
     // version is noted once and then stored.
-    let gauss = THEN.replace("[scene]\n", "[scene]\nquadrature = \"gauss\"\n");
+    let gauss = THEN.replace(
+        "[scene]\n",
+        "[scene]\nquadrature = \"gauss\"\nphi_tail = 1e-9\n",
+    );
     std::fs::write(&c, &gauss).unwrap();
     let out = run(&["sweep", "resume", cs, "--db", dbs], d);
     let err = text(&out.stderr);
     assert!(out.status.success(), "{err}");
-    assert!(err.contains("solver version 0.1.0 → 0.2.0"), "{err}");
+    assert!(err.contains("solver version 0.1.0 → 0.3.0"), "{err}");
     assert_eq!(one(&db, "SELECT COUNT(*) FROM jobs"), 2);
     assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 2);
     assert_eq!(one(&db, "SELECT MAX(attempts) FROM jobs"), 1);

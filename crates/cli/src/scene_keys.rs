@@ -153,6 +153,15 @@ pub const TOP: &[Key] = &[
          none of its stiffness (SPEC §9's g → 0 regularisation)",
     ),
     key(
+        &["phi_tail"],
+        &["1e-6"],
+        "[1e-12, 1e-3]",
+        "the φ profile's far tail: nodes with 1 − φ below this take only the step's first φ \
+         update, not its sub-steps (unless next to a node that takes them); g is 1 there to \
+         within 6·phi_tail², and 10⁻⁶ moves steady cracks by < 0.05% against 10⁻⁹ with a third \
+         fewer nodes in the sub-steps (docs/validation.md). Stored scenes without it ran 1e-9",
+    ),
+    key(
         &["svk_j_barrier"],
         &["0.6"],
         "[0, 0.9], a J = det F",

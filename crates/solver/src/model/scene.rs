@@ -26,6 +26,9 @@ fn is_default_grading(v: &f64) -> bool {
     *v == DEFAULT_GRADING
 }
 
+/// The default of [`Scene::phi_tail`] (10⁻⁹ in the scenes stored before it was a key).
+pub const DEFAULT_PHI_TAIL: f64 = 1e-6;
+
 /// A user-given time step or the automatic one.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -126,6 +129,13 @@ pub struct Scene {
     /// tangent line a floor of 1e-4 without drag is stable too in every case tried
     /// (docs/validation.md).
     pub g_floor: f64,
+    /// The φ profile's far tail **[ours]**: nodes with 1 − φ below this take only the step's
+    /// first φ update (in the main pass), not its sub-steps, unless they neighbour a node that
+    /// takes them. There g = 1 − 6(1 − φ)² + … is 1 to within 6·phi_tail², so the tail's slower
+    /// relaxation moves nothing the crack feels: at 10⁻⁶ steady cracks keep v_steady, Γ and
+    /// ℓ0.5 within 0.01%, 0.05% and 0.3% of 10⁻⁹ while the sub-steps cover a third fewer nodes
+    /// (docs/validation.md). Range [10⁻¹², 10⁻³]; a stored scene without the key ran with 10⁻⁹.
+    pub phi_tail: f64,
     /// SVK's compression barrier: below J = det F = this, ½k(J_b − J)² (k = 4μ) is added to the
     /// law, since SVK's own compressive stress falls to zero at J = 0 and a crushed cell inverts
     /// at no cost (Table S1 1b diverges so without it). 0 = off, the bare law; range
@@ -230,6 +240,7 @@ impl Default for Scene {
             irreversible: true,
             irreversible_below: 0.5,
             g_floor: 0.05,
+            phi_tail: DEFAULT_PHI_TAIL,
             svk_j_barrier: crate::model::material::SVK_J_BARRIER,
             drag_gamma: 0.0,
             drag_g_thr: 0.05,
@@ -556,6 +567,13 @@ impl Scene {
         }
         if !(self.g_floor > 0.0 && self.g_floor <= 0.1) {
             return Err(range_error("g_floor", self.g_floor, "0 < g_floor ≤ 0.1"));
+        }
+        if !(self.phi_tail >= 1e-12 && self.phi_tail <= 1e-3) {
+            return Err(range_error(
+                "phi_tail",
+                self.phi_tail,
+                "1e-12 ≤ phi_tail ≤ 1e-3",
+            ));
         }
         if !(0.0..=0.9).contains(&self.svk_j_barrier) {
             return Err(range_error(

@@ -136,6 +136,16 @@ pub const CHANGED_DEFAULTS: &[ChangedDefault] = &[
         meant: "ended at t_end = 100",
         cure: "t_end = 100 to the file's scene",
     },
+    ChangedDefault {
+        key: "phi_tail",
+        old: "1e-9",
+        new: "1e-6",
+        holders: Holders::All,
+        version: "0.3.0",
+        migration: Some(10),
+        meant: "ran the φ sub-steps on every node with 1 − φ ≥ 10⁻⁹",
+        cure: "phi_tail = 1e-9 to the file's scene",
+    },
 ];
 
 impl ChangedDefault {
@@ -359,8 +369,12 @@ mod tests {
             .starts_with("its stored neo-Hookean Q1 jobs took the Gauss points"));
         assert!(q.hint().contains("before pfrac 0.2.0"), "{}", q.hint());
         let log = changelog();
-        let (v2, v1) = (log.find("## 0.2.0").unwrap(), log.find("## 0.1.0").unwrap());
-        assert!(v2 < v1, "{log}");
+        let (v3, v2, v1) = (
+            log.find("## 0.3.0").unwrap(),
+            log.find("## 0.2.0").unwrap(),
+            log.find("## 0.1.0").unwrap(),
+        );
+        assert!(v3 < v2 && v2 < v1, "newest first: {log}");
         for c in CHANGED_DEFAULTS {
             let line = log
                 .lines()
@@ -371,10 +385,10 @@ mod tests {
                 line.contains(&format!("default {new} (was {old})")),
                 "{line}"
             );
-            let section = if c.version == "0.2.0" {
-                &log[v2..v1]
-            } else {
-                &log[v1..]
+            let section = match c.version {
+                "0.3.0" => &log[v3..v2],
+                "0.2.0" => &log[v2..v1],
+                _ => &log[v1..],
             };
             assert!(section.contains(line), "{}: under the wrong version", c.key);
         }

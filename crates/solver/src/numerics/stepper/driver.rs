@@ -33,7 +33,7 @@ pub struct Stepper<M: Material> {
     pub(super) dstore: Vec<f64>,
     /// Per node column, the rows [lo, hi) the φ sub-steps update.
     pub(super) active: Vec<(usize, usize)>,
-    /// Per node column, rows with φ < [`PHI_ACTIVE`] at the end of the last step, and the
+    /// Per node column, rows with φ < `phi_active` at the end of the last step, and the
     /// (step, shift) of the state they describe.
     pub(super) raw: Vec<(usize, usize)>,
     pub(super) raw_key: Option<(u64, u64)>,
@@ -351,10 +351,11 @@ impl<M: Material> Stepper<M> {
         stats
     }
 
-    /// The rows of each node column where φ can change in a sub-step: nodes with φ < 1 − 10⁻⁹
-    /// (found by the main pass), dilated by one column and two rows. Elsewhere φ = 1 to within
-    /// 10⁻⁹ and g′(φ) ≈ 0, so φ stays put; the band grows by a column per step, faster than any
-    /// tip moves (v Δt < h).
+    /// The rows of each node column where φ can change in a sub-step: nodes with φ below
+    /// `phi_active` = 1 − `phi_tail` (found by the main pass), dilated by one column and two rows.
+    /// Elsewhere φ is 1 to within phi_tail and g to within 6·phi_tail², and φ takes only the
+    /// main pass's update; the band grows by a column per step, faster than any tip moves
+    /// (v Δt < h).
     pub(super) fn find_active(&mut self, grid: Grid) {
         let ny = grid.ny;
         let raw = &self.raw;

@@ -70,9 +70,6 @@ const POS: usize = 5;
 const NQ: usize = 6;
 /// Padding of the per-column scratch arrays, so that every lane load stays in bounds.
 const PAD: usize = 2 * LANES;
-/// Nodes with φ below this take the φ sub-steps (with their neighbourhood); elsewhere φ = 1 to
-/// within 10⁻⁹ and g′(φ) ≈ 0.
-const PHI_ACTIVE: f64 = 1.0 - 1e-9;
 /// A φ update that lands within 10⁻¹² of 1 lands on 1 (g changes by 6·10⁻²⁴ there). Without it
 /// the φ profile's exponential tail, and round-off, leave φ = 1 − tiny over most of the box,
 /// and no block would be [`Quiet`].

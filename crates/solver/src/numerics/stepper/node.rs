@@ -4,7 +4,7 @@ use super::element::{Consts, Corners, Gather};
 use super::params::StepStats;
 use super::phi::phi_update_lanes;
 use super::quiet::Quiet;
-use super::{FX, FY, MASS, MS, PHI_ACTIVE, POS, RES};
+use super::{FX, FY, MASS, MS, POS, RES};
 use crate::lanes::{Mask, LANES, V};
 use crate::model::discretisation::Grips;
 use crate::numerics::grid::Grid;
@@ -12,7 +12,7 @@ use crate::numerics::state::Fields;
 
 /// The node updates of node column i: momentum with the implicit drag, u, the mass, and the first
 /// φ sub-step; its measurements into `st`. Returns the column's kinetic energy, the rows where
-/// the new φ < [`PHI_ACTIVE`] and its largest |v|² (the caller finds that node: [`fastest_node`]).
+/// the new φ < `phi_active` and its largest |v|² (the caller finds that node: [`fastest_node`]).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn node_column(
@@ -265,10 +265,10 @@ pub(super) fn node_block<const FULL: bool>(
         acc.healed = acc.healed + h.and(valid).select(V::splat(1.0), V::ZERO);
         new
     };
-    if nphi.lt(V::splat(PHI_ACTIVE)).and(valid).any() {
+    if nphi.lt(V::splat(p.phi_active)).and(valid).any() {
         let np = nphi.to_array();
         for l in 0..n {
-            if np[l] < PHI_ACTIVE {
+            if np[l] < p.phi_active {
                 acc.band = (acc.band.0.min(j + l), acc.band.1.max(j + l + 1));
             }
         }

@@ -22,6 +22,9 @@ pub struct StepParams {
     pub irreversible_below: f64,
     pub freeze_phi: bool,
     pub g_floor: f64,
+    /// Nodes with φ below this take the φ sub-steps (with their neighbourhood): 1 − the scene's
+    /// `phi_tail`.
+    pub phi_active: f64,
     pub drag_gamma: f64,
     pub drag_g_thr: f64,
     /// Mass scaling of light material: m_a ≥ Σ w g N_a s_c / s_allow (see [`Stepper::step`]).

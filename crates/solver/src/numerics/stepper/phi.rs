@@ -5,7 +5,7 @@ use super::element::{
     Consts, Corners, Gather,
 };
 use super::scratch::Scratch;
-use super::{CHUNK, PAD, PHI_ACTIVE, PHI_SNAP, POS, RES};
+use super::{CHUNK, PAD, PHI_SNAP, POS, RES};
 use crate::lanes::{Mask, LANES, V};
 use crate::model::material::Material;
 use crate::numerics::grid::Grid;
@@ -255,7 +255,7 @@ pub(super) fn sub_chunk<M: Material>(
                 );
                 diss = diss + valid.select(d, V::ZERO);
                 healed = healed + h.and(valid).select(V::splat(1.0), V::ZERO);
-                let dmg = new.lt(V::splat(PHI_ACTIVE)).and(valid);
+                let dmg = new.lt(V::splat(p.phi_active)).and(valid);
                 let rowv = V::splat(j as f64) + V::iota();
                 blo = dmg.select(rowv, V::splat(f64::INFINITY)).min(blo);
                 bhi = dmg.select(rowv + 1.0, V::splat(f64::NEG_INFINITY)).max(bhi);

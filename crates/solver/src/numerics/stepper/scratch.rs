@@ -13,7 +13,7 @@ pub(super) struct Scratch {
     pub(super) stats: StepStats,
     /// (elastic, surface, kinetic) of each node column of the chunk: the treadmill's bookkeeping.
     pub(super) col_energy: Vec<[f64; 3]>,
-    /// Rows of each node column where φ < [`super::PHI_ACTIVE`] after this chunk's last update.
+    /// Rows of each node column where φ < `phi_active` after this chunk's last update.
     pub(super) raw: Vec<(usize, usize)>,
     /// φ sub-steps: (dissipated, healed).
     pub(super) sub: (f64, u64),

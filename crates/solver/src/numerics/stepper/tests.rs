@@ -213,6 +213,18 @@ fn two_nh_runs(
     crate::simulation::Simulation<crate::model::material::NeoHookean>,
     crate::simulation::Simulation<crate::model::material::NeoHookean>,
 ) {
+    nh_runs(ly, &[], &[])
+}
+
+/// Two NH runs as [`two_nh_runs`], each with its own extra settings.
+fn nh_runs(
+    ly: f64,
+    a: &[&str],
+    b: &[&str],
+) -> (
+    crate::simulation::Simulation<crate::model::material::NeoHookean>,
+    crate::simulation::Simulation<crate::model::material::NeoHookean>,
+) {
     use crate::model::material::NeoHookean;
     use crate::simulation::Simulation;
     use crate::{Scene, Setup};
@@ -226,10 +238,46 @@ fn two_nh_runs(
     .into_iter()
     .chain([format!("ly={ly}")])
     .collect::<Vec<_>>();
-    let scene = Scene::from_toml_with_sets("", &sets).unwrap();
-    let setup = Setup::new(&scene).unwrap();
-    let sim = || Simulation::new(NeoHookean, scene.clone(), setup.clone(), Vec::new());
-    (sim(), sim())
+    let sim = |extra: &[&str]| {
+        let sets: Vec<String> = sets
+            .iter()
+            .cloned()
+            .chain(extra.iter().map(|s| s.to_string()))
+            .collect();
+        let scene = Scene::from_toml_with_sets("", &sets).unwrap();
+        let setup = Setup::new(&scene).unwrap();
+        Simulation::new(NeoHookean, scene, setup, Vec::new())
+    };
+    (sim(a), sim(b))
+}
+
+/// `phi_tail`: the sub-steps leave out the nodes within it of 1, and the run moves by no more
+/// than the tail's size. A running crack (t 30, the tip past x 40) with 10⁻⁹ and 10⁻⁴.
+#[test]
+fn the_phi_tail_leaves_the_sub_steps_and_moves_the_run_by_its_size() {
+    let (mut a, mut b) = nh_runs(40.0, &["phi_tail=1e-9"], &["phi_tail=1e-4"]);
+    let (mut na, mut nb) = (0.0, 0.0);
+    while a.state.t < 30.0 {
+        a.step();
+        b.step();
+        na += a.stepper.census(&a.state).sub_nodes;
+        nb += b.stepper.census(&b.state).sub_nodes;
+    }
+    assert!(nb < 0.5 * na, "sub-step nodes {nb} against {na}");
+    let max_diff = |x: &[f64], y: &[f64]| {
+        x.iter()
+            .zip(y)
+            .map(|(u, v)| (u - v).abs())
+            .fold(0.0, f64::max)
+    };
+    let (fa, fb) = (&a.state.f, &b.state.f);
+    assert_eq!(a.state.shift, b.state.shift);
+    assert!(a.state.shift > 0, "the crack ran into the treadmill");
+    let dphi = max_diff(&fa.phi, &fb.phi);
+    let du = max_diff(&fa.uy, &fb.uy).max(max_diff(&fa.ux, &fb.ux));
+    // Measured: 0.38 of the nodes, φ 1.6·10⁻⁵ apart, u 5·10⁻⁷.
+    assert!(dphi > 0.0 && dphi < 1e-4, "φ differs by {dphi:e}");
+    assert!(du < 1e-5, "u differs by {du:e}");
 }
 
 /// The stepper takes [`Quadrature::Expanded`] in the quiet blocks, and one step from the
@@ -300,6 +348,7 @@ pub(crate) fn params(s: f64) -> StepParams {
         irreversible_below: 0.0,
         freeze_phi: false,
         g_floor: 1e-4,
+        phi_active: 1.0 - 1e-9,
         drag_gamma: 20.0,
         drag_g_thr: 0.05,
         mass_scaling: true,
