@@ -107,8 +107,9 @@ fn bench_prints_one_line_per_case_and_never_times_a_stopped_run() {
 }
 /// `pfrac bench --scene FILE --pair-uniform` steps a graded scene and the same on uniform rows,
 /// one line each and their ratios, with the lane throughputs and each line's arithmetic bound;
-/// `--pair-set` pairs it with itself under other settings; the built-in box checks `--set` keys against the box it runs (a band wider than the default
-/// 40 ξ box allows is fine in a taller one).
+/// `--pair-set` pairs it with itself under other settings; the built-in box checks `--set` keys
+/// against the box it runs (a band wider than the default 40 ξ box allows is fine in a taller
+/// one).
 #[test]
 fn bench_pairs_a_graded_scene_with_its_uniform_rows() {
     let dir = tempfile::tempdir().unwrap();

@@ -28,7 +28,7 @@ pub struct BenchArgs {
     pair_uniform: bool,
     /// With a `--scene`: also step it with these settings on top (repeatable, as `--set`), after
     /// the same warm-up, the two alternating repeat by repeat; prints a line of the ratios
-    /// set/base (e.g. `--pair-set phi_integrator='"rkl2"'`).
+    /// set/base (e.g. `--pair-set phi_tail=1e-9`).
     #[arg(long, requires = "scene", value_name = "KEY=VALUE")]
     pair_set: Vec<String>,
     /// Materials to measure (repeatable); all four by default.
