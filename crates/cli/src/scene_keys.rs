@@ -162,6 +162,15 @@ pub const TOP: &[Key] = &[
          fewer nodes in the sub-steps (docs/validation.md). Stored scenes without it ran 1e-9",
     ),
     key(
+        &["phi_still"],
+        &["0"],
+        "[0, 1e-6]",
+        "the φ band's resting nodes: a node that the step's first φ update moved by less than \
+         this takes no sub-steps either (unless next to a node that takes them), and lags by at \
+         most (n_sub − 1)·phi_still a step; the wake far behind the tip rests. 0 = every node \
+         of the band takes them",
+    ),
+    key(
         &["svk_j_barrier"],
         &["0.6"],
         "[0, 0.9], a J = det F",

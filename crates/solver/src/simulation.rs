@@ -192,6 +192,7 @@ pub fn step_params(scene: &Scene, setup: &Setup) -> StepParams {
         freeze_phi: scene.freeze_phi,
         g_floor: scene.g_floor,
         phi_active: 1.0 - scene.phi_tail,
+        phi_still: scene.phi_still,
         drag_gamma: scene.drag_gamma,
         drag_g_thr: scene.drag_g_thr,
         mass_scaling: scene.mass_scaling,

@@ -25,6 +25,9 @@ fn is_default_h_far(v: &f64) -> bool {
 fn is_default_grading(v: &f64) -> bool {
     *v == DEFAULT_GRADING
 }
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
 
 /// The default of [`Scene::phi_tail`] (10⁻⁹ in the scenes stored before it was a key).
 pub const DEFAULT_PHI_TAIL: f64 = 1e-6;
@@ -136,6 +139,14 @@ pub struct Scene {
     /// ℓ0.5 within 0.01%, 0.05% and 0.3% of 10⁻⁹ while the sub-steps cover a third fewer nodes
     /// (docs/validation.md). Range [10⁻¹², 10⁻³]; a stored scene without the key ran with 10⁻⁹.
     pub phi_tail: f64,
+    /// The φ band's resting nodes **[ours]**: a node whose φ the step's first update moved by
+    /// less than this takes no sub-steps either, unless it neighbours a node that takes them.
+    /// It then advances at 1/n_sub of its rate until it moves by phi_still in one update, so a
+    /// node can fall behind by at most (n_sub − 1)·phi_still per step. The wake far behind the
+    /// tip rests, and is most of the band. 0 (the default) puts every node of the band in the
+    /// sub-steps. Range [0, 10⁻⁶]. Left out of the canonical form at its default.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub phi_still: f64,
     /// SVK's compression barrier: below J = det F = this, ½k(J_b − J)² (k = 4μ) is added to the
     /// law, since SVK's own compressive stress falls to zero at J = 0 and a crushed cell inverts
     /// at no cost (Table S1 1b diverges so without it). 0 = off, the bare law; range
@@ -241,6 +252,7 @@ impl Default for Scene {
             irreversible_below: 0.5,
             g_floor: 0.05,
             phi_tail: DEFAULT_PHI_TAIL,
+            phi_still: 0.0,
             svk_j_barrier: crate::model::material::SVK_J_BARRIER,
             drag_gamma: 0.0,
             drag_g_thr: 0.05,
@@ -573,6 +585,13 @@ impl Scene {
                 "phi_tail",
                 self.phi_tail,
                 "1e-12 ≤ phi_tail ≤ 1e-3",
+            ));
+        }
+        if !(self.phi_still >= 0.0 && self.phi_still <= 1e-6) {
+            return Err(range_error(
+                "phi_still",
+                self.phi_still,
+                "0 ≤ phi_still ≤ 1e-6",
             ));
         }
         if !(0.0..=0.9).contains(&self.svk_j_barrier) {

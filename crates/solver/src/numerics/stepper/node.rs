@@ -265,10 +265,17 @@ pub(super) fn node_block<const FULL: bool>(
         acc.healed = acc.healed + h.and(valid).select(V::splat(1.0), V::ZERO);
         new
     };
-    if nphi.lt(V::splat(p.phi_active)).and(valid).any() {
-        let np = nphi.to_array();
-        for l in 0..n {
-            if np[l] < p.phi_active {
+    // The rows of the sub-steps' band: φ below phi_active, and (with phi_still) moving.
+    let mut band = nphi.lt(V::splat(p.phi_active)).and(valid);
+    if p.phi_still > 0.0 {
+        let s = V::splat(p.phi_still);
+        let moved = nphi - phi;
+        band = band.and(moved.ge(s).or(moved.le(-s)));
+    }
+    if band.any() {
+        let b = band.to_bits();
+        for (l, &bit) in b.iter().enumerate().take(n) {
+            if bit != 0 {
                 acc.band = (acc.band.0.min(j + l), acc.band.1.max(j + l + 1));
             }
         }

@@ -25,6 +25,8 @@ pub struct StepParams {
     /// Nodes with φ below this take the φ sub-steps (with their neighbourhood): 1 − the scene's
     /// `phi_tail`.
     pub phi_active: f64,
+    /// And moved by at least this in the step's first φ update: the scene's `phi_still`.
+    pub phi_still: f64,
     pub drag_gamma: f64,
     pub drag_g_thr: f64,
     /// Mass scaling of light material: m_a ≥ Σ w g N_a s_c / s_allow (see [`Stepper::step`]).

@@ -280,6 +280,36 @@ fn the_phi_tail_leaves_the_sub_steps_and_moves_the_run_by_its_size() {
     assert!(du < 1e-5, "u differs by {du:e}");
 }
 
+/// `phi_still`: the sub-steps leave out the nodes that the first φ update barely moved, and the
+/// run moves by no more than their lag allows. The running crack of the test above with 0 and
+/// 10⁻⁷.
+#[test]
+fn phi_still_leaves_resting_nodes_out_of_the_sub_steps() {
+    let (mut a, mut b) = nh_runs(40.0, &[], &["phi_still=1e-7"]);
+    let (mut na, mut nb) = (0.0, 0.0);
+    while a.state.t < 30.0 {
+        a.step();
+        b.step();
+        na += a.stepper.census(&a.state).sub_nodes;
+        nb += b.stepper.census(&b.state).sub_nodes;
+    }
+    assert!(nb < 0.85 * na, "sub-step nodes {nb} against {na}");
+    let max_diff = |x: &[f64], y: &[f64]| {
+        x.iter()
+            .zip(y)
+            .map(|(u, v)| (u - v).abs())
+            .fold(0.0, f64::max)
+    };
+    let (fa, fb) = (&a.state.f, &b.state.f);
+    assert_eq!(a.state.shift, b.state.shift);
+    assert!(a.state.shift > 0, "the crack ran into the treadmill");
+    let dphi = max_diff(&fa.phi, &fb.phi);
+    let du = max_diff(&fa.uy, &fb.uy).max(max_diff(&fa.ux, &fb.ux));
+    // Measured: 0.78 of the nodes, φ 2.7·10⁻⁷ apart, u 10⁻⁹.
+    assert!(dphi > 0.0 && dphi < 1e-5, "φ differs by {dphi:e}");
+    assert!(du < 1e-7, "u differs by {du:e}");
+}
+
 /// The stepper takes [`Quadrature::Expanded`] in the quiet blocks, and one step from the
 /// same state moves the momenta off the Gauss step's by no more than the dropped terms.
 #[test]
@@ -349,6 +379,7 @@ pub(crate) fn params(s: f64) -> StepParams {
         freeze_phi: false,
         g_floor: 1e-4,
         phi_active: 1.0 - 1e-9,
+        phi_still: 0.0,
         drag_gamma: 20.0,
         drag_g_thr: 0.05,
         mass_scaling: true,
