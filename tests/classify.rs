@@ -58,7 +58,52 @@ const FIXTURES: &[(&str, Outcome, Option<SplitKind>)] = &[
         Outcome::TipSplit,
         Some(SplitKind::Asymmetric),
     ),
+    (
+        "svk-200-1b-h0.1-kicked-oscillatory",
+        Outcome::Oscillatory,
+        None,
+    ),
+    (
+        "svk-200-1b-h0.1-kicked-graded-band40-wander-split-symmetric",
+        Outcome::TipSplit,
+        Some(SplitKind::Symmetric),
+    ),
 ];
+
+#[test]
+fn table_s1_1b_oscillates_to_its_end_and_a_single_swing_before_a_split_is_a_wander() {
+    // Table S1 1b on uniform rows (sweeps/validation/uniform-s1b.toml): small waves from x ≈ 420,
+    // then the oscillation from x ≈ 590 to the end at x 776, λ ≈ 13.7, peaks and troughs ≈ 1.3 ξ
+    // apart (`pfrac tips FIXTURE.csv --png`).
+    let (tips, split) = fixture("svk-200-1b-h0.1-kicked-oscillatory");
+    let c = class_of(&tips, split);
+    let o = c.trace.oscillation.expect("an oscillation");
+    assert!(
+        (570.0..610.0).contains(&o.x_from) && o.x_to > 765.0,
+        "oscillation from x {} to {}",
+        o.x_from,
+        o.x_to
+    );
+    let lambda = c.trace.wavelength.unwrap();
+    assert!((13.0..14.5).contains(&lambda), "λ {lambda}");
+    let a = c.trace.amplitude.unwrap();
+    assert!((0.5..0.8).contains(&a), "A {a}");
+    assert!(c.trace.periods.unwrap() >= 10.0, "{}", c.reason);
+    // The same scene on graded rows (graded-s1b-band.toml, band ±40 ξ): one swing of λ ≈ 90 as
+    // the path drifts from y 4 to 2 (x 260–400), then the split at x 422.3. One period is a
+    // wander: at asymmetric_min_periods 1 it made the split asymmetric.
+    let (tips, split) = fixture("svk-200-1b-h0.1-kicked-graded-band40-wander-split-symmetric");
+    let c = class_of(&tips, split);
+    assert_eq!(c.split_kind, Some(SplitKind::Symmetric), "{}", c.reason);
+    let p = c.trace.periods.unwrap_or(0.0);
+    assert!(p < 2.0, "{p} periods");
+    let one = ClassifyConfig {
+        asymmetric_min_periods: 1.0,
+        ..ClassifyConfig::default()
+    };
+    let c1 = classify(&one, &tips, split.map(|e| (e.t, e.at)));
+    assert_eq!(c1.split_kind, Some(SplitKind::Asymmetric), "{}", c1.reason);
+}
 
 #[test]
 fn oscillations_before_a_split_are_read_over_their_whole_stretch() {

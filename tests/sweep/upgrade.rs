@@ -268,7 +268,8 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
     // (sqlx refuses a store whose applied checksum differs from the text's, unless the store
     // brings them to the reworded texts' first), its neo-Hookean scene has no `quadrature`,
     // which meant the Gauss points then and means the expanded quadrature now, and neither
-    // scene has `phi_tail`, which meant 10⁻⁹ then and means 10⁻⁶ now.
+    // scene has `phi_tail`, which meant 10⁻⁹ then and means 10⁻⁶ now; both hold
+    // `classify.asymmetric_min_periods` 1, which a file that leaves it out means 2 by now.
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let db = store_0_1_0(d);
@@ -292,6 +293,11 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
         "{err}"
     );
     assert!(err.contains("before pfrac 0.3.0"), "{err}");
+    assert!(
+        err.contains("add asymmetric_min_periods = 1 under the scene's [classify]"),
+        "{err}"
+    );
+    assert!(err.contains("before pfrac 0.4.0"), "{err}");
     assert!(err.contains("2 of its 2 stored jobs"), "{err}");
     assert!(!err.contains("add svk_j_barrier"), "{err}");
     // Opened: the reworded migrations were accepted, the new one applied, and the NH scene
@@ -329,15 +335,20 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
 
     // With the key given, the campaign resumes: nothing added, nothing run again; the solver
     // version is noted once and then stored.
-    let gauss = THEN.replace(
-        "[scene]\n",
-        "[scene]\nquadrature = \"gauss\"\nphi_tail = 1e-9\n",
-    );
+    let gauss = THEN
+        .replace(
+            "[scene]\n",
+            "[scene]\nquadrature = \"gauss\"\nphi_tail = 1e-9\n",
+        )
+        .replace(
+            "[axes]\n",
+            "[scene.classify]\nasymmetric_min_periods = 1\n[axes]\n",
+        );
     std::fs::write(&c, &gauss).unwrap();
     let out = run(&["sweep", "resume", cs, "--db", dbs], d);
     let err = text(&out.stderr);
     assert!(out.status.success(), "{err}");
-    assert!(err.contains("solver version 0.1.0 → 0.3.0"), "{err}");
+    assert!(err.contains("solver version 0.1.0 → 0.4.0"), "{err}");
     assert_eq!(one(&db, "SELECT COUNT(*) FROM jobs"), 2);
     assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 2);
     assert_eq!(one(&db, "SELECT MAX(attempts) FROM jobs"), 1);

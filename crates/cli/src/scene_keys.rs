@@ -393,9 +393,11 @@ pub const CLASSIFY: &[Key] = &[
     ),
     key(
         &["asymmetric_min_periods"],
-        &["1.0"],
+        &["2.0"],
         "[0, 1000]",
-        "least periods before a split for it to count as `asymmetric` (after oscillations)",
+        "least periods before a split for it to count as `asymmetric` (after oscillations), as \
+         many as `oscillatory` needs; a single swing of a drifting path is a wander. Stored \
+         scenes of before 0.4.0 hold 1",
     ),
 ];
 

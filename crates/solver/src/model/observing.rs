@@ -158,7 +158,9 @@ pub struct ClassifyConfig {
     pub gap_factor: f64,
     /// Least length of each branch of a split, measured along x from the split point (ξ).
     pub min_branch_length: f64,
-    /// Least periods before a split for it to count as `asymmetric` (after oscillations).
+    /// Least periods before a split for it to count as `asymmetric` (after oscillations). The
+    /// default 2 is `min_periods`, SPEC §7's "several periods": a single swing of a drifting path
+    /// (λ 50–90, A just above amp_threshold) is a wander, not the instability.
     pub asymmetric_min_periods: f64,
 }
 
@@ -174,7 +176,7 @@ impl Default for ClassifyConfig {
             min_periods_wavelength: 1.0,
             gap_factor: 1.6,
             min_branch_length: 5.0,
-            asymmetric_min_periods: 1.0,
+            asymmetric_min_periods: 2.0,
         }
     }
 }

@@ -146,6 +146,17 @@ pub const CHANGED_DEFAULTS: &[ChangedDefault] = &[
         meant: "ran the φ sub-steps on every node with 1 − φ ≥ 10⁻⁹",
         cure: "phi_tail = 1e-9 to the file's scene",
     },
+    ChangedDefault {
+        key: "classify.asymmetric_min_periods",
+        old: "1.0",
+        new: "2.0",
+        holders: Holders::All,
+        version: "0.4.0",
+        migration: None,
+        meant: "called a split after a single period of oscillation asymmetric",
+        cure: "asymmetric_min_periods = 1 under the scene's [classify] ([scene.classify] in the \
+               campaign file)",
+    },
 ];
 
 impl ChangedDefault {
@@ -369,12 +380,13 @@ mod tests {
             .starts_with("its stored neo-Hookean Q1 jobs took the Gauss points"));
         assert!(q.hint().contains("before pfrac 0.2.0"), "{}", q.hint());
         let log = changelog();
-        let (v3, v2, v1) = (
+        let (v4, v3, v2, v1) = (
+            log.find("## 0.4.0").unwrap(),
             log.find("## 0.3.0").unwrap(),
             log.find("## 0.2.0").unwrap(),
             log.find("## 0.1.0").unwrap(),
         );
-        assert!(v3 < v2 && v2 < v1, "newest first: {log}");
+        assert!(v4 < v3 && v3 < v2 && v2 < v1, "newest first: {log}");
         for c in CHANGED_DEFAULTS {
             let line = log
                 .lines()
@@ -386,6 +398,7 @@ mod tests {
                 "{line}"
             );
             let section = match c.version {
+                "0.4.0" => &log[v4..v3],
                 "0.3.0" => &log[v3..v2],
                 "0.2.0" => &log[v2..v1],
                 _ => &log[v1..],
