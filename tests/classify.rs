@@ -95,8 +95,9 @@ fn table_s1_1b_oscillates_to_its_end_and_a_single_swing_before_a_split_is_a_wand
     let (tips, split) = fixture("svk-200-1b-h0.1-kicked-graded-band40-wander-split-symmetric");
     let c = class_of(&tips, split);
     assert_eq!(c.split_kind, Some(SplitKind::Symmetric), "{}", c.reason);
-    let p = c.trace.periods.unwrap_or(0.0);
-    assert!(p < 2.0, "{p} periods");
+    // A split from a straight crack reports that crack's numbers: no λ, A over its final window.
+    assert_eq!((c.trace.wavelength, c.trace.periods), (None, None));
+    assert_eq!(c.trace.amplitude, c.trace.window_amplitude);
     let one = ClassifyConfig {
         asymmetric_min_periods: 1.0,
         ..ClassifyConfig::default()

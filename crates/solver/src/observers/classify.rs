@@ -12,7 +12,8 @@
 //!    split point: after it the tracked tip is on one branch, whose turn would otherwise be read as
 //!    a swing or a long "period". `asymmetric` ("after oscillations") when that crack oscillated,
 //!    after the transient, for at least `asymmetric_min_periods` periods, and then its λ, A,
-//!    periods and onset are the oscillation's; `symmetric` ("from a straight crack") otherwise.
+//!    periods and onset are the oscillation's; `symmetric` ("from a straight crack") otherwise,
+//!    with no λ and the amplitude of that crack's final window.
 //! 2. `arrested` when the tip is gone (the seed healed) or the mean speed over the final window is
 //!    below `v_arrest` (a crack that stops, retracts, or never starts).
 //! 3. `oscillatory` when an oscillation of at least `min_periods` periods ran on to the end of the
@@ -39,12 +40,14 @@ pub use crate::observers::outcome::{Outcome, SplitKind, UnknownName};
 
 /// The classifier's version, stored with each class (`classifier` in `result.json`): raised
 /// whenever the same trace can be classified differently, so that a store can tell which of its
-/// results an older classifier decided (`pfrac sweep reclassify` brings them up to date). 3: the
+/// results an older classifier decided (`pfrac sweep reclassify` brings them up to date). 4: a
+/// split from a straight crack reports that crack's numbers (no λ, A over its final window), not
+/// those of an oscillation too short to count; 3: the
 /// oscillation's mean path is a moving average from the start (one over `min_window_distance`,
 /// then one over the wavelength found), so a drifting crack's oscillation is read over its whole
 /// stretch; 2: the class reads the whole run after its start-up transient; a stored null: a
 /// classifier that read the final window only.
-pub const CLASSIFIER_VERSION: u32 = 3;
+pub const CLASSIFIER_VERSION: u32 = 4;
 
 /// A run of broken nodes (φ < ½) in one column: rows lo..=hi.
 #[derive(Clone, Copy, Debug)]
@@ -253,10 +256,25 @@ pub fn classify(
             } else {
                 window_stretch(&before, &pre)
             };
+            let crack = if oscillated {
+                pre
+            } else {
+                // From a straight crack: its numbers are the straight crack's (SPEC §7), so an
+                // oscillation too short to count leaves no λ, and A is the final window's.
+                TraceAnalysis {
+                    oscillation: None,
+                    amplitude: pre.window_amplitude,
+                    wavelength: None,
+                    periods: None,
+                    onset_distance: None,
+                    v_onset: None,
+                    ..pre
+                }
+            };
             let trace = TraceAnalysis {
                 distance: trace.distance,
                 tip_lost: trace.tip_lost,
-                ..pre
+                ..crack
             };
             (trace, stretch)
         } else {
