@@ -251,11 +251,10 @@ fn nh_runs(
     (sim(a), sim(b))
 }
 
-/// `phi_tail`: the sub-steps leave out the nodes within it of 1, and the run moves by no more
-/// than the tail's size. A running crack (t 30, the tip past x 40) with 10⁻⁹ and 10⁻⁴.
-#[test]
-fn the_phi_tail_leaves_the_sub_steps_and_moves_the_run_by_its_size() {
-    let (mut a, mut b) = nh_runs(40.0, &["phi_tail=1e-9"], &["phi_tail=1e-4"]);
+/// Runs the running crack of the sub-step band tests (t 30, the tip past x 40) with settings `a`
+/// and `b`: the sub-step nodes of every step summed, each, and how far apart φ and u end.
+fn sub_step_pair(a: &[&str], b: &[&str]) -> ((f64, f64), (f64, f64)) {
+    let (mut a, mut b) = nh_runs(40.0, a, b);
     let (mut na, mut nb) = (0.0, 0.0);
     while a.state.t < 30.0 {
         a.step();
@@ -263,7 +262,6 @@ fn the_phi_tail_leaves_the_sub_steps_and_moves_the_run_by_its_size() {
         na += a.stepper.census(&a.state).sub_nodes;
         nb += b.stepper.census(&b.state).sub_nodes;
     }
-    assert!(nb < 0.5 * na, "sub-step nodes {nb} against {na}");
     let max_diff = |x: &[f64], y: &[f64]| {
         x.iter()
             .zip(y)
@@ -275,37 +273,27 @@ fn the_phi_tail_leaves_the_sub_steps_and_moves_the_run_by_its_size() {
     assert!(a.state.shift > 0, "the crack ran into the treadmill");
     let dphi = max_diff(&fa.phi, &fb.phi);
     let du = max_diff(&fa.uy, &fb.uy).max(max_diff(&fa.ux, &fb.ux));
+    ((na, nb), (dphi, du))
+}
+
+/// `phi_tail`: the sub-steps leave out the nodes within it of 1, and the run moves by no more
+/// than the tail's size: 10⁻⁹ against 10⁻⁴.
+#[test]
+fn the_phi_tail_leaves_the_sub_steps_and_moves_the_run_by_its_size() {
+    let ((na, nb), (dphi, du)) = sub_step_pair(&["phi_tail=1e-9"], &["phi_tail=1e-4"]);
     // Measured: 0.38 of the nodes, φ 1.6·10⁻⁵ apart, u 5·10⁻⁷.
+    assert!(nb < 0.5 * na, "sub-step nodes {nb} against {na}");
     assert!(dphi > 0.0 && dphi < 1e-4, "φ differs by {dphi:e}");
     assert!(du < 1e-5, "u differs by {du:e}");
 }
 
 /// `phi_still`: the sub-steps leave out the nodes that the first φ update barely moved, and the
-/// run moves by no more than their lag allows. The running crack of the test above with 0 and
-/// 10⁻⁷.
+/// run moves by no more than their lag allows: 0 against 10⁻⁷.
 #[test]
 fn phi_still_leaves_resting_nodes_out_of_the_sub_steps() {
-    let (mut a, mut b) = nh_runs(40.0, &[], &["phi_still=1e-7"]);
-    let (mut na, mut nb) = (0.0, 0.0);
-    while a.state.t < 30.0 {
-        a.step();
-        b.step();
-        na += a.stepper.census(&a.state).sub_nodes;
-        nb += b.stepper.census(&b.state).sub_nodes;
-    }
-    assert!(nb < 0.85 * na, "sub-step nodes {nb} against {na}");
-    let max_diff = |x: &[f64], y: &[f64]| {
-        x.iter()
-            .zip(y)
-            .map(|(u, v)| (u - v).abs())
-            .fold(0.0, f64::max)
-    };
-    let (fa, fb) = (&a.state.f, &b.state.f);
-    assert_eq!(a.state.shift, b.state.shift);
-    assert!(a.state.shift > 0, "the crack ran into the treadmill");
-    let dphi = max_diff(&fa.phi, &fb.phi);
-    let du = max_diff(&fa.uy, &fb.uy).max(max_diff(&fa.ux, &fb.ux));
+    let ((na, nb), (dphi, du)) = sub_step_pair(&[], &["phi_still=1e-7"]);
     // Measured: 0.78 of the nodes, φ 2.7·10⁻⁷ apart, u 10⁻⁹.
+    assert!(nb < 0.85 * na, "sub-step nodes {nb} against {na}");
     assert!(dphi > 0.0 && dphi < 1e-5, "φ differs by {dphi:e}");
     assert!(du < 1e-7, "u differs by {du:e}");
 }
