@@ -167,8 +167,8 @@ pub const TOP: &[Key] = &[
         "[0, 1e-6]",
         "the φ band's resting nodes: a node that the step's first φ update moved by less than \
          this takes no sub-steps either (unless next to a node that takes them), and lags by at \
-         most (n_sub − 1)·phi_still a step; the wake far behind the tip rests. 0 = every node \
-         of the band takes them",
+         most (n_sub − 1)·phi_still a step; the wake's flanks move by 10⁻⁹–10⁻⁸ per sub-step, so \
+         the gain starts near 1e-7. 0 = every node of the band takes them",
     ),
     key(
         &["svk_j_barrier"],

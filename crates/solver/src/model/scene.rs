@@ -142,9 +142,10 @@ pub struct Scene {
     /// The φ band's resting nodes **[ours]**: a node whose φ the step's first update moved by
     /// less than this takes no sub-steps either, unless it neighbours a node that takes them.
     /// It then advances at 1/n_sub of its rate until it moves by phi_still in one update, so a
-    /// node can fall behind by at most (n_sub − 1)·phi_still per step. The wake far behind the
-    /// tip rests, and is most of the band. 0 (the default) puts every node of the band in the
-    /// sub-steps. Range [0, 10⁻⁶]. Left out of the canonical form at its default.
+    /// node can fall behind by at most (n_sub − 1)·phi_still per step. The wake behind the tip is
+    /// most of the band, but waves crossing its flanks move φ by 10⁻⁹–10⁻⁸ per sub-step, so
+    /// few nodes rest below 10⁻⁸ (docs/performance.md). 0 (the default) puts every node of the
+    /// band in the sub-steps. Range [0, 10⁻⁶]. Left out of the canonical form at its default.
     #[serde(skip_serializing_if = "is_zero")]
     pub phi_still: f64,
     /// SVK's compression barrier: below J = det F = this, ½k(J_b − J)² (k = 4μ) is added to the
