@@ -348,7 +348,8 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
     let out = run(&["sweep", "resume", cs, "--db", dbs], d);
     let err = text(&out.stderr);
     assert!(out.status.success(), "{err}");
-    assert!(err.contains("solver version 0.1.0 → 0.4.0"), "{err}");
+    let noted = format!("solver version 0.1.0 → {}", env!("CARGO_PKG_VERSION"));
+    assert!(err.contains(&noted), "{err}");
     assert_eq!(one(&db, "SELECT COUNT(*) FROM jobs"), 2);
     assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 2);
     assert_eq!(one(&db, "SELECT MAX(attempts) FROM jobs"), 1);

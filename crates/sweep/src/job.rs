@@ -322,4 +322,37 @@ mod tests {
             "TNH's law changed: its results run again"
         );
     }
+
+    #[test]
+    fn a_graded_expanded_key_is_not_the_one_an_earlier_build_gave_it() {
+        let old =
+            |s: &Scene| JobKey::of_canonical(&s.canonical_json(), pfrac_solver::RESULTS_VERSION);
+        let graded = |material| Scene {
+            material,
+            h_far: 1.0,
+            ..Scene::default()
+        };
+        let nh = graded(pfrac_solver::MaterialKind::NeoHookean);
+        assert!(nh.expands() && nh.graded());
+        assert_ne!(
+            JobKey::of(&nh),
+            old(&nh),
+            "stretched NH cells now expand: their results run again"
+        );
+        let gauss = Scene {
+            quadrature: pfrac_solver::model::discretisation::Quadrature::Gauss,
+            ..nh.clone()
+        };
+        assert_eq!(
+            JobKey::of(&gauss),
+            old(&gauss),
+            "the Gauss points keep their keys"
+        );
+        let svk = graded(pfrac_solver::MaterialKind::SaintVenantKirchhoff);
+        assert_eq!(
+            JobKey::of(&svk),
+            old(&svk),
+            "SVK has no expansion: its keys stay"
+        );
+    }
 }

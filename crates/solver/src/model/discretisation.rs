@@ -67,11 +67,13 @@ pub enum Grips {
 /// at all four corners) of a law that has the expansion ([`crate::model::material::Material::EXPANDED`]: neo-Hookean),
 /// the same 2×2 Gauss sum written about the cell's centre, one evaluation of the law per cell
 /// instead of four (the stepper's expanded kernel). Over a Q1 cell J is affine, J_q = J₀ + X_q J_x +
-/// Y_q J_y, and ½|F|² is quadratic, so the sum is h²[e(F₀) + a²|d̂|² + ¼f″(J₀)a²S] up to the
-/// terms of fourth order in the variation of J across the cell, at most f⁗(J₀)a⁴S²/16 per area,
-/// with a²S = a²(J_x² + J_y²) its variance over the points (a = h/2√3, f = J⁻², d̂ = ∂²u/∂x∂y).
-/// A block takes it only where a²S ≤ [`crate::numerics::stepper::EXPANSION_TAU`] in every lane and J₀ is far enough
-/// above NH's `J_EXT` ((J₀ − J_EXT)² ≥ 2a²S); the other blocks, and blocks whose D_q is stored,
+/// Y_q J_y, and ½|F|² is quadratic, so the sum over a cell h × dy is
+/// h·dy[e(F₀) + ½(a_x² + a_y²)|d̂|² + ¼f″(J₀)σ²] up to the terms of fourth order in the variation
+/// of J across the cell, at most f⁗(J₀)σ⁴/16 per area, with σ² = a_x²J_x² + a_y²J_y² its variance
+/// over the points (a_x = h/2√3, a_y = dy/2√3, f = J⁻², d̂ = ∂²u/∂x∂y); graded rows' stretched
+/// cells take it as square ones do. A block takes it only where σ² ≤
+/// [`crate::numerics::stepper::EXPANSION_TAU`] in every lane and J₀ is far enough above NH's
+/// `J_EXT` ((J₀ − J_EXT)² ≥ 2σ²); the other blocks, and blocks whose D_q is stored,
 /// take the Gauss points. On measuring steps the expanded cells measure the expanded energy
 /// and the least J of their points. The far field passes; cells near the tip, whose J varies
 /// faster, mostly do not.

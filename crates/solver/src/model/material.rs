@@ -54,6 +54,16 @@ impl Centre {
     }
 }
 
+/// Where a Q1 cell's 2×2 Gauss points sit about its centre, X = ±a_x and Y = ±a_y: a_x² = h²/12
+/// along the uniform columns and a_y² = dy²/12 per lane (the rows may be graded). `expanded_lanes`
+/// takes `SQUARE` when dy = h in every lane: it then reads a_x² alone and keeps the square cell's
+/// expressions, so a uniform grid's bits do not depend on the rectangle's.
+#[derive(Clone, Copy)]
+pub struct Spread {
+    pub ax2: f64,
+    pub ay2: V,
+}
+
 /// What [`Material::expanded_lanes`] gives for a cell: P̂ = ∂Ẽ/∂F₀, Q̂ = ∂Ẽ/∂d̂ (x, y), the
 /// energy per area Ẽ, the stiffening, and the lanes where the expansion holds.
 #[derive(Clone, Copy)]
@@ -109,12 +119,13 @@ pub trait Material: Copy + Send + Sync + 'static {
     /// Whether the law has [`Material::expanded_lanes`], the expanded quadrature of quiet cells
     /// ([`crate::model::discretisation::Quadrature::Expanded`]).
     const EXPANDED: bool = false;
-    /// The expanded quadrature of an intact cell about its centre `c` (a² = h²/12, τ the bound
-    /// on a²|∇J|²): the stress P̂ = ∂Ẽ/∂F₀ and Q̂ = ∂Ẽ/∂d̂ of the cell's 2×2 Gauss energy per
-    /// area Ẽ, Ẽ itself, the stiffening at F₀ ([`Material::stiffening`] there), and the lanes
-    /// where the expansion holds. Asked only of laws with `EXPANDED`.
+    /// The expanded quadrature of an intact cell about its centre `c` (its Gauss points at `a`,
+    /// τ the bound on the variance of J over them, a_x²J_x² + a_y²J_y²): the stress P̂ = ∂Ẽ/∂F₀
+    /// and Q̂ = ∂Ẽ/∂d̂ of the cell's 2×2 Gauss energy per area Ẽ, Ẽ itself, the stiffening at F₀
+    /// ([`Material::stiffening`] there), and the lanes where the expansion holds. `SQUARE`: see
+    /// [`Spread`]. Asked only of laws with `EXPANDED`.
     #[inline(always)]
-    fn expanded_lanes(&self, _c: &Centre, _a2: f64, _tau: f64) -> Expanded {
+    fn expanded_lanes<const SQUARE: bool>(&self, _c: &Centre, _a: Spread, _tau: f64) -> Expanded {
         unreachable!("{} has no expanded quadrature", Self::NAME)
     }
     /// The nonlinear part of the energy, e_nl = e − e_le.
@@ -254,13 +265,14 @@ impl Material for NeoHookean {
         (e, f + f.cofactor().scale(0.5 * dfj))
     }
     const EXPANDED: bool = true;
-    /// Ẽ = ½|F₀|² + a²|d̂|² + ½f(J₀) + ¼f″(J₀)a²S − 3/2 (f = J⁻², S = J_x² + J_y²): ½|F|²
-    /// integrates exactly, Σ_q w |F_q|² = h²(|F₀|² + 2a²|d̂|²), and Σ_q w f(J_q) =
-    /// h²[f(J₀) + ½f″(J₀)a²S] + O(f⁗a⁴S²), the odd terms cancelling at the symmetric points.
-    /// Holds where every J_q stays above `J_EXT` (f smooth there), (J₀ − J_EXT)² ≥ 2a²S, and
-    /// where a²S ≤ τ. The stiffening is [`Material::stiffening`]'s above `J_EXT` at F₀.
+    /// Ẽ = ½|F₀|² + ½(a_x² + a_y²)|d̂|² + ½f(J₀) + ¼f″(J₀)σ² − 3/2 (f = J⁻², σ² = a_x²J_x² +
+    /// a_y²J_y², the variance of J over the points; a² S with S = J_x² + J_y² on a square): ½|F|²
+    /// integrates exactly, Σ_q w |F_q|² = A(|F₀|² + (a_x² + a_y²)|d̂|²) over the cell's area A, and
+    /// Σ_q w f(J_q) = A[f(J₀) + ½f″(J₀)σ²] + O(f⁗σ⁴), the odd terms cancelling at the symmetric
+    /// points. Holds where every J_q stays above `J_EXT` (f smooth there), (J₀ − J_EXT)² ≥ 2σ²,
+    /// and where σ² ≤ τ. The stiffening is [`Material::stiffening`]'s above `J_EXT` at F₀.
     #[inline(always)]
-    fn expanded_lanes(&self, c: &Centre, a2: f64, tau: f64) -> Expanded {
+    fn expanded_lanes<const SQUARE: bool>(&self, c: &Centre, a: Spread, tau: f64) -> Expanded {
         let Centre {
             f0: f,
             dx,
@@ -269,30 +281,57 @@ impl Material for NeoHookean {
             jx,
             jy,
         } = *c;
+        let a2 = a.ax2;
+        // σ², and S on a square (σ² = a²S there).
         let s = jx * jx + jy * jy;
+        let var = if SQUARE {
+            a2 * s
+        } else {
+            a2 * (jx * jx) + a.ay2 * (jy * jy)
+        };
         let de = j0 - Self::J_EXT;
         let ok = de
             .gt(V::ZERO)
-            .and((de * de).ge((2.0 * a2) * s))
-            .and((a2 * s).le(V::splat(tau)));
+            .and((de * de).ge(2.0 * var))
+            .and(var.le(V::splat(tau)));
         let ij = 1.0 / j0;
         let ij2 = ij * ij;
         let ij3 = ij2 * ij;
         let ij4 = ij2 * ij2;
         let ij5 = ij4 * ij;
-        // ½f′ + ¼f‴a²S and twice ¼f″a².
-        let c1 = -ij3 - (6.0 * a2) * (ij5 * s);
-        let t = (3.0 * a2) * ij4;
+        // ½f′ + ¼f‴σ², and ½f″a_x², ½f″a_y² (the same on a square).
+        let (c1, tx, ty) = if SQUARE {
+            let t = (3.0 * a2) * ij4;
+            (-ij3 - (6.0 * a2) * (ij5 * s), t, t)
+        } else {
+            (
+                -ij3 - 6.0 * (ij5 * var),
+                (3.0 * a2) * ij4,
+                (3.0 * a.ay2) * ij4,
+            )
+        };
         let p = M2::new(
-            f.xx + c1 * f.yy + t * (jx * dy),
-            f.xy - c1 * f.yx - t * (jy * dy),
-            f.yx - c1 * f.xy - t * (jx * dx),
-            f.yy + c1 * f.xx + t * (jy * dx),
+            f.xx + c1 * f.yy + tx * (jx * dy),
+            f.xy - c1 * f.yx - ty * (jy * dy),
+            f.yx - c1 * f.xy - tx * (jx * dx),
+            f.yy + c1 * f.xx + ty * (jy * dx),
         );
-        let qx = (2.0 * a2) * dx + t * (jy * f.yy - jx * f.yx);
-        let qy = (2.0 * a2) * dy + t * (jx * f.xx - jy * f.xy);
         let f2 = f.ddot(f);
-        let energy = 0.5 * (f2 + ij2 - 3.0) + a2 * (dx * dx + dy * dy) + (1.5 * a2) * (ij4 * s);
+        let base = 0.5 * (f2 + ij2 - 3.0);
+        let (qx, qy, energy) = if SQUARE {
+            (
+                (2.0 * a2) * dx + tx * (jy * f.yy - jx * f.yx),
+                (2.0 * a2) * dy + tx * (jx * f.xx - jy * f.xy),
+                base + a2 * (dx * dx + dy * dy) + (1.5 * a2) * (ij4 * s),
+            )
+        } else {
+            let asum = a.ay2 + a2;
+            (
+                asum * dx + (ty * (jy * f.yy) - tx * (jx * f.yx)),
+                asum * dy + (tx * (jx * f.xx) - ty * (jy * f.xy)),
+                base + (0.5 * asum) * (dx * dx + dy * dy) + 1.5 * (ij4 * var),
+            )
+        };
         let stiff = Self::stiffening_from(ij, f2, Mask::splat(true));
         Expanded {
             p,

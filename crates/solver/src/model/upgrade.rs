@@ -358,8 +358,17 @@ mod tests {
                 assert!(a < b, "{}: migration {b} after {a}", w[1].key);
             }
         }
-        // A changed default bumps the version: the newest change is this build's.
-        assert_eq!(CHANGED_DEFAULTS.last().unwrap().version, crate_version);
+        // A changed default bumps the version, as a change in what a scene computes does
+        // (`crate::results_version`): the newest default is at most this build's, and this
+        // build's version has its section in the changelog.
+        assert!(CHANGED_DEFAULTS.last().unwrap().version <= crate_version);
+        let file =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../CHANGELOG.md"))
+                .expect("CHANGELOG.md");
+        assert!(
+            file.contains(&format!("\n## {crate_version}\n")),
+            "CHANGELOG.md has no section ## {crate_version}"
+        );
     }
 
     #[test]

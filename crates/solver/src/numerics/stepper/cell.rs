@@ -3,9 +3,9 @@
 
 use super::element::{
     corner_cols, corner_loads, d2g_l, dg_l, drive, gradients, phase_points, scatter, scatter_grad,
-    Consts, Corners, PhasePoints,
+    Consts, Corners, PhasePoints, RowGeom,
 };
-use super::expanded::{centre_of, expanded_forces, least_j, EXPANSION_TAU};
+use super::expanded::{centre_of, expanded_forces, least_j, spread_of, EXPANSION_TAU};
 use super::params::{Failure, StepStats};
 use super::quiet::Quiet;
 use super::{FX, FY, MASS, MS, PAD, POS, RES};
@@ -491,10 +491,11 @@ pub(super) fn measure_block<const P1: bool, const G: bool>(
 /// to O(a⁴) for the rest: [`Material::expanded_lanes`]), so one evaluation of the law per cell
 /// instead of four. Stores what [`cell_block`] stores for a quiet block and, on measuring steps,
 /// measures what [`measure_block`] does for an intact one: the expanded energy, and the least J
-/// of the Gauss points, J₀ − a(|J_x| + |J_y|) (J is affine over the cell). A block the expansion
-/// holds in cannot fail [`measure_block`]'s checks (every J_q ≥ `J_EXT` and finite), so none
-/// are made. False (nothing stored or measured) where a lane leaves the expansion's range, for
-/// [`cell_block`] to do.
+/// of the Gauss points (J is affine over the cell). A block the expansion holds in cannot fail
+/// [`measure_block`]'s checks (every J_q ≥ `J_EXT` and finite), so none are made. False
+/// (nothing stored or measured) where a lane leaves the expansion's range, for [`cell_block`]
+/// to do. Graded rows' stretched cells take the rectangle's expressions; square ones keep the
+/// square's, and its bits.
 #[inline(always)]
 pub(super) fn quiet_expanded<M: Material, const MEASURE: bool, const G: bool>(
     cols: &CellCol<'_, M>,
@@ -503,34 +504,59 @@ pub(super) fn quiet_expanded<M: Material, const MEASURE: bool, const G: bool>(
     stiffest: &mut V,
     meas: &mut Option<(&mut CellAcc, &mut StepStats)>,
 ) -> bool {
+    let geo = cols.k.row_of::<G>(r);
+    if !G || geo.ry.eq(V::splat(1.0)).all() {
+        expanded_block::<M, MEASURE, true>(cols, &geo, r, out, stiffest, meas)
+    } else {
+        expanded_block::<M, MEASURE, false>(cols, &geo, r, out, stiffest, meas)
+    }
+}
+
+/// [`quiet_expanded`] on cells of rows `geo`, square (`SQUARE`) or not.
+#[inline(always)]
+fn expanded_block<M: Material, const MEASURE: bool, const SQUARE: bool>(
+    cols: &CellCol<'_, M>,
+    geo: &RowGeom,
+    r: usize,
+    out: &mut Corners,
+    stiffest: &mut V,
+    meas: &mut Option<(&mut CellAcc, &mut StepStats)>,
+) -> bool {
     let CellCol {
         mat, k, f, ny, c, ..
     } = *cols;
-    // The expansion is written for square cells; stretched ones take the Gauss points.
-    if G && !k.row_of::<G>(r).ry.eq(V::splat(1.0)).all() {
-        return false;
-    }
     let ux = corner_loads(&f.ux, ny, c, r, LANES, 0.0);
     let uy = corner_loads(&f.uy, ny, c, r, LANES, 0.0);
-    let centre = centre_of(k, &ux, &uy);
-    let a2 = k.w / 3.0;
-    let x = mat.expanded_lanes(&centre, a2, EXPANSION_TAU);
+    let centre = centre_of::<SQUARE>(k, geo, &ux, &uy);
+    let a = spread_of::<SQUARE>(k, geo);
+    let x = mat.expanded_lanes::<SQUARE>(&centre, a, EXPANSION_TAU);
     if !x.ok.all() {
         return false;
     }
-    let [fx, fy] = expanded_forces(k, &x.p, x.qx, x.qy);
+    let [fx, fy] = expanded_forces::<SQUARE>(k, geo, &x.p, x.qx, x.qy);
     out.put4(FX, r, fx);
     out.put4(FY, r, fy);
-    put_mass(k, out, r, k.m_intact[0], x.stiff, |v| v);
+    // The general path's mass for g = 1 (cell_block's, for these rows).
+    let mass = if SQUARE {
+        k.m_intact[0]
+    } else {
+        scatter::<false>(k, &[geo.w; 4])
+    };
+    put_mass(k, out, r, mass, x.stiff, |v| v);
     // cell_block's rule for Σ_q g = 4 in every lane, as a branch: its mask and select per block
     // made the expanded step slower in paired runs.
     if 4.0 >= 4.0 * k.p.drag_g_thr {
         *stiffest = x.stiff.max(*stiffest);
     }
     if let (true, Some((ca, _))) = (MEASURE, meas.as_mut()) {
-        // h² = 4w.
-        ca.elastic = ca.elastic + (4.0 * k.w) * x.energy;
-        let cellmin = least_j(&centre, a2);
+        // The cell's area, h² = 4w on a square.
+        let area = if SQUARE {
+            V::splat(4.0 * k.w)
+        } else {
+            4.0 * geo.w
+        };
+        ca.elastic = ca.elastic + area * x.energy;
+        let cellmin = least_j::<SQUARE>(&centre, &a);
         ca.min_j_intact = cellmin.min(ca.min_j_intact);
         ca.note_min_j(r, cellmin);
     }

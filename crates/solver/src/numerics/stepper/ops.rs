@@ -71,7 +71,10 @@ impl Mul<f64> for Ops {
 pub struct PathOps {
     /// A quiet cell block by the expanded quadrature (square rows).
     pub quiet_expanded: Ops,
-    /// A quiet cell block at the Gauss points (stretched rows, or `quadrature = "gauss"`).
+    /// A quiet cell block by the expanded quadrature on stretched rows (graded, dy ≠ h).
+    pub quiet_stretched: Ops,
+    /// A quiet cell block at the Gauss points (`quadrature = "gauss"`, or the last partial block
+    /// of a column).
     pub quiet_gauss: Ops,
     /// A cell block with φ = 1 at its corners that is not quiet (next to damage).
     pub intact: Ops,
@@ -91,6 +94,7 @@ pub struct PathOps {
 /// more than 1%, or 0.06 where that is more: the table keeps one decimal).
 pub const NH_OPS: PathOps = PathOps {
     quiet_expanded: Ops::of([60.0, 67.0, 2.0, 0.0, 13.1, 9.0, 16.0]),
+    quiet_stretched: Ops::of([70.0, 100.0, 2.0, 0.0, 15.1, 12.0, 16.0]),
     quiet_gauss: Ops::of([108.0, 151.0, 6.0, 0.0, 39.1, 9.0, 16.0]),
     intact: Ops::of([133.0, 198.1, 7.0, 0.0, 46.0, 19.1, 25.0]),
     crack: Ops::of([190.0, 321.1, 7.0, 0.0, 57.1, 20.1, 29.0]),
@@ -105,6 +109,7 @@ pub const NH_OPS: PathOps = PathOps {
 #[derive(Clone, Copy, Debug, Default, Serialize)]
 pub struct Census {
     pub quiet_expanded: f64,
+    pub quiet_stretched: f64,
     pub quiet_gauss: f64,
     pub intact: f64,
     pub crack: f64,
@@ -121,6 +126,7 @@ impl Census {
     /// The step's lane operations on `t`'s paths.
     pub fn ops(&self, t: &PathOps) -> Ops {
         t.quiet_expanded * self.quiet_expanded
+            + t.quiet_stretched * self.quiet_stretched
             + t.quiet_gauss * self.quiet_gauss
             + t.intact * self.intact
             + t.crack * self.crack
@@ -162,8 +168,12 @@ impl<M: Material> Stepper<M> {
                             .all(|&i| phi[i * ny + r..i * ny + top].iter().all(|&x| x == 1.0))
                     };
                     if q.on && q.cell(col, r / LANES) {
-                        if expands && square && r + LANES <= ncell {
-                            c.quiet_expanded += 1.0;
+                        if expands && r + LANES <= ncell {
+                            if square {
+                                c.quiet_expanded += 1.0;
+                            } else {
+                                c.quiet_stretched += 1.0;
+                            }
                         } else {
                             c.quiet_gauss += 1.0;
                         }

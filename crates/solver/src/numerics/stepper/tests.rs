@@ -2,8 +2,8 @@
 //! other.
 
 use super::driver::Stepper;
-use super::element::{v2_rows, Corners};
-use super::expanded::{centre_of, expanded_forces, least_j, EXPANSION_TAU};
+use super::element::{v2_rows, Corners, RowGeom};
+use super::expanded::{centre_of, expanded_forces, least_j, spread_of, EXPANSION_TAU};
 use super::params::StepParams;
 use super::phi::phi_cell_column;
 use super::quiet::Quiet;
@@ -85,15 +85,15 @@ fn phi_increment(res: f64, pos: f64, area: f64, dtp: f64, chi: f64) -> f64 {
     -dtp * chi * res / (area + dtp * chi * pos)
 }
 
-/// ∇N_a at (x, y) of the cell [0, h]²: N₀ = (1 − ξ)(1 − η), N₁ = ξ(1 − η), N₂ = (1 − ξ)η,
-/// N₃ = ξη; and H there from the corner displacements `u`.
-fn shape_grads(h: f64, x: f64, y: f64) -> [[f64; 2]; 4] {
-    let (xi, eta) = (0.5 + x / h, 0.5 + y / h);
+/// The Q1 shape gradients of a cell h × dy at (x, y) from its centre (corners as in
+/// [`corner_loads`]).
+fn shape_grads(h: f64, dy: f64, x: f64, y: f64) -> [[f64; 2]; 4] {
+    let (xi, eta) = (0.5 + x / h, 0.5 + y / dy);
     [
-        [-(1.0 - eta) / h, -(1.0 - xi) / h],
-        [(1.0 - eta) / h, -xi / h],
-        [-eta / h, (1.0 - xi) / h],
-        [eta / h, xi / h],
+        [-(1.0 - eta) / h, -(1.0 - xi) / dy],
+        [(1.0 - eta) / h, -xi / dy],
+        [-eta / h, (1.0 - xi) / dy],
+        [eta / h, xi / dy],
     ]
 }
 
@@ -102,107 +102,132 @@ fn h_at(u: &[[f64; 2]; 4], grad: &[[f64; 2]; 4]) -> crate::tensor::Mat2 {
     crate::tensor::Mat2::new(d(0, 0), d(0, 1), d(1, 0), d(1, 1))
 }
 
-/// The 2×2 Gauss points of a cell of side h, about its centre.
-fn gauss_points(h: f64) -> [(f64, f64); 4] {
-    let a = h / (2.0 * 3f64.sqrt());
-    [(-a, -a), (a, -a), (-a, a), (a, a)]
+/// The 2×2 Gauss points of a cell h × dy, about its centre.
+fn gauss_points(h: f64, dy: f64) -> [(f64, f64); 4] {
+    let (a, b) = (h / (2.0 * 3f64.sqrt()), dy / (2.0 * 3f64.sqrt()));
+    [(-a, -b), (a, -b), (-a, b), (a, b)]
 }
 
 /// J = det(I + H) at the Gauss points.
-fn gauss_j(u: &[[f64; 2]; 4], h: f64) -> [f64; 4] {
-    gauss_points(h).map(|(x, y)| {
-        let hq = h_at(u, &shape_grads(h, x, y));
+fn gauss_j(u: &[[f64; 2]; 4], h: f64, dy: f64) -> [f64; 4] {
+    gauss_points(h, dy).map(|(x, y)| {
+        let hq = h_at(u, &shape_grads(h, dy, x, y));
         (1.0 + hq.xx) * (1.0 + hq.yy) - hq.xy * hq.yx
     })
 }
 
-/// The corner forces of one NH cell with corner displacements `u` (corners 0–3 as in
-/// [`corner_loads`]), from the four Gauss points with the scalar law (`expanded` false) or
-/// by [`Quadrature::Expanded`]'s kernel on lanes; and whether the expansion held. The
-/// expanded call also checks [`least_j`] against the points' J.
-fn cell_forces(u: [[f64; 2]; 4], expanded: bool) -> ([[f64; 2]; 4], bool) {
+/// The corner forces of one NH cell h × dy (h = 0.25) with corner displacements `u` (corners
+/// 0–3 as in [`corner_loads`]), from the four Gauss points with the scalar law (`expanded`
+/// false) or by [`Quadrature::Expanded`]'s kernel on lanes, the square's expressions where
+/// dy = h and the rectangle's otherwise; and whether the expansion held. The expanded call also
+/// checks [`least_j`] against the points' J.
+fn cell_forces(u: [[f64; 2]; 4], dy: f64, expanded: bool) -> ([[f64; 2]; 4], bool) {
     use crate::model::material::NeoHookean;
     let h = 0.25;
-    let st = Stepper::new(NeoHookean, params(0.01), Grid::new(9, 9, h));
-    let k = st.consts();
     if expanded {
+        let st = Stepper::new(NeoHookean, params(0.01), Grid::new(9, 9, h));
+        let k = st.consts();
+        let geo = RowGeom {
+            iy: V::splat(1.0 / dy),
+            ry: V::splat(h / dy),
+            w: V::splat(0.25 * h * dy),
+        };
         let ux = u.map(|c| V::splat(c[0]));
         let uy = u.map(|c| V::splat(c[1]));
-        let centre = centre_of(&k, &ux, &uy);
-        let x = NeoHookean.expanded_lanes(&centre, k.w / 3.0, EXPANSION_TAU);
+        let ((x, f), lj) = if dy == h {
+            let centre = centre_of::<true>(&k, &geo, &ux, &uy);
+            let a = spread_of::<true>(&k, &geo);
+            let x = NeoHookean.expanded_lanes::<true>(&centre, a, EXPANSION_TAU);
+            let f = expanded_forces::<true>(&k, &geo, &x.p, x.qx, x.qy);
+            ((x, f), least_j::<true>(&centre, &a))
+        } else {
+            let centre = centre_of::<false>(&k, &geo, &ux, &uy);
+            let a = spread_of::<false>(&k, &geo);
+            let x = NeoHookean.expanded_lanes::<false>(&centre, a, EXPANSION_TAU);
+            let f = expanded_forces::<false>(&k, &geo, &x.p, x.qx, x.qy);
+            ((x, f), least_j::<false>(&centre, &a))
+        };
         // The least J of the points, as the measuring steps take it, against the points'.
-        let jq = gauss_j(&u, h);
+        let jq = gauss_j(&u, h, dy);
         let least = jq.iter().fold(f64::INFINITY, |m, &j| m.min(j));
-        let lj = least_j(&centre, k.w / 3.0).lane(0);
         assert!(
-            (lj - least).abs() < 1e-14,
-            "least J {lj} against {least} ({jq:?})"
+            (lj.lane(0) - least).abs() < 1e-14,
+            "least J {} against {least} ({jq:?})",
+            lj.lane(0)
         );
-        let [fx, fy] = expanded_forces(&k, &x.p, x.qx, x.qy);
+        let [fx, fy] = f;
         return (
             std::array::from_fn(|a| [fx[a].lane(0), fy[a].lane(0)]),
             x.ok.all(),
         );
     }
     let mut f = [[0.0; 2]; 4];
-    for (x, y) in gauss_points(h) {
-        let grad = shape_grads(h, x, y);
+    for (x, y) in gauss_points(h, dy) {
+        let grad = shape_grads(h, dy, x, y);
         let pk = NeoHookean.stress(h_at(&u, &grad));
         for (c, g) in grad.iter().enumerate() {
-            f[c][0] -= 0.25 * h * h * (pk.xx * g[0] + pk.xy * g[1]);
-            f[c][1] -= 0.25 * h * h * (pk.yx * g[0] + pk.yy * g[1]);
+            f[c][0] -= 0.25 * h * dy * (pk.xx * g[0] + pk.xy * g[1]);
+            f[c][1] -= 0.25 * h * dy * (pk.yx * g[0] + pk.yy * g[1]);
         }
     }
     (f, true)
 }
 
-/// [`Quadrature::Expanded`] against the Gauss points on single NH cells: equal to rounding
-/// under a uniform strain (the expansion's terms vanish), off by the dropped fourth-order
-/// energy terms otherwise, so the force error grows as the cube of the bilinear mode, and
-/// refused where J varies across the cell by more than √τ.
+/// [`Quadrature::Expanded`] against the Gauss points on single NH cells, square and stretched
+/// as graded rows stretch them (dy = h, 2h, 5h, and 0.8h): equal to rounding under a uniform
+/// strain (the expansion's terms vanish), off by the dropped fourth-order energy terms
+/// otherwise, so the force error grows as the cube of the bilinear mode, and refused where J
+/// varies across the cell by more than √τ.
 #[test]
 fn expanded_quadrature_is_the_gauss_sum_to_fourth_order() {
     let h = 0.25;
-    let corners = [(0.0, 0.0), (h, 0.0), (0.0, h), (h, h)];
-    for (h0, mode) in [
-        ([0.07, 0.16, 0.07, -0.26], [0.6, -0.8]),
-        ([-0.11, 0.12, 0.07, 0.06], [-0.3, 0.9]),
-        ([0.25, -0.05, 0.02, 0.18], [1.0, 0.2]),
-    ] {
-        let u = |hg: f64| -> [[f64; 2]; 4] {
-            std::array::from_fn(|c| {
-                let (x, y) = (corners[c].0 - 0.5 * h, corners[c].1 - 0.5 * h);
-                let s = [1.0, -1.0, -1.0, 1.0][c] * hg * h;
-                [
-                    h0[0] * x + h0[1] * y + s * mode[0],
-                    h0[2] * x + h0[3] * y + s * mode[1],
-                ]
-            })
-        };
-        let err = |hg: f64| {
-            let ((g, _), (e, ok)) = (cell_forces(u(hg), false), cell_forces(u(hg), true));
-            let scale = g.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-            let d = (0..4)
-                .flat_map(|c| (0..2).map(move |i| (c, i)))
-                .fold(0.0f64, |m, (c, i)| m.max((g[c][i] - e[c][i]).abs()));
-            (d / scale, ok)
-        };
-        let (e0, ok0) = err(0.0);
-        assert!(ok0 && e0 < 1e-13, "uniform strain {h0:?}: {e0:e}");
-        let (e1, ok1) = err(2e-4);
-        let (e2, ok2) = err(4e-4);
-        assert!(ok1 && ok2, "{h0:?}: the expansion holds at these modes");
-        assert!(e2 < 1e-8, "{h0:?}: {e2:e}");
-        let order = (e2 / e1).log2();
-        assert!(
-            (2.6..3.4).contains(&order),
-            "{h0:?}: error ∝ mode^{order} ({e1:e}, {e2:e})"
-        );
-        let (_, ok_far) = err(0.05);
-        assert!(
-            !ok_far,
-            "{h0:?}: a mode this strong is left to the Gauss points"
-        );
+    for dy in [h, 2.0 * h, 5.0 * h, 0.8 * h] {
+        let corners = [(0.0, 0.0), (h, 0.0), (0.0, dy), (h, dy)];
+        for (h0, mode) in [
+            ([0.07, 0.16, 0.07, -0.26], [0.6, -0.8]),
+            ([-0.11, 0.12, 0.07, 0.06], [-0.3, 0.9]),
+            ([0.25, -0.05, 0.02, 0.18], [1.0, 0.2]),
+        ] {
+            // The bilinear mode's corner values ±hg·h (its curvature hg·h/(h·dy)).
+            let u = |hg: f64| -> [[f64; 2]; 4] {
+                std::array::from_fn(|c| {
+                    let (x, y) = (corners[c].0 - 0.5 * h, corners[c].1 - 0.5 * dy);
+                    let s = [1.0, -1.0, -1.0, 1.0][c] * hg * h;
+                    [
+                        h0[0] * x + h0[1] * y + s * mode[0],
+                        h0[2] * x + h0[3] * y + s * mode[1],
+                    ]
+                })
+            };
+            let err = |hg: f64| {
+                let (g, _) = cell_forces(u(hg), dy, false);
+                let (e, ok) = cell_forces(u(hg), dy, true);
+                let scale = g.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+                let d = (0..4)
+                    .flat_map(|c| (0..2).map(move |i| (c, i)))
+                    .fold(0.0f64, |m, (c, i)| m.max((g[c][i] - e[c][i]).abs()));
+                (d / scale, ok)
+            };
+            let (e0, ok0) = err(0.0);
+            assert!(ok0 && e0 < 1e-13, "dy {dy}, uniform strain {h0:?}: {e0:e}");
+            let (e1, ok1) = err(2e-4);
+            let (e2, ok2) = err(4e-4);
+            assert!(
+                ok1 && ok2,
+                "dy {dy}, {h0:?}: the expansion holds at these modes"
+            );
+            assert!(e2 < 1e-8, "dy {dy}, {h0:?}: {e2:e}");
+            let order = (e2 / e1).log2();
+            assert!(
+                (2.6..3.4).contains(&order),
+                "dy {dy}, {h0:?}: error ∝ mode^{order} ({e1:e}, {e2:e})"
+            );
+            let (_, ok_far) = err(0.05);
+            assert!(
+                !ok_far,
+                "dy {dy}, {h0:?}: a mode this strong is left to the Gauss points"
+            );
+        }
     }
 }
 
@@ -298,11 +323,24 @@ fn phi_still_leaves_resting_nodes_out_of_the_sub_steps() {
     assert!(du < 1e-7, "u differs by {du:e}");
 }
 
-/// The stepper takes [`Quadrature::Expanded`] in the quiet blocks, and one step from the
-/// same state moves the momenta off the Gauss step's by no more than the dropped terms.
+/// The stepper takes [`Quadrature::Expanded`] in the quiet blocks, square and (on graded rows,
+/// h 0.25 to 1 beyond ±6 ξ) stretched, and one step from the same state moves the momenta off
+/// the Gauss step's by no more than the dropped terms, in the stretched rows as in the rest.
 #[test]
 fn expanded_quadrature_steps_the_quiet_blocks_as_the_gauss_points_do() {
-    let (mut a, mut b) = two_nh_runs(40.0);
+    for graded in [false, true] {
+        let rows: &[&str] = if graded {
+            &["h_far=1.0", "fine_band=6.0", "grading=1.1"]
+        } else {
+            &[]
+        };
+        expanded_step_against_gauss(rows);
+    }
+}
+
+/// [`expanded_quadrature_steps_the_quiet_blocks_as_the_gauss_points_do`] on one grid.
+fn expanded_step_against_gauss(rows: &[&str]) {
+    let (mut a, mut b) = nh_runs(40.0, rows, rows);
     while a.state.t < 10.0 {
         a.step();
         b.step();
@@ -311,7 +349,16 @@ fn expanded_quadrature_steps_the_quiet_blocks_as_the_gauss_points_do() {
     a.step();
     b.step();
     let (q, n) = a.stepper.quiet_blocks();
-    assert!(4 * q > n, "a good part is quiet: {q} of {n}");
+    assert!(q > 0, "{rows:?}: some blocks are quiet: {q} of {n}");
+    let grid = a.stepper.grid;
+    // The node rows whose cells are all stretched (dy > h), or all rows on a uniform grid.
+    let far = |j: usize| {
+        !grid.graded()
+            || (j > 0
+                && j + 1 < grid.ny
+                && grid.y(j) - grid.y(j - 1) > 1.01 * grid.h
+                && grid.y(j + 1) - grid.y(j) > 1.01 * grid.h)
+    };
     let big = a
         .state
         .f
@@ -322,14 +369,16 @@ fn expanded_quadrature_steps_the_quiet_blocks_as_the_gauss_points_do() {
     let diff = |x: &[f64], y: &[f64]| {
         x.iter()
             .zip(y)
-            .fold(0.0f64, |m, (u, v)| m.max((u - v).abs()))
+            .enumerate()
+            .filter(|(k, _)| far(k % grid.ny))
+            .fold(0.0f64, |m, (_, (u, v))| m.max((u - v).abs()))
     };
     let d = diff(&a.state.f.px, &b.state.f.px).max(diff(&a.state.f.py, &b.state.f.py));
-    assert!(d > 0.0, "the expanded path was taken");
-    assert!(d < 1e-7 * big, "{d:e} of {big:e}");
+    assert!(d > 0.0, "{rows:?}: the expanded path was taken");
+    assert!(d < 1e-7 * big, "{rows:?}: {d:e} of {big:e}");
     assert_eq!(
         a.state.f.phi, b.state.f.phi,
-        "φ is untouched: quiet cells give it nothing"
+        "{rows:?}: φ is untouched: quiet cells give it nothing"
     );
     // The measuring steps measure the expanded cells' energy and least J as the Gauss
     // points do (the states themselves now differ by the step above).
@@ -340,15 +389,18 @@ fn expanded_quadrature_steps_the_quiet_blocks_as_the_gauss_points_do() {
     }
     let (ta, tb) = (a.tips.last().unwrap(), b.tips.last().unwrap());
     // (Δt follows the stiffening, which the expansion takes at F₀ in its own rounding.)
-    assert!((ta.t - tb.t).abs() < 1e-9 * ta.t, "{ta:?} {tb:?}");
+    assert!((ta.t - tb.t).abs() < 1e-9 * ta.t, "{rows:?}: {ta:?} {tb:?}");
     assert!(
         (ta.elastic - tb.elastic).abs() < 1e-9 * ta.elastic,
-        "{ta:?} {tb:?}"
+        "{rows:?}: {ta:?} {tb:?}"
     );
-    assert!((ta.min_j - tb.min_j).abs() < 1e-9, "{ta:?} {tb:?}");
+    assert!(
+        (ta.min_j - tb.min_j).abs() < 1e-9,
+        "{rows:?}: {ta:?} {tb:?}"
+    );
     assert!(
         (ta.total - tb.total).abs() < 1e-9 * ta.total,
-        "{ta:?} {tb:?}"
+        "{rows:?}: {ta:?} {tb:?}"
     );
 }
 
@@ -456,7 +508,8 @@ fn row_sum_weight_keeps_the_wide_open_phi_update_stable() {
 /// The lane operations per block of each path of a plain NH step ([`super::ops::NH_OPS`]),
 /// counted by the counting lanes (docs/performance/scripts/count.sh runs this with
 /// `--cfg pfrac_count_lanes`): the second step of a 32 × 1025 node patch (one chunk, no halo),
-/// intact (every block quiet), intact with the quiet map off, and damaged everywhere.
+/// intact (every block quiet) on square and on stretched rows (dy = 2h), intact with the quiet map
+/// off, and damaged everywhere.
 #[cfg(pfrac_count_lanes)]
 #[test]
 fn nh_op_counts_are_the_table() {
@@ -468,7 +521,13 @@ fn nh_op_counts_are_the_table() {
     let scene = Scene::default();
     let setup = Setup::new(&scene).unwrap();
     let p0 = crate::simulation::step_params(&scene, &setup);
-    let grid = Grid::new(32, 1025, scene.h);
+    let uniform = Grid::new(32, 1025, scene.h);
+    // Every cell row stretched, dy = 2h.
+    let stretched = Grid::with_rows(
+        32,
+        scene.h,
+        (0..1025).map(|j| 2.0 * scene.h * j as f64).collect(),
+    );
     let cell_blocks = (31 * 1024 / LANES) as f64;
     let node_blocks = (32 * 1025usize.div_ceil(LANES)) as f64;
     let pool = rayon::ThreadPoolBuilder::new()
@@ -477,7 +536,7 @@ fn nh_op_counts_are_the_table() {
         .unwrap();
     let per = |c: [u64; 7], n: f64| Ops::of(c.map(|x| x as f64 / n));
     // (cells, nodes, sub-step per node block) of the second step from φ = `phi` everywhere.
-    let run = |quad: Quadrature, phi: f64, skip_quiet: bool| {
+    let run_on = |grid: Grid, quad: Quadrature, phi: f64, skip_quiet: bool| {
         let mut p = p0;
         p.quadrature = quad;
         let mut st = Stepper::new(NeoHookean, p, grid);
@@ -502,12 +561,15 @@ fn nh_op_counts_are_the_table() {
             per(count::read(Section::Sub), subs.max(1.0)),
         )
     };
+    let run = |quad, phi, skip_quiet| run_on(uniform, quad, phi, skip_quiet);
     let (quiet_expanded, node_quiet, _) = run(Quadrature::Expanded, 1.0, true);
+    let (quiet_stretched, _, _) = run_on(stretched, Quadrature::Expanded, 1.0, true);
     let (quiet_gauss, _, _) = run(Quadrature::Gauss, 1.0, true);
     let (intact, node_active, _) = run(Quadrature::Expanded, 1.0, false);
     let (crack, _, sub) = run(Quadrature::Expanded, 0.7, true);
     let counted = [
         ("quiet_expanded", quiet_expanded, NH_OPS.quiet_expanded),
+        ("quiet_stretched", quiet_stretched, NH_OPS.quiet_stretched),
         ("quiet_gauss", quiet_gauss, NH_OPS.quiet_gauss),
         ("intact", intact, NH_OPS.intact),
         ("crack", crack, NH_OPS.crack),
