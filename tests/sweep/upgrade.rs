@@ -427,3 +427,49 @@ fn stored_outcomes_round_trip_through_the_enums_unchanged() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert!(said.contains("outcome: inconclusive 2"), "{said}");
 }
+
+/// A campaign whose graded NH jobs an earlier build ran (results version 0.1.0, when the
+/// stretched cells took the Gauss points) is refused by this build, and the refusal says why:
+/// the file holds the same scenes, which this build computes differently.
+#[test]
+fn a_campaign_of_an_earlier_results_version_is_refused_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = d.join("rv.toml");
+    std::fs::write(
+        &c,
+        "name = \"rv\"\n[scene]\nlx = 16\nly = 16\nh = 0.5\nh_far = 1.0\nfine_band = 3.5\n\
+         t_end = 1\nfreeze_phi = true\ng_floor = 1e-4\ndrag_gamma = 20\n[axes]\nseed = [1, 2]\n",
+    )
+    .unwrap();
+    let db = run_into(&c, d, "rv.db");
+    // The jobs as an earlier build stored them: keyed with results version 0.1.0.
+    sql_write(&db, |c| {
+        Box::pin(async move {
+            let rows = sqlx::query("SELECT id, scene_json FROM jobs")
+                .fetch_all(&mut *c)
+                .await
+                .unwrap();
+            for r in rows {
+                let (id, json): (i64, String) = (r.get(0), r.get(1));
+                sqlx::query("UPDATE jobs SET key = ?, solver_version = '0.1.0' WHERE id = ?")
+                    .bind(JobKey::of_canonical(&json, "0.1.0").0)
+                    .bind(id)
+                    .execute(&mut *c)
+                    .await
+                    .unwrap();
+            }
+        })
+    });
+    let (cs, dbs) = (c.to_str().unwrap(), db.to_str().unwrap());
+    let out = run(&["sweep", "resume", cs, "--db", dbs], d);
+    let err = text(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains(
+            "2 of them are in the file with the same scene, which this build computes \
+             differently (results version 0.1.0 → 0.5.0"
+        ),
+        "{err}"
+    );
+}

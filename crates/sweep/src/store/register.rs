@@ -72,30 +72,36 @@ impl Store {
                     let old_spec: Value =
                         serde_json::from_str(&row.get::<String, _>(1)).unwrap_or(Value::Null);
                     let old_solver: String = row.get(2);
+                    // Each stored job's key, canonical scene and results version.
+                    let old_jobs: Vec<(String, String, String)> = sqlx::query(
+                        "SELECT key, scene_json, solver_version FROM jobs WHERE campaign_id = ?",
+                    )
+                    .bind(id)
+                    .fetch_all(&mut *tx)
+                    .await
+                    .map_err(self.db("register"))?
+                    .iter()
+                    .map(|r| (r.get(0), r.get(1), r.get(2)))
+                    .collect();
                     let old_keys: HashSet<String> =
-                        sqlx::query("SELECT key FROM jobs WHERE campaign_id = ?")
-                            .bind(id)
-                            .fetch_all(&mut *tx)
-                            .await
-                            .map_err(self.db("register"))?
-                            .iter()
-                            .map(|r| r.get::<String, _>(0))
-                            .collect();
+                        old_jobs.iter().map(|(k, _, _)| k.clone()).collect();
                     let new_keys: HashSet<&str> = jobs.iter().map(|j| j.key.0.as_str()).collect();
-                    let lost = old_keys
+                    let lost: Vec<&(String, String, String)> = old_jobs
                         .iter()
-                        .filter(|k| !new_keys.contains(k.as_str()))
-                        .count();
+                        .filter(|(k, _, _)| !new_keys.contains(k.as_str()))
+                        .collect();
                     let mut changes = spec_changes(&old_spec, &spec);
                     if old_solver != SOLVER_VERSION {
                         changes
                             .insert(0, format!("solver version {old_solver} → {SOLVER_VERSION}"));
                     }
-                    if lost > 0 {
+                    if !lost.is_empty() {
                         changes.push(format!(
-                            "{lost} of its {} stored jobs are not in the file any more",
+                            "{} of its {} stored jobs are not in the file any more",
+                            lost.len(),
                             old_keys.len()
                         ));
+                        changes.extend(recomputed(&lost, jobs));
                         changes.extend(changed_defaults(&mut tx, id, jobs).await);
                         return Err(StoreError::CampaignChanged {
                             path: self.path.clone(),
@@ -453,6 +459,36 @@ pub(super) fn spec_changes(old: &Value, new: &Value) -> Vec<String> {
         }
     }
     out
+}
+
+/// Why stored jobs that the file still holds lost their keys: this build computes their
+/// scenes differently ([`pfrac_solver::results_version`]), so their results are not this build's.
+fn recomputed(lost: &[&(String, String, String)], jobs: &[Job]) -> Vec<String> {
+    let mut by_version: Vec<(String, &'static str, usize)> = Vec::new();
+    for (_, scene, version) in lost {
+        let Some(j) = jobs.iter().find(|j| j.scene.canonical_json() == *scene) else {
+            continue;
+        };
+        let now = pfrac_solver::results_version(&j.scene);
+        match by_version
+            .iter_mut()
+            .find(|(v, n, _)| v == version && *n == now)
+        {
+            Some(e) => e.2 += 1,
+            None => by_version.push((version.clone(), now, 1)),
+        }
+    }
+    by_version
+        .into_iter()
+        .map(|(old, now, n)| {
+            format!(
+                "{n} of them are in the file with the same scene, which this build computes \
+                 differently (results version {old} → {now}, CHANGELOG.md): resume the campaign \
+                 with the build that ran them, or run the file under a new `name` (or another \
+                 --db) to compute them again"
+            )
+        })
+        .collect()
 }
 
 /// The campaign file's absolute path, as the store records it.
