@@ -31,18 +31,20 @@ pub const SOLVER_VERSION: &str = env!("CARGO_PKG_VERSION");
 /// same canonical scene would give another result), and not when a default does: a changed
 /// default changes the canonical form of the scenes that leave the key out, and the stored
 /// forms of before say what they meant ([`crate::Scene::upgrade_canonical`]), so a store's
-/// campaigns resume across such a version. Every scene but TNH and graded expanded NH computes what 0.1.0 did.
+/// campaigns resume across such a version. Every uniform scene but TNH's computes what 0.1.0 did.
 pub const RESULTS_VERSION: &str = "0.1.0";
 
 /// The results version of one scene: [`RESULTS_VERSION`], except where what the scene computes
 /// changed since, so that a result or checkpoint of an earlier build is never reused for it:
-/// TNH's polynomial is taken in the stretch from 0.3.0 on, and the expanded quadrature acts in
-/// the stretched cells of graded rows from 0.5.0 on (before, they took the Gauss points;
-/// CHANGELOG.md).
+/// TNH's polynomial is taken in the stretch from 0.3.0 on, and from 0.5.0 on graded rows draw
+/// the seed's noise by the uniform grid's row numbers and the expanded quadrature acts in their
+/// stretched cells (CHANGELOG.md).
 pub fn results_version(scene: &Scene) -> &'static str {
+    if scene.graded() {
+        return "0.5.0";
+    }
     match scene.material {
         crate::model::material::MaterialKind::TruncatedNeoHookean => "0.3.0",
-        _ if scene.expands() && scene.graded() => "0.5.0",
         _ => RESULTS_VERSION,
     }
 }

@@ -324,35 +324,32 @@ mod tests {
     }
 
     #[test]
-    fn a_graded_expanded_key_is_not_the_one_an_earlier_build_gave_it() {
+    fn a_graded_key_is_not_the_one_an_earlier_build_gave_it() {
         let old =
             |s: &Scene| JobKey::of_canonical(&s.canonical_json(), pfrac_solver::RESULTS_VERSION);
-        let graded = |material| Scene {
-            material,
-            h_far: 1.0,
-            ..Scene::default()
-        };
-        let nh = graded(pfrac_solver::MaterialKind::NeoHookean);
-        assert!(nh.expands() && nh.graded());
-        assert_ne!(
-            JobKey::of(&nh),
-            old(&nh),
-            "stretched NH cells now expand: their results run again"
-        );
-        let gauss = Scene {
-            quadrature: pfrac_solver::model::discretisation::Quadrature::Gauss,
-            ..nh.clone()
-        };
-        assert_eq!(
-            JobKey::of(&gauss),
-            old(&gauss),
-            "the Gauss points keep their keys"
-        );
-        let svk = graded(pfrac_solver::MaterialKind::SaintVenantKirchhoff);
-        assert_eq!(
-            JobKey::of(&svk),
-            old(&svk),
-            "SVK has no expansion: its keys stay"
-        );
+        for material in [
+            pfrac_solver::MaterialKind::NeoHookean,
+            pfrac_solver::MaterialKind::SaintVenantKirchhoff,
+        ] {
+            let uniform = Scene {
+                material,
+                ..Scene::default()
+            };
+            assert_eq!(
+                JobKey::of(&uniform),
+                old(&uniform),
+                "uniform rows keep their keys"
+            );
+            let graded = Scene {
+                h_far: 1.0,
+                ..uniform
+            };
+            assert!(graded.graded());
+            assert_ne!(
+                JobKey::of(&graded),
+                old(&graded),
+                "graded rows draw other noise since 0.5.0: their results run again"
+            );
+        }
     }
 }

@@ -347,3 +347,44 @@ fn graded_rows_at_spacing_h_step_to_the_uniform_bits() {
     assert!(a.0 == b.0, "the fields differ");
     assert_eq!(a.1, b.1);
 }
+
+/// A graded run and its uniform twin start from the same seed and noise: every node of the
+/// fine band has the φ of the uniform grid's node at its place.
+#[test]
+fn graded_rows_start_from_the_uniform_grids_noise() {
+    use crate::model::scene::Scene;
+    use crate::model::setup::Setup;
+    let initial = |extra: &[&str]| {
+        let sets: Vec<String> = ["lx=20", "ly=24", "h=0.25", "noise=0.01"]
+            .iter()
+            .chain(extra)
+            .map(|s| s.to_string())
+            .collect();
+        let scene = Scene::from_toml_with_sets("", &sets).unwrap();
+        let setup = Setup::new(&scene).unwrap();
+        let grid = match &setup.rows {
+            None => Grid::new(setup.nx, setup.ny, scene.h),
+            Some(y) => Grid::with_rows(setup.nx, scene.h, y.clone()),
+        };
+        (State::initial(&scene, grid, setup.eps0), scene)
+    };
+    let (u, scene) = initial(&[]);
+    let (g, _) = initial(&["h_far=1.0", "fine_band=4.0"]);
+    assert!(g.grid.graded() && g.grid.ny < u.grid.ny);
+    let mut noisy = 0;
+    for jg in 0..g.grid.ny {
+        let y = g.grid.y(jg);
+        if y.abs() > 4.0 {
+            continue;
+        }
+        let ju = (0..u.grid.ny)
+            .find(|&j| u.grid.y(j) == y)
+            .expect("a band row is a uniform row");
+        for i in 0..u.grid.nx {
+            let (a, b) = (u.f.phi[u.grid.idx(i, ju)], g.f.phi[g.grid.idx(i, jg)]);
+            assert_eq!(a, b, "node ({i}, y {y})");
+            noisy += (y.abs() <= scene.noise_band && a > 0.0 && a < 1.0) as usize;
+        }
+    }
+    assert!(noisy > 100, "the band's noise was compared: {noisy} nodes");
+}

@@ -70,6 +70,17 @@ impl State {
         let (sin, cos) = scene.seed_kink_angle.to_radians().sin_cos();
         let x_k = x_seed - scene.seed_kink_length * cos;
         let kinked = scene.seed_kink_angle != 0.0;
+        // The noise is drawn per node of the uniform grid: a graded row takes the number of the
+        // uniform row at its y (the fine band's rows are k·h, as the uniform grid's are), so a
+        // graded run and its uniform twin start from the same noise.
+        let half = 0.5 * ((scene.ly / scene.h).round() as usize) as f64;
+        let noise_row = |j: usize| {
+            if grid.graded() {
+                (grid.y(j) / scene.h + half).round() as u64
+            } else {
+                j as u64
+            }
+        };
         for i in 0..grid.nx {
             let x = grid.x(i);
             for j in 0..grid.ny {
@@ -86,7 +97,7 @@ impl State {
                 };
                 let mut phi = profile.at(dist);
                 if scene.noise > 0.0 && dy.abs() <= scene.noise_band && i + 1 < grid.nx {
-                    phi -= scene.noise * hash_uniform(scene.seed, i as u64, j as u64);
+                    phi -= scene.noise * hash_uniform(scene.seed, i as u64, noise_row(j));
                 }
                 s.f.phi[grid.idx(i, j)] = phi.clamp(0.0, 1.0);
             }
