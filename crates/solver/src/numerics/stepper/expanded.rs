@@ -5,10 +5,10 @@ use super::element::{Consts, RowGeom};
 use crate::lanes::{M2, V};
 use crate::model::material::{Centre, Spread};
 
-/// The largest variance of J over a cell's Gauss points, a_x²J_x² + a_y²J_y², that [`Quadrature::Expanded`]
-/// expands: the dropped fourth-order terms are then ≤ 7.5 J₀⁻⁶ τ² ≈ 10⁻¹¹ per area (NH,
-/// J₀ ≈ 1), against e ≈ 0.1 in the loaded far field, and the corner forces, their derivatives,
-/// are off by O(τ^{3/2}): 2.6·10⁻⁹ of them at a²S = 2.4·10⁻⁷ in
+/// The largest variance of J over a cell's Gauss points, a_x²J_x² + a_y²J_y², that
+/// [`Quadrature::Expanded`] expands: the dropped fourth-order terms are then ≤ 7.5 J₀⁻⁶ τ² ≈
+/// 10⁻¹¹ per area (NH, J₀ ≈ 1), against e ≈ 0.1 in the loaded far field, and the corner forces,
+/// their derivatives, are off by O(τ^{3/2}): 2.6·10⁻⁹ of them at a²S = 2.4·10⁻⁷ in
 /// `tests::expanded_quadrature_is_the_gauss_sum_to_fourth_order`, so ≈ 2·10⁻⁸ at the bound.
 /// With 10⁻⁴ instead, a 60 × 30 run's tip moved 1.3·10⁻³ ξ off the Gauss run's by t = 40; with
 /// 10⁻⁶, 2·10⁻⁷ ξ (docs/performance.md).
