@@ -6,6 +6,7 @@
 
 pub mod discretisation;
 pub mod error;
+pub mod expansion;
 pub mod grading;
 pub mod material;
 pub mod observing;
