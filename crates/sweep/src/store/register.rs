@@ -464,23 +464,25 @@ pub(super) fn spec_changes(old: &Value, new: &Value) -> Vec<String> {
 /// Why stored jobs that the file still holds lost their keys: this build computes their
 /// scenes differently ([`pfrac_solver::results_version`]), so their results are not this build's.
 fn recomputed(lost: &[&(String, String, String)], jobs: &[Job]) -> Vec<String> {
-    let mut by_version: Vec<(String, &'static str, usize)> = Vec::new();
+    // The file's scenes, each serialised once, with the version this build computes them at.
+    let now_of: std::collections::HashMap<String, &'static str> = jobs
+        .iter()
+        .map(|j| {
+            (
+                j.scene.canonical_json(),
+                pfrac_solver::results_version(&j.scene),
+            )
+        })
+        .collect();
+    let mut by_version: BTreeMap<(&str, &'static str), usize> = BTreeMap::new();
     for (_, scene, version) in lost {
-        let Some(j) = jobs.iter().find(|j| j.scene.canonical_json() == *scene) else {
-            continue;
-        };
-        let now = pfrac_solver::results_version(&j.scene);
-        match by_version
-            .iter_mut()
-            .find(|(v, n, _)| v == version && *n == now)
-        {
-            Some(e) => e.2 += 1,
-            None => by_version.push((version.clone(), now, 1)),
+        if let Some(&now) = now_of.get(scene) {
+            *by_version.entry((version.as_str(), now)).or_default() += 1;
         }
     }
     by_version
         .into_iter()
-        .map(|(old, now, n)| {
+        .map(|((old, now), n)| {
             format!(
                 "{n} of them are in the file with the same scene, which this build computes \
                  differently (results version {old} → {now}, CHANGELOG.md): resume the campaign \
