@@ -366,6 +366,73 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
     assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 3);
 }
 
+/// The commands that only read (`query`, `diagram`, `tips`, `sweep snapshot`) never write the
+/// store they read. A store of pfrac 0.1.0, three migrations and a scene upgrade behind this
+/// build, is read through a migrated copy: its rows read as this build reads them (the NH scene
+/// with the Gauss points it meant), and its file stays byte for byte as it was, at its old
+/// schema. A snapshot of it is a store of this build's schema.
+#[test]
+fn reading_an_old_store_leaves_its_file_as_it_was() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let db = store_0_1_0(d);
+    let before = std::fs::read(&db).unwrap();
+    let dbs = db.to_str().unwrap();
+    let out = run(&["query", "--db", dbs, "--format", "json"], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let rows: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    let nh = rows
+        .iter()
+        .find(|r| r["material"] == "neo-hookean")
+        .expect("the NH row");
+    assert_eq!(nh["quadrature"], "gauss", "{nh}");
+    let key = nh["job"].as_str().unwrap();
+    let out = run(&["tips", key, "--db", dbs, "--csv", "-"], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).starts_with("t,"), "{}", text(&out.stdout));
+    let svg = d.join("then.svg");
+    let out = run(
+        &[
+            "diagram",
+            "--db",
+            dbs,
+            "--campaign",
+            "then",
+            "--out",
+            svg.to_str().unwrap(),
+        ],
+        d,
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let copy = d.join("copy.db");
+    let out = run(
+        &[
+            "sweep",
+            "snapshot",
+            "--db",
+            dbs,
+            "--out",
+            copy.to_str().unwrap(),
+        ],
+        d,
+    );
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        std::fs::read(&db).unwrap() == before,
+        "the old store was written"
+    );
+    assert_eq!(one(&db, "SELECT MAX(version) FROM _sqlx_migrations"), 7);
+    assert_eq!(one(&copy, "SELECT MAX(version) FROM _sqlx_migrations"), 10);
+    assert_eq!(
+        one(
+            &copy,
+            "SELECT COUNT(*) FROM jobs WHERE scene_json LIKE '%\"quadrature\":\"gauss\"%'"
+        ),
+        1
+    );
+}
+
 /// result.json and the `results` columns hold an outcome and a split kind as text; in between
 /// they are enums. Each stored result of the 0.1.0 store, read into a [`pfrac_solver::RunResult`]
 /// and written again as the store writes it, is its stored bytes (but for fields results gained

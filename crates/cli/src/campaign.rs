@@ -156,7 +156,7 @@ pub fn bracket_summary(
 pub fn read_rows(db: &Path, campaign: Option<&str>) -> anyhow::Result<Vec<pfrac_sweep::QueryRow>> {
     let rt = tokio::runtime::Runtime::new()?;
     rt.block_on(async {
-        let store = Store::open_existing(db).await.map_err(store_error)?;
+        let store = Store::open_read(db).await.map_err(store_error)?;
         if let Some(c) = campaign {
             store.campaign(c).await.map_err(store_error)?;
         }

@@ -50,7 +50,7 @@ pub fn read_columns(
 ) -> anyhow::Result<(String, f64, Vec<Column>)> {
     let rt = tokio::runtime::Runtime::new()?;
     rt.block_on(async {
-        let store = Store::open_existing(db).await.map_err(store_error)?;
+        let store = Store::open_read(db).await.map_err(store_error)?;
         let c = store.campaign(campaign).await.map_err(store_error)?;
         let spec = store.spec(c.id).await.map_err(store_error)?;
         let rows = store.refine_state(c.id).await.map_err(store_error)?;

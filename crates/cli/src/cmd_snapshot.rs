@@ -40,7 +40,7 @@ pub struct SnapshotArgs {
 }
 
 pub async fn main(a: SnapshotArgs) -> anyhow::Result<ExitCode> {
-    let store = Store::open_existing(&a.db).await.map_err(store_error)?;
+    let store = Store::open_read(&a.db).await.map_err(store_error)?;
     let done = store
         .snapshot(&a.out, a.thin_tips.map(|n| n as usize))
         .await

@@ -121,7 +121,7 @@ pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
 fn from_store(a: &TipsArgs) -> anyhow::Result<(String, Option<String>)> {
     let rt = tokio::runtime::Runtime::new()?;
     let got = rt.block_on(async {
-        let store = Store::open_existing(&a.db).await.map_err(store_error)?;
+        let store = Store::open_read(&a.db).await.map_err(store_error)?;
         let r = async {
             let keys = store.job_keys_starting(&a.job).await.map_err(store_error)?;
             let key = match keys.as_slice() {

@@ -323,6 +323,9 @@ pub type QueryRow = Vec<(String, Value)>;
 pub struct Store {
     pub(crate) pool: SqlitePool,
     path: PathBuf,
+    /// The migrated copy a store of an older schema is read through ([`Store::open_read`]),
+    /// removed when the last handle goes.
+    _copy: Option<std::sync::Arc<tempfile::TempDir>>,
 }
 
 impl Store {
@@ -333,9 +336,20 @@ impl Store {
         Store::open_with(path, true).await
     }
 
-    /// Opens an existing store; a missing file is an error (for read-only commands).
+    /// Opens an existing store to run or change it (migrating it where it is older than this
+    /// build); a missing file is an error.
     pub async fn open_existing(path: &Path) -> Result<Store, StoreError> {
         Store::open_with(path, false).await
+    }
+
+    /// Opens an existing store only to read it (`query`, `diagram`, `wavelength`, `tips`,
+    /// `boundaries`): the file is never written, so a store committed under results/, or the live
+    /// store of a campaign an older build is running, stays byte for byte as it was. A store of
+    /// this build's schema is read in place over read-only connections; an older one (a
+    /// migration or a scene upgrade this build would apply) through a migrated copy in a
+    /// temporary folder, which goes with the last handle.
+    pub async fn open_read(path: &Path) -> Result<Store, StoreError> {
+        Store::open_read_with(path).await
     }
 
     pub fn path(&self) -> &Path {

@@ -70,6 +70,7 @@ impl Store {
         let store = Store {
             pool,
             path: path.into(),
+            _copy: None,
         };
         store.ensure_wal().await?;
         store.reword_migrations().await?;
@@ -104,6 +105,83 @@ impl Store {
         }
         store.upgrade_scenes().await?;
         Ok(store)
+    }
+
+    /// [`Store::open_read`]: read-only connections to a store of this build's schema, or a
+    /// migrated copy of an older one.
+    pub(super) async fn open_read_with(path: &Path) -> Result<Store, StoreError> {
+        if !path.exists() {
+            return Err(StoreError::Io {
+                path: path.into(),
+                why: "no such store (run `pfrac sweep run` first, or give --db)".into(),
+            });
+        }
+        check_existing(path).await?;
+        let opts = base_options(path).read_only(true).create_if_missing(false);
+        let pool = SqlitePoolOptions::new()
+            .max_connections(4)
+            .acquire_timeout(BUSY_TIMEOUT)
+            .connect_with(opts)
+            .await
+            .map_err(|source| StoreError::Db {
+                path: path.into(),
+                context: "open",
+                source,
+            })?;
+        let store = Store {
+            pool,
+            path: path.into(),
+            _copy: None,
+        };
+        let applied: Vec<i64> =
+            sqlx::query("SELECT version FROM _sqlx_migrations WHERE success = 1")
+                .fetch_all(&store.pool)
+                .await
+                .map_err(store.db("open"))?
+                .iter()
+                .map(|r| r.get(0))
+                .collect();
+        if let Some(v) = applied
+            .iter()
+            .find(|&&v| MIGRATOR.iter().all(|m| m.version != v))
+        {
+            store.close().await;
+            return Err(StoreError::TooNew {
+                path: path.into(),
+                why: format!("it has migration {v}, which this build does not know"),
+            });
+        }
+        let upgrade: Option<i64> = sqlx::query("SELECT 1 FROM meta WHERE key = 'upgrade_scenes'")
+            .fetch_optional(&store.pool)
+            .await
+            .map_err(store.db("open"))?
+            .map(|r| r.get(0));
+        let current = MIGRATOR.iter().all(|m| applied.contains(&m.version));
+        if current && upgrade.is_none() {
+            return Ok(store);
+        }
+        // Older than this build: read a copy brought up to date, and leave the file as it is
+        // (the next `sweep run` or `resume` on it migrates it in place).
+        let dir = tempfile::tempdir().map_err(|e| StoreError::Io {
+            path: path.into(),
+            why: format!("making a folder for a migrated copy: {e}"),
+        })?;
+        let copy = dir.path().join("store.db");
+        let into = sqlx::query("VACUUM INTO ?")
+            .bind(copy.to_string_lossy().into_owned())
+            .execute(&store.pool)
+            .await
+            .map_err(store.db("copy for reading"));
+        store.close().await;
+        into?;
+        let mut read = Store::open_with(&copy, false).await?;
+        tracing::info!(
+            "{}: a store of an older pfrac, read through a migrated copy and left as it is",
+            path.display()
+        );
+        read.path = path.into();
+        read._copy = Some(std::sync::Arc::new(dir));
+        Ok(read)
     }
 
     /// Brings the checksums of migrations whose comments were reworded to their current text's,
