@@ -2,6 +2,10 @@
 //! and hands each subcommand to its module.
 
 #![forbid(unsafe_code)]
+// The argument structs' doc comments are `--help` text (clap prints them as written): there
+// `[refine]` names a campaign file's TOML table and `<key>` a placeholder, not a rustdoc link or
+// an HTML tag.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 
 mod campaign;
 mod cmd_bench;

@@ -63,7 +63,7 @@ pub enum Grips {
 
 /// How a cell's energy is integrated (the scene's `quadrature`).
 ///
-/// `Gauss`: the 2×2 Gauss points in every cell. `Expanded` **[ours]**: in the quiet cells (φ = 1
+/// `Gauss`: the 2×2 Gauss points in every cell. `Expanded` **\[ours\]**: in the quiet cells (φ = 1
 /// at all four corners) of a law that has the expansion ([`crate::model::material::Material::EXPANDED`]: neo-Hookean),
 /// the same 2×2 Gauss sum written about the cell's centre, one evaluation of the law per cell
 /// instead of four (the stepper's expanded kernel). Over a Q1 cell J is affine, J_q = J₀ + X_q J_x +

@@ -50,7 +50,7 @@ pub trait Material: Copy + Send + Sync + 'static {
     fn stiffening(&self, _h: Mat2) -> f64 {
         1.0
     }
-    /// [`Material::energy_stress`] on [`lanes::LANES`] lanes at once, for the stepping loop. Laws override it
+    /// [`Material::energy_stress`] on four lanes (`LANES`) at once, for the stepping loop. Laws override it
     /// with the same expressions on lanes (bit-identical to the scalar ones); the default calls the
     /// scalar law lane by lane.
     #[inline(always)]
@@ -63,7 +63,7 @@ pub trait Material: Copy + Send + Sync + 'static {
         });
         (V::from_array(e), p)
     }
-    /// [`Material::stiffening`] on [`lanes::LANES`] lanes.
+    /// [`Material::stiffening`] on four lanes (`LANES`).
     #[inline(always)]
     fn stiffening_lanes(&self, h: M2) -> V {
         V::from_array(std::array::from_fn(|l| self.stiffening(h.lane(l))))
@@ -310,7 +310,7 @@ impl Material for NeoHookean {
 /// −0.77μ) and falls to zero at J = 0, and e(F) = e(−F), so an inverted cell costs nothing more
 /// than an upright one. Below J = [`SVK_J_BARRIER`] it is therefore stiffened by a barrier
 /// ½k(J_b − J)², k = [`SVK_K_BARRIER`] (C¹ at J_b; the uniaxial tangent 2(3J² − 1) + k stays
-/// positive for every J < J_b), the counterpart of NH's continuation below `J_EXT` **[ours]**:
+/// positive for every J < J_b), the counterpart of NH's continuation below `J_EXT` **\[ours\]**:
 /// a squeezed-shut side branch crushed its cells through J = 0 without it (docs/validation.md,
 /// Table S1 1b). It acts only where J < J_b, far outside the strains of an intact running crack;
 /// the scene's `svk_j_barrier` sets J_b (0 = off, the bare law).
@@ -432,7 +432,7 @@ impl Material for SaintVenantKirchhoff {
 }
 
 /// `truncated-neo-hookean`: NH expanded to fourth order (seed Eq. 2), with the expansion taken in
-/// the stretch X = U − I (U = √(FᵀF), the right stretch tensor) instead of in H **[ours]**:
+/// the stretch X = U − I (U = √(FᵀF), the right stretch tensor) instead of in H **\[ours\]**:
 /// e/μ = tr X² + tr²X − ½a³ − (3/2)a s − (1/8)a⁴ + (9/4)a² s + (3/8)s², a = tr X, s = tr X².
 ///
 /// Why not in H, as the seed writes it ([`TruncatedNeoHookean::seed_energy`]): the polynomial in

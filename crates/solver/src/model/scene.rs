@@ -132,14 +132,14 @@ pub struct Scene {
     /// tangent line a floor of 1e-4 without drag is stable too in every case tried
     /// (docs/validation.md).
     pub g_floor: f64,
-    /// The φ profile's far tail **[ours]**: nodes with 1 − φ below this take only the step's
+    /// The φ profile's far tail **\[ours\]**: nodes with 1 − φ below this take only the step's
     /// first φ update (in the main pass), not its sub-steps, unless they neighbour a node that
     /// takes them. There g = 1 − 6(1 − φ)² + … is 1 to within 6·phi_tail², so the tail's slower
     /// relaxation moves nothing the crack feels: at 10⁻⁶ steady cracks keep v_steady, Γ and
     /// ℓ0.5 within 0.01%, 0.05% and 0.3% of 10⁻⁹ while the sub-steps cover a third fewer nodes
     /// (docs/validation.md). Range [10⁻¹², 10⁻³]; a stored scene without the key ran with 10⁻⁹.
     pub phi_tail: f64,
-    /// The φ band's resting nodes **[ours]**: a node whose φ the step's first update moved by
+    /// The φ band's resting nodes **\[ours\]**: a node whose φ the step's first update moved by
     /// less than this takes no sub-steps either, unless it neighbours a node that takes them.
     /// It then advances at 1/n_sub of its rate until it moves by phi_still in one update, so a
     /// node can fall behind by at most (n_sub − 1)·phi_still per step. The wake behind the tip is

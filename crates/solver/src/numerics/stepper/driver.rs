@@ -46,7 +46,7 @@ pub struct Stepper<M: Material> {
     /// the non-finite and inverted-cell checks); without them those [`StepStats`] fields stay
     /// empty. The stiffening, kinetic energy, dissipation and drag are always measured.
     pub measure: bool,
-    /// Whether the main pass skips the φ work of quiet blocks ([`Quiet`]); the results are the
+    /// Whether the main pass skips the φ work of quiet blocks (`Quiet`); the results are the
     /// same bits either way (a test holds it), so this exists for that test and for profiling.
     pub skip_quiet: bool,
 }

@@ -6,7 +6,7 @@ use crate::lanes::{M2, V};
 use crate::model::material::{Centre, Spread};
 
 /// The largest variance of J over a cell's Gauss points, a_x²J_x² + a_y²J_y², that
-/// [`Quadrature::Expanded`] expands: the dropped fourth-order terms are then ≤ 7.5 J₀⁻⁶ τ² ≈
+/// [`crate::model::discretisation::Quadrature::Expanded`] expands: the dropped fourth-order terms are then ≤ 7.5 J₀⁻⁶ τ² ≈
 /// 10⁻¹¹ per area (NH, J₀ ≈ 1), against e ≈ 0.1 in the loaded far field, and the corner forces,
 /// their derivatives, are off by O(τ^{3/2}): 2.6·10⁻⁹ of them at a²S = 2.4·10⁻⁷ in
 /// `tests::expanded_quadrature_is_the_gauss_sum_to_fourth_order`, so ≈ 2·10⁻⁸ at the bound.

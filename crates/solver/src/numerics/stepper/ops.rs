@@ -16,7 +16,7 @@ use serde::Serialize;
 use std::ops::{Add, Mul};
 use std::time::Instant;
 
-/// Lane operations by kind: each is one AVX instruction on [`LANES`] cells or nodes. `other`:
+/// Lane operations by kind: each is one AVX instruction on `LANES` (four) cells or nodes. `other`:
 /// min, max, compares, selects, mask logic and negation.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Ops {
@@ -30,7 +30,7 @@ pub struct Ops {
 }
 
 impl Ops {
-    /// The counts in [`crate::lanes::count::Kind`]'s order.
+    /// The counts in the order of the lane counter's kinds (`lanes::count::Kind`).
     pub const fn of(c: [f64; 7]) -> Ops {
         Ops {
             add: c[0],
@@ -64,7 +64,7 @@ impl Mul<f64> for Ops {
     }
 }
 
-/// The lane operations of one block of [`LANES`] cells or nodes on each path of a plain
+/// The lane operations of one block of `LANES` (four) cells or nodes on each path of a plain
 /// (not measuring) step of NH on Q1 with the default numerics (kinetic term, mass scaling,
 /// drag, irreversibility).
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -277,7 +277,7 @@ pub(super) fn probe(kind: Probe, n: u64) -> f64 {
 }
 
 /// This core's lane throughput of each kind, on the instruction set the loop runs: the best of
-/// 50 bursts of [`probe`] of about a millisecond each (≈ 0.3 s in all), so that a burst the
+/// 50 bursts of `probe` of about a millisecond each (≈ 0.3 s in all), so that a burst the
 /// scheduler left alone gives the figure on a shared machine.
 pub fn throughput() -> Throughput {
     let isa = Isa::detect();

@@ -29,7 +29,7 @@ pub struct StepParams {
     pub phi_still: f64,
     pub drag_gamma: f64,
     pub drag_g_thr: f64,
-    /// Mass scaling of light material: m_a ≥ Σ w g N_a s_c / s_allow (see [`Stepper::step`]).
+    /// Mass scaling of light material: m_a ≥ Σ w g N_a s_c / s_allow (see [`crate::numerics::stepper::Stepper::step`]).
     pub mass_scaling: bool,
     /// The stiffening the current Δt tolerates, (Δt_base/Δt)².
     pub s_allow: f64,
@@ -112,7 +112,7 @@ pub struct StepStats {
     pub vmax_node: (usize, usize),
     /// Nodes whose φ < ½ tried to increase (held by the irreversibility).
     pub healed: u64,
-    /// Largest [`Material::stiffening`] over cells that carry load (g ≥ drag_g_thr).
+    /// Largest [`crate::model::material::Material::stiffening`] over cells that carry load (g ≥ drag_g_thr).
     pub stiffening: f64,
     /// Cells where the TNH regulariser or the NH J-extension acted is not tracked here.
     #[serde(skip)]
