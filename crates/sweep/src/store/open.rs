@@ -56,22 +56,7 @@ impl Store {
         // (`create_new`), and switching a file into WAL needs an exclusive lock that SQLite's busy
         // timeout cannot wait for, so a pool that asked for it failed with "database is locked"
         // whenever another process held the new store open (two runners starting on one store).
-        let opts = base_options(path).create_if_missing(false);
-        let pool = SqlitePoolOptions::new()
-            .max_connections(4)
-            .acquire_timeout(BUSY_TIMEOUT)
-            .connect_with(opts)
-            .await
-            .map_err(|source| StoreError::Db {
-                path: path.into(),
-                context: "open",
-                source,
-            })?;
-        let store = Store {
-            pool,
-            path: path.into(),
-            _copy: None,
-        };
+        let store = Store::connect(path, false).await?;
         store.ensure_wal().await?;
         store.reword_migrations().await?;
         // Processes opening a store that lacks a migration at the same moment race to apply it
@@ -107,17 +92,12 @@ impl Store {
         Ok(store)
     }
 
-    /// [`Store::open_read`]: read-only connections to a store of this build's schema, or a
-    /// migrated copy of an older one.
-    pub(super) async fn open_read_with(path: &Path) -> Result<Store, StoreError> {
-        if !path.exists() {
-            return Err(StoreError::Io {
-                path: path.into(),
-                why: "no such store (run `pfrac sweep run` first, or give --db)".into(),
-            });
-        }
-        check_existing(path).await?;
-        let opts = base_options(path).read_only(true).create_if_missing(false);
+    /// A pool of connections to an existing store file, read-only or not; nothing checked or
+    /// changed.
+    async fn connect(path: &Path, read_only: bool) -> Result<Store, StoreError> {
+        let opts = base_options(path)
+            .read_only(read_only)
+            .create_if_missing(false);
         let pool = SqlitePoolOptions::new()
             .max_connections(4)
             .acquire_timeout(BUSY_TIMEOUT)
@@ -128,11 +108,24 @@ impl Store {
                 context: "open",
                 source,
             })?;
-        let store = Store {
+        Ok(Store {
             pool,
             path: path.into(),
             _copy: None,
-        };
+        })
+    }
+
+    /// [`Store::open_read`]: read-only connections to a store of this build's schema, or a
+    /// migrated copy of an older one.
+    pub(super) async fn open_read_with(path: &Path) -> Result<Store, StoreError> {
+        if !path.exists() {
+            return Err(StoreError::Io {
+                path: path.into(),
+                why: "no such store (run `pfrac sweep run` first, or give --db)".into(),
+            });
+        }
+        check_existing(path).await?;
+        let store = Store::connect(path, true).await?;
         let applied: Vec<i64> =
             sqlx::query("SELECT version FROM _sqlx_migrations WHERE success = 1")
                 .fetch_all(&store.pool)
