@@ -1,4 +1,5 @@
-//! Runs that stop and go on: kill -9 and resume, two runners on one store, Ctrl-C.
+//! Runs that stop and go on: kill -9 and resume, two runners on one store, Ctrl-C, and how far
+//! a running job has got.
 
 use super::*;
 
@@ -133,15 +134,6 @@ fn ctrl_c_marks_running_jobs_interrupted_and_resume_finishes() {
     let interrupted = s.get("interrupted").copied().unwrap_or(0);
     assert!(interrupted >= 1, "{s:?}");
     // Each interrupted job left a checkpoint to resume from.
-    let ckpts = |dir: &Path| -> usize {
-        std::fs::read_dir(dir)
-            .map(|r| {
-                r.flatten()
-                    .filter(|e| e.path().extension().is_some_and(|x| x == "pfck"))
-                    .count()
-            })
-            .unwrap_or(0)
-    };
     let ckpt_dir = d.join("i.db.checkpoints");
     assert_eq!(ckpts(&ckpt_dir) as i64, interrupted);
     let out = run(&["sweep", "resume", c, "--db", dbs], d);
@@ -162,4 +154,58 @@ fn ctrl_c_marks_running_jobs_interrupted_and_resume_finishes() {
         "{}",
         text(&out.stdout)
     );
+}
+
+#[test]
+fn status_says_how_far_a_running_job_has_got_from_its_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let c = tiny_campaign(d, "far", 1, 1e6);
+    let db = d.join("far.db");
+    let (cs, dbs) = (c.to_str().unwrap(), db.to_str().unwrap());
+    let mut child = spawn(
+        &[
+            "sweep",
+            "run",
+            cs,
+            "--db",
+            dbs,
+            "--checkpoint-minutes",
+            "0.005",
+        ],
+        d,
+        "far",
+    );
+    let ckpt_dir = d.join("far.db.checkpoints");
+    wait_until("a checkpoint", Duration::from_secs(60), || {
+        ckpts(&ckpt_dir) == 1
+    });
+    // The file is renamed into place whole, so once it is there its head reads.
+    let out = run(&["sweep", "status", "--db", dbs], d);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let said = text(&out.stdout);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let line = said
+        .lines()
+        .find(|l| l.contains("running:"))
+        .unwrap_or_else(|| panic!("no running line: {said}"));
+    let t: f64 = line
+        .split("checkpoint at t ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no checkpoint time: {line}"));
+    assert!(t > 0.0 && line.contains("of 1000000"), "{line}");
+}
+
+/// The checkpoints (`.pfck` files) in a folder.
+fn ckpts(dir: &Path) -> usize {
+    std::fs::read_dir(dir)
+        .map(|r| {
+            r.flatten()
+                .filter(|e| e.path().extension().is_some_and(|x| x == "pfck"))
+                .count()
+        })
+        .unwrap_or(0)
 }

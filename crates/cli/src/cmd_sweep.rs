@@ -51,7 +51,8 @@ pub enum SweepCmd {
     /// Like `run`, for a campaign already in the store: skips finished jobs, reruns interrupted
     /// ones and retries failed ones (up to --max-failures); never reruns a diverged job.
     Resume(SweepRunArgs),
-    /// Counts by job status and by outcome, for one campaign (name or file) or all.
+    /// Counts by job status and by outcome, for one campaign (name or file) or all; for each
+    /// running job, the simulated time of its last checkpoint and how long ago it was written.
     Status(SweepStatusArgs),
     /// Submit the jobs without a result as one Slurm job array (`--slurm`); never a job that is
     /// already queued or running there.
@@ -405,6 +406,34 @@ impl Progress {
     }
 }
 
+/// How far a running job has got, from the head of its checkpoint beside the store: "checkpoint
+/// at t 592.2 of 800, 4 min ago", or why there is none to read.
+fn checkpoint_progress(db: &std::path::Path, r: &pfrac_sweep::Running) -> String {
+    use std::io::Read;
+    let path = pfrac_sweep::checkpoint_dir(db).join(format!("{}.pfck", r.key));
+    let Ok(file) = std::fs::File::open(&path) else {
+        return "no checkpoint yet".into();
+    };
+    let age = file
+        .metadata()
+        .and_then(|m| m.modified())
+        .ok()
+        .and_then(|m| m.elapsed().ok())
+        .map_or(String::new(), |d| {
+            format!(", {:.0} min ago", d.as_secs_f64() / 60.0)
+        });
+    let mut head = Vec::with_capacity(64 << 10);
+    let clock = file
+        .take(64 << 10)
+        .read_to_end(&mut head)
+        .ok()
+        .and_then(|_| pfrac_solver::checkpoint_clock(&head).ok());
+    match clock {
+        Some((t, _)) => format!("checkpoint at t {t:.1} of {}{age}", r.t_end),
+        None => format!("checkpoint {} unreadable", path.display()),
+    }
+}
+
 async fn status(a: SweepStatusArgs) -> anyhow::Result<ExitCode> {
     let store = Store::open_existing(&a.db).await.map_err(store_error)?;
     let campaigns = match &a.campaign {
@@ -441,8 +470,14 @@ async fn status(a: SweepStatusArgs) -> anyhow::Result<ExitCode> {
                 .collect();
             println!("  outcome: {}", oc.join(", "));
         }
-        for (params, owner, age) in &n.running {
-            println!("  running: {params} (by {owner}, heartbeat {age:.0} s ago)");
+        for r in &n.running {
+            println!(
+                "  running: {} (by {}, heartbeat {:.0} s ago; {})",
+                r.params,
+                r.owner,
+                r.heartbeat_age,
+                checkpoint_progress(&a.db, r)
+            );
         }
         let spec = store.spec(c.id).await.map_err(store_error)?;
         if let Ok(r) = serde_json::from_value::<pfrac_sweep::Refine>(spec["refine"].clone()) {

@@ -161,6 +161,20 @@ pub fn unseal(file: &[u8]) -> Result<&[u8], CheckpointError> {
     Ok(body)
 }
 
+/// The start of a checkpoint's body from the start of its file (`file_head`, any length), with
+/// magic and version checked but not the checksum, which needs the whole file: for a glance at
+/// a running job's clock ([`crate::checkpoint_clock`]), never for restoring.
+pub fn body_head(file_head: &[u8]) -> Result<&[u8], CheckpointError> {
+    if file_head.len() < 20 || &file_head[..8] != MAGIC {
+        return Err(CheckpointError::NotACheckpoint);
+    }
+    let version = u32::from_le_bytes(file_head[8..12].try_into().expect("4 bytes"));
+    if version != CHECKPOINT_VERSION {
+        return Err(CheckpointError::Version(version));
+    }
+    Ok(&file_head[20..])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -36,6 +36,7 @@ pub use model::setup::Setup;
 pub use observers::outcome::{Outcome, SplitKind, UnknownName};
 pub use observers::result::{Observables, RunResult, Status};
 pub use simulation::{
-    peek, results_version, run, RunOptions, RunOutput, RESULTS_VERSION, SOLVER_VERSION,
+    checkpoint_clock, peek, results_version, run, RunOptions, RunOutput, RESULTS_VERSION,
+    SOLVER_VERSION,
 };
 pub use tensor::Mat2;

@@ -781,6 +781,16 @@ fn read_identity(
     Ok((scene.to_string(), version.to_string()))
 }
 
+/// The simulated time and step a checkpoint was written at, from the first bytes of its file
+/// (its identity, a few kB, then the grid and the clock: [`Simulation::checkpoint`]'s order),
+/// without reading the fields or checking the checksum: how far a running job has got.
+pub fn checkpoint_clock(file_head: &[u8]) -> Result<(f64, u64), CheckpointError> {
+    let mut r = crate::checkpoint::Reader::new(crate::checkpoint::body_head(file_head)?);
+    read_identity(&mut r)?;
+    let (_nx, _ny) = (r.u64()?, r.u64()?);
+    Ok((r.f64()?, r.u64()?))
+}
+
 /// Whether a checkpoint file is of this scene and solver: what [`Simulation::restore`] checks
 /// before it reads the fields, without building anything.
 pub fn checkpoint_fits(scene: &Scene, file: &[u8]) -> Result<(), CheckpointError> {

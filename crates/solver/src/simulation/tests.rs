@@ -1,6 +1,32 @@
-//! The driver's tests: checkpoints refused across scenes, and the blow-up guard's drift rule.
+//! The driver's tests: checkpoints refused across scenes, a checkpoint's clock read from its
+//! head, and the blow-up guard's drift rule.
 
 use super::*;
+
+#[test]
+fn a_checkpoints_clock_reads_from_the_first_kilobytes_of_its_file() {
+    use crate::model::material::NeoHookean;
+    let scene =
+        Scene::from_toml_with_sets("", &["lx=16.0", "ly=8.0", "h=0.5"].map(String::from)).unwrap();
+    let setup = Setup::new(&scene).unwrap();
+    let mut sim = Simulation::new(NeoHookean, scene, setup, Vec::new());
+    for _ in 0..7 {
+        sim.step();
+    }
+    let bytes = sim.checkpoint();
+    let want = (sim.state.t, 7);
+    assert!(want.0 > 0.0);
+    assert_eq!(checkpoint_clock(&bytes), Ok(want));
+    assert_eq!(checkpoint_clock(&bytes[..16 << 10]), Ok(want));
+    assert!(
+        checkpoint_clock(&bytes[..100]).is_err(),
+        "the identity is cut"
+    );
+    assert_eq!(
+        checkpoint_clock(b"not a checkpoint at all"),
+        Err(CheckpointError::NotACheckpoint)
+    );
+}
 
 #[test]
 fn a_checkpoint_of_other_grips_is_refused_by_name() {

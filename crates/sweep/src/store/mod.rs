@@ -302,8 +302,22 @@ pub struct Counts {
     pub by_status: BTreeMap<JobStatus, i64>,
     /// Outcome of finished jobs; `None` is "unclassified" (the classifier gave null).
     pub by_outcome: BTreeMap<Option<Outcome>, i64>,
-    /// Running jobs with their owner process and heartbeat age in seconds.
-    pub running: Vec<(String, String, f64)>,
+    /// Running jobs, in run order.
+    pub running: Vec<Running>,
+}
+
+/// A running job as `sweep status` shows it.
+#[derive(Clone, Debug)]
+pub struct Running {
+    /// Its axis values (JSON).
+    pub params: String,
+    /// The process that claimed it.
+    pub owner: String,
+    /// Seconds since that process's last heartbeat.
+    pub heartbeat_age: f64,
+    /// The job's key: its checkpoint is `checkpoint_dir(db)/KEY.pfck`.
+    pub key: String,
+    pub t_end: f64,
 }
 
 impl Counts {
@@ -637,7 +651,8 @@ impl Store {
         }
         let now = unix_now();
         for r in sqlx::query(
-            "SELECT params_json, owner, heartbeat FROM jobs WHERE campaign_id = ? AND status = 'running' ORDER BY ordinal",
+            "SELECT params_json, owner, heartbeat, key, t_end FROM jobs \
+             WHERE campaign_id = ? AND status = 'running' ORDER BY ordinal",
         )
         .bind(campaign_id)
         .fetch_all(&self.pool)
@@ -645,11 +660,13 @@ impl Store {
         .map_err(self.db("status"))?
         {
             let hb: Option<f64> = r.get(2);
-            c.running.push((
-                r.get(0),
-                r.get::<Option<String>, _>(1).unwrap_or_default(),
-                hb.map(|h| now - h).unwrap_or(f64::NAN),
-            ));
+            c.running.push(Running {
+                params: r.get(0),
+                owner: r.get::<Option<String>, _>(1).unwrap_or_default(),
+                heartbeat_age: hb.map(|h| now - h).unwrap_or(f64::NAN),
+                key: r.get(3),
+                t_end: r.get(4),
+            });
         }
         Ok(c)
     }
