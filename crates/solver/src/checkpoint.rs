@@ -143,13 +143,7 @@ pub fn seal(body: &[u8]) -> Vec<u8> {
 
 /// Checks magic, version and checksum; returns the body.
 pub fn unseal(file: &[u8]) -> Result<&[u8], CheckpointError> {
-    if file.len() < 20 || &file[..8] != MAGIC {
-        return Err(CheckpointError::NotACheckpoint);
-    }
-    let version = u32::from_le_bytes(file[8..12].try_into().expect("4 bytes"));
-    if version != CHECKPOINT_VERSION {
-        return Err(CheckpointError::Version(version));
-    }
+    body_head(file)?;
     let n = u64::from_le_bytes(file[12..20].try_into().expect("8 bytes")) as usize;
     if file.len() != 20 + n + 32 {
         return Err(CheckpointError::Corrupt);
