@@ -68,6 +68,11 @@ const FIXTURES: &[(&str, Outcome, Option<SplitKind>)] = &[
         Outcome::TipSplit,
         Some(SplitKind::Symmetric),
     ),
+    (
+        "svk-200-1b-h0.1-kicked-graded-skip-oscillations-split-asymmetric",
+        Outcome::TipSplit,
+        Some(SplitKind::Asymmetric),
+    ),
 ];
 
 #[test]
@@ -104,6 +109,24 @@ fn table_s1_1b_oscillates_to_its_end_and_a_single_swing_before_a_split_is_a_wand
     };
     let c1 = classify(&one, &tips, split.map(|e| (e.t, e.at)));
     assert_eq!(c1.split_kind, Some(SplitKind::Asymmetric), "{}", c1.reason);
+    // On the rows that keep the oscillation (graded-s1b-skip.toml: h_far 0.5, phi_tail 1e-6,
+    // phi_still 1e-7) the waves from x ≈ 420 and a drift down to y ≈ −0.5, then the oscillation
+    // from x ≈ 605 to 722 (λ ≈ 14, A ≈ 0.6), then the split at x 740.4, late in the run. The
+    // oscillation is read over its whole stretch, not from the final quarter (t 600–790), and
+    // the split after it is asymmetric with its numbers.
+    let (tips, split) = fixture("svk-200-1b-h0.1-kicked-graded-skip-oscillations-split-asymmetric");
+    let c = class_of(&tips, split);
+    assert_eq!(c.split_kind, Some(SplitKind::Asymmetric), "{}", c.reason);
+    let o = c.trace.oscillation.expect("an oscillation");
+    assert!(
+        (595.0..620.0).contains(&o.x_from) && (710.0..735.0).contains(&o.x_to),
+        "oscillation from x {} to {}",
+        o.x_from,
+        o.x_to
+    );
+    let lambda = c.trace.wavelength.unwrap();
+    assert!((13.5..14.7).contains(&lambda), "λ {lambda}");
+    assert!(c.trace.periods.unwrap() >= 7.0, "{}", c.reason);
 }
 
 #[test]
