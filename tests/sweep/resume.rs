@@ -157,7 +157,7 @@ fn ctrl_c_marks_running_jobs_interrupted_and_resume_finishes() {
 }
 
 #[test]
-fn status_says_how_far_a_running_job_has_got_from_its_checkpoint() {
+fn status_and_peek_read_a_running_jobs_checkpoint_by_its_key() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let c = tiny_campaign(d, "far", 1, 1e6);
@@ -182,8 +182,33 @@ fn status_says_how_far_a_running_job_has_got_from_its_checkpoint() {
     });
     // The file is renamed into place whole, so once it is there its head reads.
     let out = run(&["sweep", "status", "--db", dbs], d);
+    // The job by a prefix of its key: peek classifies it from that checkpoint; tips, which
+    // reads finished series, points there.
+    let key: String = sql(&db, |c| {
+        Box::pin(async move {
+            sqlx::query("SELECT key FROM jobs")
+                .fetch_one(c)
+                .await
+                .unwrap()
+                .get(0)
+        })
+    });
+    let peeked = run(&["peek", &key[..10], "--db", dbs], d);
+    let tips = run(&["tips", &key[..10], "--db", dbs], d);
     child.kill().unwrap();
     child.wait().unwrap();
+    assert!(peeked.status.success(), "{}", text(&peeked.stderr));
+    assert!(
+        text(&peeked.stdout).contains("peeked at t = "),
+        "{}",
+        text(&peeked.stdout)
+    );
+    assert_eq!(tips.status.code(), Some(2));
+    assert!(
+        text(&tips.stderr).contains("pfrac peek"),
+        "{}",
+        text(&tips.stderr)
+    );
     let said = text(&out.stdout);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let line = said

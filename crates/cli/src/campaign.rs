@@ -166,6 +166,20 @@ pub fn read_rows(db: &Path, campaign: Option<&str>) -> anyhow::Result<Vec<pfrac_
     })
 }
 
+/// The one job of the store whose key starts with `prefix` (`pfrac query` shows 12 characters).
+pub async fn job_key(store: &Store, db: &Path, prefix: &str) -> anyhow::Result<String> {
+    let keys = store.job_keys_starting(prefix).await.map_err(store_error)?;
+    match keys.as_slice() {
+        [k] => Ok(k.clone()),
+        [] => Err(BadInput(format!("no job {prefix} in {}", db.display())).into()),
+        _ => Err(BadInput(format!(
+            "{} jobs start with {prefix}: give more of the key",
+            keys.len()
+        ))
+        .into()),
+    }
+}
+
 /// A campaign argument: a name, or a campaign file whose `name` is taken.
 pub fn campaign_name(arg: &str) -> anyhow::Result<String> {
     let p = Path::new(arg);

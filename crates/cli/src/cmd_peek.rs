@@ -1,9 +1,10 @@
 //! `pfrac peek`: what a run still going (or stopped) would report if it ended now, read from its
 //! checkpoint without touching it.
 
+use crate::campaign::{store_error, DEFAULT_DB};
 use crate::BadInput;
 use clap::Args;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Classify the run a checkpoint holds as if it ended now: the state is rebuilt from the file
@@ -12,13 +13,17 @@ use std::process::ExitCode;
 /// and the outcome line on stderr. The checkpoint is only read: the run resumes from it as
 /// before. A 400² state takes a few seconds.
 ///
-/// Example: `pfrac peek runs/3a --snapshots /tmp/3a-now --tips /tmp/3a-now/tip.csv` (the run's
-/// pictures and trace as they are now).
+/// Examples: `pfrac peek runs/3a --snapshots /tmp/3a-now --tips /tmp/3a-now/tip.csv` (the run's
+/// pictures and trace as they are now); `pfrac peek 41711aa82094 --db paper.db` (a campaign's
+/// running or interrupted job, by its key as `pfrac query` shows it).
 #[derive(Args)]
 pub struct PeekArgs {
-    /// A `pfrac run` directory (its checkpoint.pfck) or a checkpoint file: a campaign's running
-    /// or interrupted job keeps its own as DB.checkpoints/KEY.pfck.
+    /// A `pfrac run` directory (its checkpoint.pfck), a checkpoint file, or a campaign job's key
+    /// (or a prefix only one job has): its checkpoint is DB.checkpoints/KEY.pfck beside --db.
     checkpoint: PathBuf,
+    /// The store a job key is looked up in.
+    #[arg(long, default_value = DEFAULT_DB)]
+    db: PathBuf,
     /// Also draw the snapshots of the state (every field, a tip close-up, the trace) into DIR.
     #[arg(long, value_name = "DIR")]
     snapshots: Option<PathBuf>,
@@ -34,8 +39,10 @@ pub struct PeekArgs {
 pub fn main(a: PeekArgs) -> anyhow::Result<ExitCode> {
     let file = if a.checkpoint.is_dir() {
         a.checkpoint.join("checkpoint.pfck")
-    } else {
+    } else if a.checkpoint.exists() || !is_key(&a.checkpoint) {
         a.checkpoint.clone()
+    } else {
+        job_checkpoint(&a.db, &a.checkpoint.to_string_lossy())?
     };
     let bytes = std::fs::read(&file).map_err(|e| BadInput(format!("{}: {e}", file.display())))?;
     let mut extra: Vec<Box<dyn pfrac_solver::observers::observe::Observer>> = Vec::new();
@@ -68,4 +75,34 @@ pub fn main(a: PeekArgs) -> anyhow::Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Whether an argument reads as a job key or its prefix (hex digits) rather than a path.
+fn is_key(arg: &Path) -> bool {
+    let s = arg.to_string_lossy();
+    !s.is_empty() && s.chars().all(|c| c.is_ascii_hexdigit())
+}
+
+/// The checkpoint of the store's job whose key starts with `prefix`.
+fn job_checkpoint(db: &Path, prefix: &str) -> anyhow::Result<PathBuf> {
+    let rt = tokio::runtime::Runtime::new()?;
+    let key = rt.block_on(async {
+        let store = pfrac_sweep::Store::open_read(db)
+            .await
+            .map_err(store_error)?;
+        let key = crate::campaign::job_key(&store, db, prefix).await;
+        store.close().await;
+        key
+    })?;
+    let file = pfrac_sweep::checkpoint_dir(db).join(format!("{key}.pfck"));
+    if !file.is_file() {
+        return Err(BadInput(format!(
+            "job {key} has no checkpoint ({}): it has not started, or it has finished and \
+             `pfrac tips {key} --db {}` draws its trace",
+            file.display(),
+            db.display()
+        ))
+        .into());
+    }
+    Ok(file)
 }

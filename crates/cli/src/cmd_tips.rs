@@ -71,7 +71,13 @@ pub fn main(a: TipsArgs) -> anyhow::Result<ExitCode> {
         }
     };
     let Some(mut csv) = csv else {
-        return Err(BadInput(format!("{what} has no tip series (not finished?)")).into());
+        return Err(BadInput(format!(
+            "{what} has no tip series: it has not finished (`pfrac peek {} --db {}` classifies it \
+             from its checkpoint, `--tips FILE` gives its trace so far)",
+            a.job,
+            a.db.display()
+        ))
+        .into());
     };
     // Parsed once, for whatever needs the samples; with --after-x the CSV is written back from
     // the samples kept (csv_row gives the rows the run wrote, bit for bit).
@@ -123,21 +129,7 @@ fn from_store(a: &TipsArgs) -> anyhow::Result<(String, Option<String>)> {
     let got = rt.block_on(async {
         let store = Store::open_read(&a.db).await.map_err(store_error)?;
         let r = async {
-            let keys = store.job_keys_starting(&a.job).await.map_err(store_error)?;
-            let key = match keys.as_slice() {
-                [k] => k.clone(),
-                [] => {
-                    return Err(BadInput(format!("no job {} in {}", a.job, a.db.display())).into())
-                }
-                _ => {
-                    return Err(BadInput(format!(
-                        "{} jobs start with {}: give more of the key",
-                        keys.len(),
-                        a.job
-                    ))
-                    .into())
-                }
-            };
+            let key = crate::campaign::job_key(&store, &a.db, &a.job).await?;
             let csv = store.tip_csv(&key).await.map_err(store_error)?;
             anyhow::Ok((key, csv))
         }
