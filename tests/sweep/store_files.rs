@@ -110,10 +110,17 @@ fn a_store_from_a_newer_pfrac_is_refused_and_left_alone() {
     );
 }
 
-/// Four `sweep status` on one store started at once; each must succeed (logs `tag-k.err`).
-fn four_statuses_at_once(d: &Path, dbs: &str, tag: &str) {
+/// Four `sweep resume` of the finished campaign `cs` on one store started at once (each opens
+/// the store to change it, and runs nothing); each must succeed (logs `tag-k.err`).
+fn four_opens_at_once(d: &Path, cs: &str, dbs: &str, tag: &str) {
     let children: Vec<Child> = (0..4)
-        .map(|k| spawn(&["sweep", "status", "--db", dbs], d, &format!("{tag}-{k}")))
+        .map(|k| {
+            spawn(
+                &["sweep", "resume", cs, "--db", dbs],
+                d,
+                &format!("{tag}-{k}"),
+            )
+        })
         .collect();
     for (k, mut ch) in children.into_iter().enumerate() {
         let ok = ch.wait().unwrap().success();
@@ -129,8 +136,8 @@ fn processes_opening_a_store_that_needs_a_migration_at_once_all_succeed() {
     // _sqlx_migrations; each loser must find the winner's migration applied and go on.
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let (_, db) = tiny_store(d, "race", 1, 10.0);
-    let dbs = db.to_str().unwrap();
+    let (c, db) = tiny_store(d, "race", 1, 10.0);
+    let (cs, dbs) = (c.to_str().unwrap(), db.to_str().unwrap());
     for round in 0..6 {
         // A store from before migration 0005 (its scenes already hold the key: nothing to upgrade);
         // 0008 adds columns, which applying it again would refuse, and is kept.
@@ -138,7 +145,7 @@ fn processes_opening_a_store_that_needs_a_migration_at_once_all_succeed() {
             &db,
             "DELETE FROM _sqlx_migrations WHERE version BETWEEN 5 AND 7",
         );
-        four_statuses_at_once(d, dbs, &format!("s{round}"));
+        four_opens_at_once(d, cs, dbs, &format!("s{round}"));
         assert_eq!(
             one(
                 &db,
@@ -164,13 +171,13 @@ fn a_store_in_rollback_journal_mode_is_put_into_wal_by_processes_opening_it_at_o
     // say) is switched by whichever opener gets the lock, and the others wait for it.
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let (_, db) = tiny_store(d, "jm", 1, 10.0);
+    let (c, db) = tiny_store(d, "jm", 1, 10.0);
     assert!(in_wal(&db), "a new store is made in WAL mode");
-    let dbs = db.to_str().unwrap();
+    let (cs, dbs) = (c.to_str().unwrap(), db.to_str().unwrap());
     for round in 0..4 {
         exec(&db, "PRAGMA journal_mode = DELETE");
         assert!(!in_wal(&db), "round {round}: the store was left in WAL");
-        four_statuses_at_once(d, dbs, &format!("j{round}"));
+        four_opens_at_once(d, cs, dbs, &format!("j{round}"));
         assert!(in_wal(&db), "round {round}: nobody put the store into WAL");
     }
 }

@@ -85,10 +85,12 @@ fn an_upgrade_that_re_keys_an_interrupted_job_renames_its_checkpoint() {
     );
     assert_eq!(checkpoint_keys(&db), old_keys);
 
-    // Opening the store (here for its status) upgrades the scenes and renames the checkpoints.
+    // A status only reads (through a migrated copy): the old build's checkpoints stay as they are.
     let out = run(&["sweep", "status", "rk", "--db", dbs], d);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    assert_eq!(checkpoint_keys(&db), keys_now);
+    assert_eq!(checkpoint_keys(&db), old_keys);
+    // Opening the store to resume it upgrades the scenes and renames the checkpoints, and the
+    // interrupted jobs go on from them.
     let out = run(&["sweep", "resume", cs, "--db", dbs], d);
     let err = text(&out.stderr);
     assert!(out.status.success(), "{err}");
@@ -366,7 +368,7 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
     assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 3);
 }
 
-/// The commands that only read (`query`, `diagram`, `tips`, `sweep snapshot`) never write the
+/// The commands that only read (`query`, `diagram`, `tips`, `sweep status`, `sweep snapshot`) never write the
 /// store they read. A store of pfrac 0.1.0, three migrations and a scene upgrade behind this
 /// build, is read through a migrated copy: its rows read as this build reads them (the NH scene
 /// with the Gauss points it meant), and its file stays byte for byte as it was, at its old
@@ -405,6 +407,13 @@ fn reading_an_old_store_leaves_its_file_as_it_was() {
         d,
     );
     assert!(out.status.success(), "{}", text(&out.stderr));
+    let out = run(&["sweep", "status", "--db", dbs], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stdout).contains("then ("),
+        "{}",
+        text(&out.stdout)
+    );
     let copy = d.join("copy.db");
     let out = run(
         &[

@@ -435,7 +435,7 @@ fn checkpoint_progress(db: &std::path::Path, r: &pfrac_sweep::Running) -> String
 }
 
 async fn status(a: SweepStatusArgs) -> anyhow::Result<ExitCode> {
-    let store = Store::open_existing(&a.db).await.map_err(store_error)?;
+    let store = Store::open_read(&a.db).await.map_err(store_error)?;
     let campaigns = match &a.campaign {
         Some(c) => vec![store
             .campaign(&campaign_name(c)?)

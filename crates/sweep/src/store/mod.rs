@@ -357,11 +357,11 @@ impl Store {
     }
 
     /// Opens an existing store only to read it (`query`, `diagram`, `wavelength`, `tips`,
-    /// `boundaries`): the file is never written, so a store committed under results/, or the live
-    /// store of a campaign an older build is running, stays byte for byte as it was. A store of
-    /// this build's schema is read in place over read-only connections; an older one (a
-    /// migration or a scene upgrade this build would apply) through a migrated copy in a
-    /// temporary folder, which goes with the last handle.
+    /// `boundaries`, `peek`, `sweep status`, `sweep snapshot`): the file is never written, so a
+    /// store committed under results/, or the live store of a campaign an older build is
+    /// running, stays byte for byte as it was. A store of this build's schema is read in place
+    /// over read-only connections; an older one (a migration or a scene upgrade this build would
+    /// apply) through a migrated copy in a temporary folder, which goes with the last handle.
     pub async fn open_read(path: &Path) -> Result<Store, StoreError> {
         Store::open_read_with(path).await
     }
