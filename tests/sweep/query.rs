@@ -269,6 +269,42 @@ fn wavelength_fit_prints_one_object_per_material() {
         ),
         "{nh}"
     );
+    // A second campaign holding dia's SVK scenes (their results copied, nothing run): given
+    // both, the curves gather both, and a job they share counts once.
+    std::fs::write(
+        d.join("dia2.toml"),
+        "name = \"dia2\"\n[scene]\nlx = 16\nly = 8\nh = 0.5\nt_end = 5\nfreeze_phi = true\n\
+         [axes]\nmaterial = [\"svk\"]\nw_over_gamma0 = [1.5, 2.5]\ne_c = [0.05, 0.1]\n",
+    )
+    .unwrap();
+    let out = run(&["sweep", "run", "dia2.toml", "--db", dbs], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let both = |names: &[&str]| -> Vec<i64> {
+        let mut args = vec!["wavelength", "--db", dbs, "--fit", "--format", "json"];
+        for n in names {
+            args.extend(["--campaign", n]);
+        }
+        let out = run(&args, d);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        text(&out.stdout)
+            .lines()
+            .map(|l| {
+                serde_json::from_str::<serde_json::Value>(l).unwrap()["n"]
+                    .as_i64()
+                    .unwrap()
+            })
+            .collect()
+    };
+    assert_eq!(
+        both(&["dia2"]),
+        vec![2],
+        "dia2 alone: SVK's two oscillating runs"
+    );
+    assert_eq!(
+        both(&["dia", "dia2"]),
+        vec![2, 4],
+        "SVK's shared jobs once, and NH's"
+    );
     // Without --fit the figure is needed; --format belongs to --fit.
     let bare = run(&["wavelength", "--db", dbs, "--campaign", "dia"], d);
     assert_eq!(bare.status.code(), Some(2), "{}", text(&bare.stderr));

@@ -36,9 +36,11 @@ use std::process::ExitCode;
 pub struct WavelengthArgs {
     #[arg(long, default_value = DEFAULT_DB)]
     db: PathBuf,
-    /// The campaign (a name or its file).
-    #[arg(long)]
-    campaign: String,
+    /// The campaign (a name or its file); give it again for more (`--campaign fig4-nh
+    /// --campaign fig4-svk`: both laws in one figure and one fit each). A job two of them share
+    /// counts once.
+    #[arg(long, required = true)]
+    campaign: Vec<String>,
     /// The figure: a .svg or .png file (needed unless --fit).
     #[arg(long, required_unless_present = "fit")]
     out: Option<PathBuf>,
@@ -58,11 +60,28 @@ pub enum FitFormat {
 }
 
 pub fn main(a: WavelengthArgs) -> anyhow::Result<ExitCode> {
-    let name = campaign_name(&a.campaign)?;
+    let names = a
+        .campaign
+        .iter()
+        .map(|c| campaign_name(c))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     if let Some(out) = &a.out {
         figure::check_out(out)?;
     }
-    let rows = read_rows(&a.db, Some(&name))?;
+    let mut seen = std::collections::HashSet::new();
+    let mut rows = Vec::new();
+    for n in &names {
+        for r in read_rows(&a.db, Some(n))? {
+            let job = r
+                .iter()
+                .find(|(k, _)| k == "job")
+                .map(|(_, v)| v.to_string());
+            if seen.insert(job.unwrap_or_default()) {
+                rows.push(r);
+            }
+        }
+    }
+    let name = names.join(" + ");
     let curves = WavelengthCurves::from_rows(&name, &rows);
     if let Some(out) = &a.out {
         figure::write(&Curves(&curves), out)?;
@@ -102,7 +121,7 @@ pub fn main(a: WavelengthArgs) -> anyhow::Result<ExitCode> {
         curves.left_out
     );
     if n == 0 {
-        eprintln!("warning: campaign {name} has no oscillating run with a wavelength yet");
+        eprintln!("warning: {name} has no oscillating run with a wavelength yet");
     }
     Ok(ExitCode::SUCCESS)
 }
