@@ -73,6 +73,11 @@ const FIXTURES: &[(&str, Outcome, Option<SplitKind>)] = &[
         Outcome::TipSplit,
         Some(SplitKind::Asymmetric),
     ),
+    (
+        "nh-300-1a-h0.1-kicked-graded-oscillatory",
+        Outcome::Oscillatory,
+        None,
+    ),
 ];
 
 #[test]
@@ -127,6 +132,27 @@ fn table_s1_1b_oscillates_to_its_end_and_a_single_swing_before_a_split_is_a_wand
     let lambda = c.trace.wavelength.unwrap();
     assert!((13.5..14.7).contains(&lambda), "λ {lambda}");
     assert!(c.trace.periods.unwrap() >= 7.0, "{}", c.reason);
+}
+
+#[test]
+fn table_s1_1a_on_graded_rows_oscillates_from_x_570_to_its_end() {
+    // Table S1 1a on rows graded to h_far 0.5 (graded-s1a-far.toml): a slow wander with bumps
+    // at x ≈ 300, 430 and 470–500, then from x ≈ 570 the oscillation, growing to peaks and
+    // troughs ≈ 2 ξ apart, λ ≈ 19, to the end at x 756 (`pfrac tips FIXTURE.csv --png`).
+    let (tips, split) = fixture("nh-300-1a-h0.1-kicked-graded-oscillatory");
+    let c = class_of(&tips, split);
+    let o = c.trace.oscillation.expect("an oscillation");
+    assert!(
+        (555.0..590.0).contains(&o.x_from) && o.x_to > 740.0,
+        "oscillation from x {} to {}",
+        o.x_from,
+        o.x_to
+    );
+    let lambda = c.trace.wavelength.unwrap();
+    assert!((17.5..20.0).contains(&lambda), "λ {lambda}");
+    let a = c.trace.amplitude.unwrap();
+    assert!((0.8..1.2).contains(&a), "A {a}");
+    assert!(c.trace.periods.unwrap() >= 8.0, "{}", c.reason);
 }
 
 #[test]
