@@ -136,6 +136,17 @@ fn ctrl_c_marks_running_jobs_interrupted_and_resume_finishes() {
     // Each interrupted job left a checkpoint to resume from.
     let ckpt_dir = d.join("i.db.checkpoints");
     assert_eq!(ckpts(&ckpt_dir) as i64, interrupted);
+    // Status says where each will go on from.
+    let said = text(&run(&["sweep", "status", "--db", dbs], d).stdout);
+    let lines: Vec<&str> = said
+        .lines()
+        .filter(|l| l.contains("interrupted: "))
+        .collect();
+    assert_eq!(lines.len() as i64, interrupted, "{said}");
+    assert!(
+        lines.iter().all(|l| l.contains("checkpoint at t ")),
+        "{said}"
+    );
     let out = run(&["sweep", "resume", c, "--db", dbs], d);
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert_eq!(finished(&db), 6);

@@ -52,7 +52,8 @@ pub enum SweepCmd {
     /// ones and retries failed ones (up to --max-failures); never reruns a diverged job.
     Resume(SweepRunArgs),
     /// Counts by job status and by outcome, for one campaign (name or file) or all; for each
-    /// running job, the simulated time of its last checkpoint and how long ago it was written.
+    /// running or interrupted job, the simulated time of its last checkpoint (where a resume
+    /// goes on from) and how long ago it was written.
     Status(SweepStatusArgs),
     /// Submit the jobs without a result as one Slurm job array (`--slurm`); never a job that is
     /// already queued or running there.
@@ -406,21 +407,26 @@ impl Progress {
     }
 }
 
-/// How far a running job has got, from the head of its checkpoint beside the store: "checkpoint
-/// at t 592.2 of 800, 4 min ago", or why there is none to read.
-fn checkpoint_progress(db: &std::path::Path, r: &pfrac_sweep::Running) -> String {
+/// How far a running or interrupted job has got, from the head of its checkpoint beside the
+/// store: "checkpoint at t 592.2 of 800, 4 min ago", or why there is none to read.
+fn checkpoint_progress(db: &std::path::Path, r: &pfrac_sweep::Unfinished) -> String {
     use std::io::Read;
     let path = pfrac_sweep::checkpoint_dir(db).join(format!("{}.pfck", r.key));
     let Ok(file) = std::fs::File::open(&path) else {
-        return "no checkpoint yet".into();
+        return if r.status == JobStatus::Running {
+            "no checkpoint yet".into()
+        } else {
+            "no checkpoint: it starts over".into()
+        };
     };
     let age = file
         .metadata()
         .and_then(|m| m.modified())
         .ok()
         .and_then(|m| m.elapsed().ok())
-        .map_or(String::new(), |d| {
-            format!(", {:.0} min ago", d.as_secs_f64() / 60.0)
+        .map_or(String::new(), |d| match d.as_secs_f64() / 60.0 {
+            m if m < 120.0 => format!(", {m:.0} min ago"),
+            m => format!(", {:.1} h ago", m / 60.0),
         });
     let mut head = Vec::with_capacity(64 << 10);
     let clock = file
@@ -470,14 +476,16 @@ async fn status(a: SweepStatusArgs) -> anyhow::Result<ExitCode> {
                 .collect();
             println!("  outcome: {}", oc.join(", "));
         }
-        for r in &n.running {
-            println!(
-                "  running: {} (by {}, heartbeat {:.0} s ago; {})",
-                r.params,
-                r.owner,
-                r.heartbeat_age,
-                checkpoint_progress(&a.db, r)
-            );
+        for r in &n.unfinished {
+            let progress = checkpoint_progress(&a.db, r);
+            if r.status == JobStatus::Running {
+                println!(
+                    "  running: {} (by {}, heartbeat {:.0} s ago; {progress})",
+                    r.params, r.owner, r.heartbeat_age
+                );
+            } else {
+                println!("  interrupted: {} ({progress})", r.params);
+            }
         }
         let spec = store.spec(c.id).await.map_err(store_error)?;
         if let Ok(r) = serde_json::from_value::<pfrac_sweep::Refine>(spec["refine"].clone()) {

@@ -25,7 +25,7 @@ pub use diagram::{DiagramPoint, Panel, PhaseDiagram, PointClass, Resolution};
 pub use job::{expand, Expansion, Job, JobKey};
 pub use runner::{Event, Runner, RunnerConfig, Split, Summary};
 pub use store::{
-    checkpoint_dir, Counts, JobStatus, Owner, QueryRow, RefineRow, Registration, Running, Store,
-    StoreError,
+    checkpoint_dir, Counts, JobStatus, Owner, QueryRow, RefineRow, Registration, Store, StoreError,
+    Unfinished,
 };
 pub use wavelength::{LineFit, Series, WavePoint, WavelengthCurves, PAPER_ALPHA};

@@ -302,18 +302,19 @@ pub struct Counts {
     pub by_status: BTreeMap<JobStatus, i64>,
     /// Outcome of finished jobs; `None` is "unclassified" (the classifier gave null).
     pub by_outcome: BTreeMap<Option<Outcome>, i64>,
-    /// Running jobs, in run order.
-    pub running: Vec<Running>,
+    /// Running and interrupted jobs, in run order.
+    pub unfinished: Vec<Unfinished>,
 }
 
-/// A running job as `sweep status` shows it.
+/// A running or interrupted job as `sweep status` shows it.
 #[derive(Clone, Debug)]
-pub struct Running {
+pub struct Unfinished {
+    pub status: JobStatus,
     /// Its axis values (JSON).
     pub params: String,
-    /// The process that claimed it.
+    /// The process that claimed it (running jobs).
     pub owner: String,
-    /// Seconds since that process's last heartbeat.
+    /// Seconds since that process's last heartbeat (NaN where there is none).
     pub heartbeat_age: f64,
     /// The job's key: its checkpoint is `checkpoint_dir(db)/KEY.pfck`.
     pub key: String,
@@ -651,8 +652,8 @@ impl Store {
         }
         let now = unix_now();
         for r in sqlx::query(
-            "SELECT params_json, owner, heartbeat, key, t_end FROM jobs \
-             WHERE campaign_id = ? AND status = 'running' ORDER BY ordinal",
+            "SELECT params_json, owner, heartbeat, key, t_end, status FROM jobs \
+             WHERE campaign_id = ? AND status IN ('running', 'interrupted') ORDER BY ordinal",
         )
         .bind(campaign_id)
         .fetch_all(&self.pool)
@@ -660,7 +661,12 @@ impl Store {
         .map_err(self.db("status"))?
         {
             let hb: Option<f64> = r.get(2);
-            c.running.push(Running {
+            c.unfinished.push(Unfinished {
+                status: if r.get::<String, _>(5) == "interrupted" {
+                    JobStatus::Interrupted
+                } else {
+                    JobStatus::Running
+                },
                 params: r.get(0),
                 owner: r.get::<Option<String>, _>(1).unwrap_or_default(),
                 heartbeat_age: hb.map(|h| now - h).unwrap_or(f64::NAN),
