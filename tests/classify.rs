@@ -27,6 +27,36 @@ fn class_of(tips: &[TipSample], split: Option<SplitEvent>) -> Classification {
     classify(&ClassifyConfig::default(), tips, split.map(|e| (e.t, e.at)))
 }
 
+/// What a fixture's picture shows of its oscillation: where it starts and ends (x), its λ and A,
+/// and at least how many periods.
+struct Seen {
+    from: std::ops::Range<f64>,
+    to: std::ops::Range<f64>,
+    lambda: std::ops::Range<f64>,
+    amplitude: std::ops::Range<f64>,
+    periods: f64,
+}
+
+/// The classification of fixture `name` holds the oscillation its picture shows.
+fn assert_oscillation(name: &str, c: &Classification, seen: Seen) {
+    let o = c
+        .trace
+        .oscillation
+        .unwrap_or_else(|| panic!("{name}: no oscillation"));
+    assert!(
+        seen.from.contains(&o.x_from) && seen.to.contains(&o.x_to),
+        "{name}: oscillation from x {} to {}",
+        o.x_from,
+        o.x_to
+    );
+    let lambda = c.trace.wavelength.unwrap();
+    assert!(seen.lambda.contains(&lambda), "{name}: λ {lambda}");
+    let a = c.trace.amplitude.unwrap();
+    assert!(seen.amplitude.contains(&a), "{name}: A {a}");
+    let p = c.trace.periods.unwrap();
+    assert!(p >= seen.periods, "{name}: {p} periods ({})", c.reason);
+}
+
 /// Every fixture, with its class and split kind.
 const FIXTURES: &[(&str, Outcome, Option<SplitKind>)] = &[
     ("nh-40x20-w2.0-straight", Outcome::Straight, None),
@@ -85,20 +115,16 @@ fn table_s1_1b_oscillates_to_its_end_and_a_single_swing_before_a_split_is_a_wand
     // Table S1 1b on uniform rows (sweeps/validation/uniform-s1b.toml): small waves from x ≈ 420,
     // then the oscillation from x ≈ 590 to the end at x 776, λ ≈ 13.7, peaks and troughs ≈ 1.3 ξ
     // apart (`pfrac tips FIXTURE.csv --png`).
-    let (tips, split) = fixture("svk-200-1b-h0.1-kicked-oscillatory");
-    let c = class_of(&tips, split);
-    let o = c.trace.oscillation.expect("an oscillation");
-    assert!(
-        (570.0..610.0).contains(&o.x_from) && o.x_to > 765.0,
-        "oscillation from x {} to {}",
-        o.x_from,
-        o.x_to
-    );
-    let lambda = c.trace.wavelength.unwrap();
-    assert!((13.0..14.5).contains(&lambda), "λ {lambda}");
-    let a = c.trace.amplitude.unwrap();
-    assert!((0.5..0.8).contains(&a), "A {a}");
-    assert!(c.trace.periods.unwrap() >= 10.0, "{}", c.reason);
+    let name = "svk-200-1b-h0.1-kicked-oscillatory";
+    let (tips, split) = fixture(name);
+    let seen = Seen {
+        from: 570.0..610.0,
+        to: 765.0..f64::INFINITY,
+        lambda: 13.0..14.5,
+        amplitude: 0.5..0.8,
+        periods: 10.0,
+    };
+    assert_oscillation(name, &class_of(&tips, split), seen);
     // The same scene on graded rows (graded-s1b-band.toml, band ±40 ξ): one swing of λ ≈ 90 as
     // the path drifts from y 4 to 2 (x 260–400), then the split at x 422.3. One period is a
     // wander: at asymmetric_min_periods 1 it made the split asymmetric.
@@ -119,19 +145,18 @@ fn table_s1_1b_oscillates_to_its_end_and_a_single_swing_before_a_split_is_a_wand
     // from x ≈ 605 to 722 (λ ≈ 14, A ≈ 0.6), then the split at x 740.4, late in the run. The
     // oscillation is read over its whole stretch, not from the final quarter (t 600–790), and
     // the split after it is asymmetric with its numbers.
-    let (tips, split) = fixture("svk-200-1b-h0.1-kicked-graded-skip-oscillations-split-asymmetric");
+    let name = "svk-200-1b-h0.1-kicked-graded-skip-oscillations-split-asymmetric";
+    let (tips, split) = fixture(name);
     let c = class_of(&tips, split);
     assert_eq!(c.split_kind, Some(SplitKind::Asymmetric), "{}", c.reason);
-    let o = c.trace.oscillation.expect("an oscillation");
-    assert!(
-        (595.0..620.0).contains(&o.x_from) && (710.0..735.0).contains(&o.x_to),
-        "oscillation from x {} to {}",
-        o.x_from,
-        o.x_to
-    );
-    let lambda = c.trace.wavelength.unwrap();
-    assert!((13.5..14.7).contains(&lambda), "λ {lambda}");
-    assert!(c.trace.periods.unwrap() >= 7.0, "{}", c.reason);
+    let seen = Seen {
+        from: 595.0..620.0,
+        to: 710.0..735.0,
+        lambda: 13.5..14.7,
+        amplitude: 0.5..0.8,
+        periods: 7.0,
+    };
+    assert_oscillation(name, &c, seen);
 }
 
 #[test]
@@ -139,20 +164,16 @@ fn table_s1_1a_on_graded_rows_oscillates_from_x_570_to_its_end() {
     // Table S1 1a on rows graded to h_far 0.5 (graded-s1a-far.toml): a slow wander with bumps
     // at x ≈ 300, 430 and 470–500, then from x ≈ 570 the oscillation, growing to peaks and
     // troughs ≈ 2 ξ apart, λ ≈ 19, to the end at x 756 (`pfrac tips FIXTURE.csv --png`).
-    let (tips, split) = fixture("nh-300-1a-h0.1-kicked-graded-oscillatory");
-    let c = class_of(&tips, split);
-    let o = c.trace.oscillation.expect("an oscillation");
-    assert!(
-        (555.0..590.0).contains(&o.x_from) && o.x_to > 740.0,
-        "oscillation from x {} to {}",
-        o.x_from,
-        o.x_to
-    );
-    let lambda = c.trace.wavelength.unwrap();
-    assert!((17.5..20.0).contains(&lambda), "λ {lambda}");
-    let a = c.trace.amplitude.unwrap();
-    assert!((0.8..1.2).contains(&a), "A {a}");
-    assert!(c.trace.periods.unwrap() >= 8.0, "{}", c.reason);
+    let name = "nh-300-1a-h0.1-kicked-graded-oscillatory";
+    let (tips, split) = fixture(name);
+    let seen = Seen {
+        from: 555.0..590.0,
+        to: 740.0..f64::INFINITY,
+        lambda: 17.5..20.0,
+        amplitude: 0.8..1.2,
+        periods: 8.0,
+    };
+    assert_oscillation(name, &class_of(&tips, split), seen);
 }
 
 #[test]
@@ -176,20 +197,14 @@ fn oscillations_before_a_split_are_read_over_their_whole_stretch() {
         ),
     ] {
         let (tips, split) = fixture(name);
-        let c = class_of(&tips, split);
-        let o = c.trace.oscillation.expect(name);
-        assert!(
-            (from.0..from.1).contains(&o.x_from) && (to.0..to.1).contains(&o.x_to),
-            "{name}: oscillation from x {} to {}",
-            o.x_from,
-            o.x_to
-        );
-        let p = c.trace.periods.unwrap();
-        assert!(p >= periods, "{name}: {p} periods");
-        let lambda = c.trace.wavelength.unwrap();
-        assert!((14.5..18.5).contains(&lambda), "{name}: λ {lambda}");
-        let a = c.trace.amplitude.unwrap();
-        assert!((0.5..1.2).contains(&a), "{name}: A {a}");
+        let seen = Seen {
+            from: from.0..from.1,
+            to: to.0..to.1,
+            lambda: 14.5..18.5,
+            amplitude: 0.5..1.2,
+            periods,
+        };
+        assert_oscillation(name, &class_of(&tips, split), seen);
     }
 }
 
