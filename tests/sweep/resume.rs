@@ -1,5 +1,5 @@
-//! Runs that stop and go on: kill -9 and resume, two runners on one store, Ctrl-C, and how far
-//! a running job has got.
+//! Runs that stop and go on: kill -9 and resume, two runners on one store, Ctrl-C, how far a
+//! running job has got, and forgetting a campaign started by mistake.
 
 use super::*;
 
@@ -171,26 +171,8 @@ fn ctrl_c_marks_running_jobs_interrupted_and_resume_finishes() {
 fn status_and_peek_read_a_running_jobs_checkpoint_by_its_key() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let c = tiny_campaign(d, "far", 1, 1e6);
-    let db = d.join("far.db");
-    let (cs, dbs) = (c.to_str().unwrap(), db.to_str().unwrap());
-    let mut child = spawn(
-        &[
-            "sweep",
-            "run",
-            cs,
-            "--db",
-            dbs,
-            "--checkpoint-minutes",
-            "0.005",
-        ],
-        d,
-        "far",
-    );
-    let ckpt_dir = d.join("far.db.checkpoints");
-    wait_until("a checkpoint", Duration::from_secs(60), || {
-        ckpts(&ckpt_dir) == 1
-    });
+    let (db, mut child) = one_long_job_with_a_checkpoint(d, "far");
+    let dbs = db.to_str().unwrap();
     // The file is renamed into place whole, so once it is there its head reads.
     let out = run(&["sweep", "status", "--db", dbs], d);
     // The job by a prefix of its key: peek classifies it from that checkpoint; tips, which
@@ -244,4 +226,63 @@ fn ckpts(dir: &Path) -> usize {
                 .count()
         })
         .unwrap_or(0)
+}
+
+#[test]
+fn forget_removes_a_campaign_without_results_and_refuses_one_with_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // A campaign started by mistake: its one long job, with a checkpoint.
+    let (db, mut child) = one_long_job_with_a_checkpoint(d, "oops");
+    let dbs = db.to_str().unwrap();
+    let ck = d.join("oops.db.checkpoints");
+    let forget = || run(&["sweep", "forget", "oops", "--db", dbs], d);
+    let out = forget();
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("running in a live process"), "{err}");
+    child.kill().unwrap();
+    child.wait().unwrap();
+    // The edited file is refused, and the refusal names the way out.
+    let edited = tiny_campaign(d, "oops", 2, 10.0);
+    let out = run(&["sweep", "run", edited.to_str().unwrap(), "--db", dbs], d);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("pfrac sweep forget oops"), "{err}");
+    // Killed, its job is reclaimed, and the campaign goes with its checkpoint.
+    let out = forget();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(ckpts(&ck), 0);
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM campaigns"), 0);
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM jobs"), 0);
+    // Now the edited file runs under the same name.
+    let out = run(&["sweep", "run", edited.to_str().unwrap(), "--db", dbs], d);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 2);
+    // A campaign with results is refused and keeps them.
+    let out = forget();
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("have results"), "{err}");
+    assert_eq!(one(&db, "SELECT COUNT(*) FROM results"), 2);
+}
+
+/// A campaign `name` of one job that runs for ever, started with checkpoints every 0.3 s into
+/// `name.db`; returns once its first checkpoint is there, with the running process.
+fn one_long_job_with_a_checkpoint(d: &Path, name: &str) -> (PathBuf, Child) {
+    let c = tiny_campaign(d, name, 1, 1e6);
+    let db = d.join(format!("{name}.db"));
+    let args = [
+        "sweep",
+        "run",
+        c.to_str().unwrap(),
+        "--db",
+        db.to_str().unwrap(),
+        "--checkpoint-minutes",
+        "0.005",
+    ];
+    let child = spawn(&args, d, name);
+    let ck = d.join(format!("{name}.db.checkpoints"));
+    wait_until("a checkpoint", Duration::from_secs(60), || ckpts(&ck) == 1);
+    (db, child)
 }

@@ -66,6 +66,12 @@ pub enum SweepCmd {
     /// physics is rerun.
     Reclassify(crate::cmd_reclassify::ReclassifyArgs),
     Snapshot(crate::cmd_snapshot::SnapshotArgs),
+    /// Remove a campaign that holds no result from the store (its jobs, their Slurm records and
+    /// their checkpoints), so that a file started by mistake can be edited and run again under
+    /// its name. Refused, with nothing removed, when any of its jobs has a result (a store never
+    /// drops a finished run: run the edited file under a new `name` instead), runs in a live
+    /// process, or is out with Slurm.
+    Forget(SweepForgetArgs),
 }
 
 #[derive(Args)]
@@ -103,6 +109,14 @@ pub struct SweepStatusArgs {
     db: PathBuf,
 }
 
+#[derive(Args)]
+pub struct SweepForgetArgs {
+    /// The campaign: its name or its file.
+    campaign: String,
+    #[arg(long, default_value = DEFAULT_DB)]
+    db: PathBuf,
+}
+
 pub fn main(cmd: SweepCmd) -> anyhow::Result<ExitCode> {
     let rt = tokio::runtime::Runtime::new()?;
     match cmd {
@@ -113,7 +127,22 @@ pub fn main(cmd: SweepCmd) -> anyhow::Result<ExitCode> {
         SweepCmd::Collect(a) => rt.block_on(crate::cmd_slurm::collect(a)),
         SweepCmd::Reclassify(a) => rt.block_on(crate::cmd_reclassify::main(a)),
         SweepCmd::Snapshot(a) => rt.block_on(crate::cmd_snapshot::main(a)),
+        SweepCmd::Forget(a) => rt.block_on(forget(a)),
     }
+}
+
+async fn forget(a: SweepForgetArgs) -> anyhow::Result<ExitCode> {
+    let name = campaign_name(&a.campaign)?;
+    let store = Store::open_existing(&a.db).await.map_err(store_error)?;
+    let stale = pfrac_sweep::RunnerConfig::default().stale_after;
+    let gone = store.forget(&name, stale).await.map_err(store_error);
+    store.close().await;
+    eprintln!(
+        "campaign {name}: removed from {} with its {} jobs (none had a result) and their checkpoints",
+        a.db.display(),
+        gone?
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 /// One wave's summary added to the campaign's: its jobs, and its reclaims and wall time, since the

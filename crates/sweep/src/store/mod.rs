@@ -88,7 +88,8 @@ pub enum StoreError {
         "campaign `{name}` in {path} was registered from a different file; its old results would \
          be mixed with the new ones. What changed:\n{}\n\
          Extending an axis (adding points) is allowed; anything else needs a new `name` \
-         (or another --db).",
+         (or another --db), or, while none of its jobs has a result, `pfrac sweep forget {name}` \
+         first.",
         changes.iter().map(|c| format!("  - {c}")).collect::<Vec<_>>().join("\n")
     )]
     CampaignChanged {

@@ -500,3 +500,89 @@ pub(super) fn source_path(c: &Campaign) -> String {
         .display()
         .to_string()
 }
+
+impl Store {
+    /// Removes a campaign that holds no result: its jobs, their Slurm records and the
+    /// checkpoints no job left in the store shares (`pfrac sweep forget`), so that a file started
+    /// by mistake can be edited and run again under its name. Jobs of processes that are gone
+    /// are reclaimed first. Refused, with nothing removed, when any of its jobs has a result (a
+    /// store never drops a finished run: run the edited file under a new `name`), runs in a live
+    /// process, or is out with Slurm. Returns the number of jobs removed.
+    pub async fn forget(&self, name: &str, stale_after: Duration) -> Result<usize, StoreError> {
+        let c = self.campaign(name).await?;
+        self.reclaim(c.id, &Owner::this_process(), stale_after)
+            .await?;
+        let refused = |why: String| StoreError::Refused {
+            path: self.path.clone(),
+            why: format!("campaign {name}: {why}"),
+        };
+        let mut tx = self
+            .pool
+            .begin_with("BEGIN IMMEDIATE")
+            .await
+            .map_err(self.db("forget"))?;
+        let count = |sql: &'static str| sqlx::query(sql).bind(c.id);
+        let r = count(
+            "SELECT (SELECT COUNT(*) FROM results r JOIN jobs j ON j.id = r.job_id \
+                     WHERE j.campaign_id = ?1), \
+                    (SELECT COUNT(*) FROM jobs WHERE campaign_id = ?1 AND status = 'running'), \
+                    (SELECT COUNT(*) FROM slurm_tasks t JOIN jobs j ON j.id = t.job_id \
+                     WHERE j.campaign_id = ?1 AND t.active = 1)",
+        )
+        .fetch_one(&mut *tx)
+        .await
+        .map_err(self.db("forget"))?;
+        let (results, running, submitted): (i64, i64, i64) = (r.get(0), r.get(1), r.get(2));
+        if results > 0 {
+            return Err(refused(format!(
+                "{results} of its jobs have results, and a store never drops a finished run; \
+                 run the edited file under a new `name` (or another --db) instead"
+            )));
+        }
+        if running > 0 {
+            return Err(refused(format!(
+                "{running} of its jobs are running in a live process; stop it first"
+            )));
+        }
+        if submitted > 0 {
+            return Err(refused(format!(
+                "{submitted} of its jobs are out with Slurm; `sweep collect` them first"
+            )));
+        }
+        let keys: Vec<String> = count("SELECT key FROM jobs WHERE campaign_id = ?")
+            .fetch_all(&mut *tx)
+            .await
+            .map_err(self.db("forget"))?
+            .iter()
+            .map(|r| r.get(0))
+            .collect();
+        for sql in [
+            "DELETE FROM slurm_tasks WHERE job_id IN (SELECT id FROM jobs WHERE campaign_id = ?)",
+            "DELETE FROM jobs WHERE campaign_id = ?",
+            "DELETE FROM campaigns WHERE id = ?",
+        ] {
+            count(sql)
+                .execute(&mut *tx)
+                .await
+                .map_err(self.db("forget"))?;
+        }
+        let mut shared = HashSet::new();
+        for k in &keys {
+            let other: Option<i64> = sqlx::query("SELECT 1 FROM jobs WHERE key = ? LIMIT 1")
+                .bind(k)
+                .fetch_optional(&mut *tx)
+                .await
+                .map_err(self.db("forget"))?
+                .map(|r| r.get(0));
+            if other.is_some() {
+                shared.insert(k.clone());
+            }
+        }
+        tx.commit().await.map_err(self.db("forget"))?;
+        let ck = checkpoint_dir(&self.path);
+        for k in keys.iter().filter(|k| !shared.contains(*k)) {
+            let _ = std::fs::remove_file(ck.join(format!("{k}.pfck")));
+        }
+        Ok(keys.len())
+    }
+}
