@@ -374,10 +374,20 @@ pub fn classify(
         );
         return decided(Outcome::Straight, why, &trace, window);
     }
-    let why = format!(
-        "{earlier}amplitude {amp:.3} ≥ {} over the final window but only {periods:.1} < {} periods",
-        cfg.amp_threshold, cfg.min_periods
-    );
+    // `periods` counts the oscillation found anywhere; after one that died out, the final window
+    // holds none of its own.
+    let why = if earlier.is_empty() {
+        format!(
+            "amplitude {amp:.3} ≥ {} over the final window but only {periods:.1} < {} periods",
+            cfg.amp_threshold, cfg.min_periods
+        )
+    } else {
+        format!(
+            "{earlier}amplitude {amp:.3} ≥ {} over the final window with no oscillation of {} \
+             periods running to the end",
+            cfg.amp_threshold, cfg.min_periods
+        )
+    };
     let stretch = to_end.or(window);
     decided(Outcome::Inconclusive, why, &trace, stretch)
 }

@@ -437,3 +437,33 @@ fn an_oscillation_that_dies_out_leaves_a_straight_crack_and_says_so() {
     assert!(c.trace.amplitude.unwrap() < 0.2);
     assert_eq!(c.trace.wavelength, None);
 }
+
+#[test]
+fn an_oscillation_that_dies_out_into_a_wander_is_inconclusive_and_says_why() {
+    // Four periods of λ 20, A 1.5 from x 150, then straight, then a kink of the path by 2 ξ in
+    // the final window: above the threshold there, but no oscillation runs to the end. The
+    // reason must not count the earlier oscillation's periods as the final window's.
+    let tips = trace(400.0, 0.5, start_up, |x| {
+        let osc = if (150.0..230.0).contains(&x) {
+            1.5 * (2.0 * PI * (x - 150.0) / 20.0).sin()
+        } else if x >= 230.0 {
+            1.0 + ((x - 330.0) / 5.0).tanh()
+        } else {
+            0.0
+        };
+        osc + 0.05 * wiggle(x)
+    });
+    let c = class(&tips);
+    assert_eq!(c.outcome, Outcome::Inconclusive, "{}", c.reason);
+    assert!(
+        c.reason.starts_with("oscillations from x 15"),
+        "{}",
+        c.reason
+    );
+    assert!(
+        c.reason
+            .contains("no oscillation of 2 periods running to the end"),
+        "{}",
+        c.reason
+    );
+}
