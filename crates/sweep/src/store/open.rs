@@ -26,31 +26,13 @@ pub(super) fn hex_bytes(hex: &str) -> Vec<u8> {
 
 impl Store {
     pub(super) async fn open_with(path: &Path, create: bool) -> Result<Store, StoreError> {
-        let exists = match std::fs::metadata(path) {
-            Ok(m) if m.is_dir() => {
-                return Err(StoreError::Io {
-                    path: path.into(),
-                    why: "is a directory".into(),
-                })
-            }
-            Ok(m) => m.len() > 0,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => false,
-            Err(e) => {
-                return Err(StoreError::Io {
-                    path: path.into(),
-                    why: e.to_string(),
-                })
-            }
-        };
+        let exists = non_empty_file(path)?;
         if exists {
             check_existing(path).await?;
         } else if create {
             create_new(path).await?;
         } else {
-            return Err(StoreError::Io {
-                path: path.into(),
-                why: "no such store (run `pfrac sweep run` first, or give --db)".into(),
-            });
+            return Err(no_such_store(path));
         }
         // No journal_mode here: a store is made in WAL mode before it is linked into place
         // (`create_new`), and switching a file into WAL needs an exclusive lock that SQLite's busy
@@ -118,11 +100,8 @@ impl Store {
     /// [`Store::open_read`]: read-only connections to a store of this build's schema, or a
     /// migrated copy of an older one.
     pub(super) async fn open_read_with(path: &Path) -> Result<Store, StoreError> {
-        if !path.exists() {
-            return Err(StoreError::Io {
-                path: path.into(),
-                why: "no such store (run `pfrac sweep run` first, or give --db)".into(),
-            });
+        if !non_empty_file(path)? {
+            return Err(no_such_store(path));
         }
         check_existing(path).await?;
         let store = Store::connect(path, true).await?;
@@ -348,6 +327,29 @@ impl Store {
             );
         }
         Ok(upgraded)
+    }
+}
+
+/// Whether `path` is a file with something in it (an empty file counts as no store); a
+/// directory or an unreadable path is an error.
+fn non_empty_file(path: &Path) -> Result<bool, StoreError> {
+    let io = |why: String| StoreError::Io {
+        path: path.into(),
+        why,
+    };
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_dir() => Err(io("is a directory".into())),
+        Ok(m) => Ok(m.len() > 0),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
+        Err(e) => Err(io(e.to_string())),
+    }
+}
+
+/// The error of a command that needs an existing store.
+fn no_such_store(path: &Path) -> StoreError {
+    StoreError::Io {
+        path: path.into(),
+        why: "no such store (run `pfrac sweep run` first, or give --db)".into(),
     }
 }
 
