@@ -108,6 +108,11 @@ const FIXTURES: &[(&str, Outcome, Option<SplitKind>)] = &[
         Outcome::Oscillatory,
         None,
     ),
+    (
+        "svk-200-1b-h0.1-kicked-graded-tail-oscillatory",
+        Outcome::Oscillatory,
+        None,
+    ),
 ];
 
 #[test]
@@ -157,6 +162,19 @@ fn table_s1_1b_oscillates_to_its_end_and_a_single_swing_before_a_split_is_a_wand
         periods: 7.0,
     };
     assert_oscillation(name, &c, seen);
+    // The same rows with phi_tail 1e-6 alone (graded-s1b-tail.toml): the path of the run above
+    // to x ≈ 590, then the oscillation from x ≈ 600 to the end at x 776, no split: oscillatory,
+    // over the same stretch's start.
+    let name = "svk-200-1b-h0.1-kicked-graded-tail-oscillatory";
+    let (tips, split) = fixture(name);
+    let seen = Seen {
+        from: 590.0..615.0,
+        to: 755.0..f64::INFINITY,
+        lambda: 13.0..14.5,
+        amplitude: 0.5..0.8,
+        periods: 10.0,
+    };
+    assert_oscillation(name, &class_of(&tips, split), seen);
 }
 
 #[test]
