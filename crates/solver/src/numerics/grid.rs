@@ -22,7 +22,7 @@ pub struct Rows {
     pub y: Vec<f64>,
     /// Height of each cell row r (between node rows r and r + 1); a uniform grid's are h.
     pub dy: Vec<f64>,
-    /// Whether the rows are graded (else y_j = (j − (ny−1)/2)·h, today's uniform grid).
+    /// Whether the rows are graded (else uniform: y_j = (j − (ny−1)/2)·h).
     pub graded: bool,
     /// Per cell row, padded by [`ROW_PAD`], what the stepper's kernel loads: 1/dy, h/dy (the
     /// y-terms' scale against the x-terms'), and the quadrature weight h·dy/4.

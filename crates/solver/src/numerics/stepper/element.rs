@@ -87,7 +87,7 @@ pub(super) struct RowGeom {
 impl Consts {
     /// The geometry of cell rows r..r+LANES, `G`: of graded rows (read from the table); else
     /// the uniform grid's constants, which the compiler folds (the product with an exact 1 is
-    /// dropped), so the uniform kernel is the code it was before the rows were graded.
+    /// dropped), so the uniform kernel carries no cost of the graded rows.
     #[inline(always)]
     pub(super) fn row_of<const G: bool>(&self, r: usize) -> RowGeom {
         if G {
