@@ -113,6 +113,16 @@ const FIXTURES: &[(&str, Outcome, Option<SplitKind>)] = &[
         Outcome::Oscillatory,
         None,
     ),
+    (
+        "nh-100x80-w2.35-kicked-graded-h0.125-oscillatory",
+        Outcome::Oscillatory,
+        None,
+    ),
+    (
+        "nh-100x80-w2.45-kicked-graded-h0.125-oscillations-split-asymmetric",
+        Outcome::TipSplit,
+        Some(SplitKind::Asymmetric),
+    ),
 ];
 
 #[test]
@@ -220,6 +230,36 @@ fn oscillations_before_a_split_are_read_over_their_whole_stretch() {
             to: to.0..to.1,
             lambda: 14.5..18.5,
             amplitude: 0.5..1.2,
+            periods,
+        };
+        assert_oscillation(name, &class_of(&tips, split), seen);
+    }
+}
+
+#[test]
+fn the_demo_strip_oscillates_at_2_35_and_splits_after_oscillations_at_2_45() {
+    // sweeps/demo.toml's scene (NH 100 × 80, h 0.125, kicked): the path drifts from y 5 to 2 by
+    // x 180, then swings of λ ≈ 14 and A ≈ 0.5–0.7. At W/Γ0 2.35 they run to the end at x 290;
+    // at 2.45 they grow for five periods and the crack splits at x 272.5 (`pfrac tips
+    // FIXTURE.csv --png`).
+    for (name, to, periods) in [
+        (
+            "nh-100x80-w2.35-kicked-graded-h0.125-oscillatory",
+            275.0..f64::INFINITY,
+            5.0,
+        ),
+        (
+            "nh-100x80-w2.45-kicked-graded-h0.125-oscillations-split-asymmetric",
+            250.0..275.0,
+            5.0,
+        ),
+    ] {
+        let (tips, split) = fixture(name);
+        let seen = Seen {
+            from: 165.0..200.0,
+            to,
+            lambda: 13.0..16.0,
+            amplitude: 0.5..0.9,
             periods,
         };
         assert_oscillation(name, &class_of(&tips, split), seen);
