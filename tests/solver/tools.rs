@@ -5,12 +5,13 @@ use super::*;
 
 #[test]
 fn committed_scene_files_parse_and_validate() {
-    // The scene and campaign files under sweeps/ are run by hand from the docs: they must stay
-    // valid as keys change. A file with a `[scene]` table (and `[axes]`, where it has several
-    // jobs) is a campaign: every job of it must expand.
+    // The scene and campaign files under sweeps/ are run by hand from the docs, and demo.toml by
+    // the README's main job: they must stay valid as keys change. A file with a `[scene]` table
+    // (and `[axes]`, where it has several jobs) is a campaign: every job of it must expand.
+    // stability.toml is a suite (`[[case]]`), which `pfrac study stability` reads.
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sweeps");
     let mut n = 0;
-    for dir in ["convergence", "validation", "paper"] {
+    for dir in [".", "convergence", "validation", "paper"] {
         for e in std::fs::read_dir(root.join(dir)).unwrap().flatten() {
             let p = e.path();
             if p.extension().is_none_or(|x| x != "toml") {
@@ -18,6 +19,9 @@ fn committed_scene_files_parse_and_validate() {
             }
             let text = std::fs::read_to_string(&p).unwrap();
             let table = text.parse::<toml::Table>().unwrap();
+            if table.contains_key("case") {
+                continue;
+            }
             if table.contains_key("scene") || table.contains_key("axes") {
                 let c = pfrac_sweep::Campaign::from_file(&p)
                     .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
