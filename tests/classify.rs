@@ -123,6 +123,11 @@ const FIXTURES: &[(&str, Outcome, Option<SplitKind>)] = &[
         Outcome::TipSplit,
         Some(SplitKind::Asymmetric),
     ),
+    (
+        "tnh-100x80-w3.5-kicked-graded-h0.125-oscillatory",
+        Outcome::Oscillatory,
+        None,
+    ),
 ];
 
 #[test]
@@ -264,6 +269,23 @@ fn the_demo_strip_oscillates_at_2_35_and_splits_after_oscillations_at_2_45() {
         };
         assert_oscillation(name, &class_of(&tips, split), seen);
     }
+}
+
+#[test]
+fn tnh_in_the_demo_strip_oscillates_at_3_5_with_a_longer_wavelength_than_nh() {
+    // TNH in the demo's strip at W/Γ0 3.5 (tnh-strip.toml): the drift from y 5 to 1.5 by x 180,
+    // swings from there, irregular to x ≈ 220 and regular from x ≈ 240 to the end at x 305,
+    // λ ≈ 17–18 against NH's ≈ 14 in the same strip (`pfrac tips FIXTURE.csv --png`).
+    let name = "tnh-100x80-w3.5-kicked-graded-h0.125-oscillatory";
+    let (tips, split) = fixture(name);
+    let seen = Seen {
+        from: 200.0..240.0,
+        to: 295.0..f64::INFINITY,
+        lambda: 16.0..19.5,
+        amplitude: 0.5..0.8,
+        periods: 3.5,
+    };
+    assert_oscillation(name, &class_of(&tips, split), seen);
 }
 
 #[test]
