@@ -128,6 +128,11 @@ const FIXTURES: &[(&str, Outcome, Option<SplitKind>)] = &[
         Outcome::Oscillatory,
         None,
     ),
+    (
+        "tnh-150-w3.0-kicked-graded-band30-h0.125-oscillatory",
+        Outcome::Oscillatory,
+        None,
+    ),
 ];
 
 #[test]
@@ -272,7 +277,7 @@ fn the_demo_strip_oscillates_at_2_35_and_splits_after_oscillations_at_2_45() {
 }
 
 #[test]
-fn tnh_in_the_demo_strip_oscillates_at_3_5_with_a_longer_wavelength_than_nh() {
+fn tnh_oscillates_above_nhs_window_with_a_longer_wavelength() {
     // TNH in the demo's strip at W/Γ0 3.5 (tnh-strip.toml): the drift from y 5 to 1.5 by x 180,
     // swings from there, irregular to x ≈ 220 and regular from x ≈ 240 to the end at x 305,
     // λ ≈ 17–18 against NH's ≈ 14 in the same strip (`pfrac tips FIXTURE.csv --png`).
@@ -284,6 +289,19 @@ fn tnh_in_the_demo_strip_oscillates_at_3_5_with_a_longer_wavelength_than_nh() {
         lambda: 16.0..19.5,
         amplitude: 0.5..0.8,
         periods: 3.5,
+    };
+    assert_oscillation(name, &class_of(&tips, split), seen);
+    // In the 150² box at 3.0 (tnh-150-w.toml): a wander down from y 5 to 0 by x 400, swings
+    // from x ≈ 450 growing to peaks and troughs ≈ 1.8 ξ apart at the end at x 578, λ ≈ 19–20
+    // against NH's ≈ 16 in that box.
+    let name = "tnh-150-w3.0-kicked-graded-band30-h0.125-oscillatory";
+    let (tips, split) = fixture(name);
+    let seen = Seen {
+        from: 435.0..470.0,
+        to: 565.0..f64::INFINITY,
+        lambda: 18.0..21.5,
+        amplitude: 0.6..1.1,
+        periods: 5.0,
     };
     assert_oscillation(name, &class_of(&tips, split), seen);
 }
