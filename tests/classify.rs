@@ -57,6 +57,12 @@ fn assert_oscillation(name: &str, c: &Classification, seen: Seen) {
     assert!(p >= seen.periods, "{name}: {p} periods ({})", c.reason);
 }
 
+/// [`assert_oscillation`] on the class of fixture `name`.
+fn fixture_oscillates(name: &str, seen: Seen) {
+    let (tips, split) = fixture(name);
+    assert_oscillation(name, &class_of(&tips, split), seen);
+}
+
 /// Every fixture, with its class and split kind.
 const FIXTURES: &[(&str, Outcome, Option<SplitKind>)] = &[
     ("nh-40x20-w2.0-straight", Outcome::Straight, None),
@@ -141,7 +147,6 @@ fn table_s1_1b_oscillates_to_its_end_and_a_single_swing_before_a_split_is_a_wand
     // then the oscillation from x ≈ 590 to the end at x 776, λ ≈ 13.7, peaks and troughs ≈ 1.3 ξ
     // apart (`pfrac tips FIXTURE.csv --png`).
     let name = "svk-200-1b-h0.1-kicked-oscillatory";
-    let (tips, split) = fixture(name);
     let seen = Seen {
         from: 570.0..610.0,
         to: 765.0..f64::INFINITY,
@@ -149,7 +154,7 @@ fn table_s1_1b_oscillates_to_its_end_and_a_single_swing_before_a_split_is_a_wand
         amplitude: 0.5..0.8,
         periods: 10.0,
     };
-    assert_oscillation(name, &class_of(&tips, split), seen);
+    fixture_oscillates(name, seen);
     // The same scene on graded rows (graded-s1b-band.toml, band ±40 ξ): one swing of λ ≈ 90 as
     // the path drifts from y 4 to 2 (x 260–400), then the split at x 422.3. One period is a
     // wander: at asymmetric_min_periods 1 it made the split asymmetric.
@@ -186,7 +191,6 @@ fn table_s1_1b_oscillates_to_its_end_and_a_single_swing_before_a_split_is_a_wand
     // to x ≈ 590, then the oscillation from x ≈ 600 to the end at x 776, no split: oscillatory,
     // over the same stretch's start.
     let name = "svk-200-1b-h0.1-kicked-graded-tail-oscillatory";
-    let (tips, split) = fixture(name);
     let seen = Seen {
         from: 590.0..615.0,
         to: 755.0..f64::INFINITY,
@@ -194,7 +198,7 @@ fn table_s1_1b_oscillates_to_its_end_and_a_single_swing_before_a_split_is_a_wand
         amplitude: 0.5..0.8,
         periods: 10.0,
     };
-    assert_oscillation(name, &class_of(&tips, split), seen);
+    fixture_oscillates(name, seen);
 }
 
 #[test]
@@ -203,7 +207,6 @@ fn table_s1_1a_on_graded_rows_oscillates_from_x_570_to_its_end() {
     // at x ≈ 300, 430 and 470–500, then from x ≈ 570 the oscillation, growing to peaks and
     // troughs ≈ 2 ξ apart, λ ≈ 19, to the end at x 756 (`pfrac tips FIXTURE.csv --png`).
     let name = "nh-300-1a-h0.1-kicked-graded-oscillatory";
-    let (tips, split) = fixture(name);
     let seen = Seen {
         from: 555.0..590.0,
         to: 740.0..f64::INFINITY,
@@ -211,7 +214,7 @@ fn table_s1_1a_on_graded_rows_oscillates_from_x_570_to_its_end() {
         amplitude: 0.8..1.2,
         periods: 8.0,
     };
-    assert_oscillation(name, &class_of(&tips, split), seen);
+    fixture_oscillates(name, seen);
 }
 
 #[test]
@@ -234,7 +237,6 @@ fn oscillations_before_a_split_are_read_over_their_whole_stretch() {
             3.0,
         ),
     ] {
-        let (tips, split) = fixture(name);
         let seen = Seen {
             from: from.0..from.1,
             to: to.0..to.1,
@@ -242,7 +244,7 @@ fn oscillations_before_a_split_are_read_over_their_whole_stretch() {
             amplitude: 0.5..1.2,
             periods,
         };
-        assert_oscillation(name, &class_of(&tips, split), seen);
+        fixture_oscillates(name, seen);
     }
 }
 
@@ -264,7 +266,6 @@ fn the_demo_strip_oscillates_at_2_35_and_splits_after_oscillations_at_2_45() {
             5.0,
         ),
     ] {
-        let (tips, split) = fixture(name);
         let seen = Seen {
             from: 165.0..200.0,
             to,
@@ -272,7 +273,7 @@ fn the_demo_strip_oscillates_at_2_35_and_splits_after_oscillations_at_2_45() {
             amplitude: 0.5..0.9,
             periods,
         };
-        assert_oscillation(name, &class_of(&tips, split), seen);
+        fixture_oscillates(name, seen);
     }
 }
 
@@ -282,7 +283,6 @@ fn tnh_oscillates_above_nhs_window_with_a_longer_wavelength() {
     // swings from there, irregular to x ≈ 220 and regular from x ≈ 240 to the end at x 305,
     // λ ≈ 17–18 against NH's ≈ 14 in the same strip (`pfrac tips FIXTURE.csv --png`).
     let name = "tnh-100x80-w3.5-kicked-graded-h0.125-oscillatory";
-    let (tips, split) = fixture(name);
     let seen = Seen {
         from: 200.0..240.0,
         to: 295.0..f64::INFINITY,
@@ -290,12 +290,11 @@ fn tnh_oscillates_above_nhs_window_with_a_longer_wavelength() {
         amplitude: 0.5..0.8,
         periods: 3.5,
     };
-    assert_oscillation(name, &class_of(&tips, split), seen);
+    fixture_oscillates(name, seen);
     // In the 150² box at 3.0 (tnh-150-w.toml): a wander down from y 5 to 0 by x 400, swings
     // from x ≈ 450 growing to peaks and troughs ≈ 1.8 ξ apart at the end at x 578, λ ≈ 19–20
     // against NH's ≈ 16 in that box.
     let name = "tnh-150-w3.0-kicked-graded-band30-h0.125-oscillatory";
-    let (tips, split) = fixture(name);
     let seen = Seen {
         from: 435.0..470.0,
         to: 565.0..f64::INFINITY,
@@ -303,7 +302,7 @@ fn tnh_oscillates_above_nhs_window_with_a_longer_wavelength() {
         amplitude: 0.6..1.1,
         periods: 5.0,
     };
-    assert_oscillation(name, &class_of(&tips, split), seen);
+    fixture_oscillates(name, seen);
 }
 
 #[test]
