@@ -14,7 +14,10 @@ use serde_json::Value;
 pub enum PointClass {
     Straight,
     Oscillatory,
+    /// A tip-split from a straight crack (symmetric), or of no recorded kind.
     TipSplit,
+    /// A tip-split after oscillations ([`SplitKind::Asymmetric`]): told apart in Fig. 4.
+    TipSplitAsymmetric,
     Arrested,
     Inconclusive,
     /// Completed, but the classifier gave no outcome (null).
@@ -28,10 +31,11 @@ pub enum PointClass {
 }
 
 impl PointClass {
-    pub const ALL: [PointClass; 9] = [
+    pub const ALL: [PointClass; 10] = [
         PointClass::Straight,
         PointClass::Oscillatory,
         PointClass::TipSplit,
+        PointClass::TipSplitAsymmetric,
         PointClass::Arrested,
         PointClass::Inconclusive,
         PointClass::Unclassified,
@@ -45,6 +49,7 @@ impl PointClass {
             PointClass::Straight => "straight",
             PointClass::Oscillatory => "oscillatory",
             PointClass::TipSplit => "tip-split",
+            PointClass::TipSplitAsymmetric => "tip-split after oscillations",
             PointClass::Arrested => "arrested",
             PointClass::Inconclusive => "inconclusive",
             PointClass::Unclassified => "unclassified",
@@ -54,12 +59,15 @@ impl PointClass {
         }
     }
 
-    /// From a job's status and its result's outcome.
-    pub fn of(status: JobStatus, outcome: Option<Outcome>) -> PointClass {
+    /// From a job's status and its result's outcome and split kind.
+    pub fn of(status: JobStatus, outcome: Option<Outcome>, kind: Option<SplitKind>) -> PointClass {
         match status {
             JobStatus::Completed => match outcome {
                 Some(Outcome::Straight) => PointClass::Straight,
                 Some(Outcome::Oscillatory) => PointClass::Oscillatory,
+                Some(Outcome::TipSplit) if kind == Some(SplitKind::Asymmetric) => {
+                    PointClass::TipSplitAsymmetric
+                }
                 Some(Outcome::TipSplit) => PointClass::TipSplit,
                 Some(Outcome::Arrested) => PointClass::Arrested,
                 Some(Outcome::Inconclusive) => PointClass::Inconclusive,
@@ -128,6 +136,7 @@ impl PhaseDiagram {
                 .unwrap_or(JobStatus::Pending);
             // A name this build does not know reads as no outcome: the point is unclassified.
             let outcome = text(r, "outcome").and_then(|o| o.parse().ok());
+            let split_kind = text(r, "split_kind").and_then(|k| k.parse().ok());
             let point = DiagramPoint {
                 job: text(r, "job").unwrap_or_default(),
                 physical: PhysicalPoint {
@@ -136,8 +145,8 @@ impl PhaseDiagram {
                     gamma0_over_mu_xi: num(r, "gamma0_over_mu_xi"),
                     beta: num(r, "beta"),
                 },
-                class: PointClass::of(status, outcome),
-                split_kind: text(r, "split_kind").and_then(|k| k.parse().ok()),
+                class: PointClass::of(status, outcome, split_kind),
+                split_kind,
                 resolution: Resolution {
                     h: num(r, "h"),
                     dt_factor: num(r, "dt_factor"),
@@ -309,6 +318,16 @@ mod tests {
             ]
         );
         assert_eq!(d.panels[1].points[0].resolution.h, 0.25);
+        // A split after oscillations is its own class in the figure; a symmetric one, or one of
+        // no recorded kind, is a tip-split.
+        let split = |kind: Option<&str>| {
+            let mut r = row("neo-hookean", "completed", Some("tip-split"));
+            r.push(("split_kind".into(), json!(kind)));
+            PhaseDiagram::from_rows("c", &[r]).panels[0].points[0].class
+        };
+        assert_eq!(split(Some("asymmetric")), PointClass::TipSplitAsymmetric);
+        assert_eq!(split(Some("symmetric")), PointClass::TipSplit);
+        assert_eq!(split(None), PointClass::TipSplit);
     }
 
     fn point(w: f64, h: f64, class: PointClass) -> DiagramPoint {
