@@ -1,10 +1,11 @@
 //! `pfrac diagram`: the stability phase diagram of a stored campaign (Fig. 4), W/Γ0 across and
 //! Γ0/μξ up, one panel per material: straight diamonds, oscillatory circles, tip-split squares
-//! (open, with a green dot, for a split after oscillations), arrested, inconclusive and unclassified marked apart, failures in red. For a campaign that
-//! refines, each bracket of a boundary is a band over the points between its two ends, crossed by a
-//! bar at its middle: grey and black when resolved, orange while still wider than tol, red with a
-//! `?` when unresolved (an end is no class). SVG or PNG by the file's extension. The font (DejaVu Sans, crates/cli/assets/, see [`crate::font`]) is compiled in, so no
-//! system fonts are needed.
+//! (open, with a green dot, for a split after oscillations), arrested, inconclusive and
+//! unclassified marked apart, failures in red. For a campaign that refines, each bracket of a
+//! boundary is a band over the points between its two ends, crossed by a bar at its middle: grey
+//! and black when resolved, orange while still wider than tol, red with a `?` when unresolved (an
+//! end is no class). SVG or PNG by the file's extension. The font (DejaVu Sans,
+//! crates/cli/assets/, see [`crate::font`]) is compiled in, so no system fonts are needed.
 
 use crate::figure::{self, padded, CampaignFigure, DrawResult, Figure};
 use clap::Args;
@@ -131,9 +132,10 @@ const RED: RGBColor = RGBColor(214, 39, 40);
 /// Binds `$mk` to the marker maker of a class (a closure from a point, in data or pixel
 /// coordinates, to an element with its shape in pixels) and runs `$body` with it. A macro, because
 /// each shape is its own type in plotters. Straight: diamonds, oscillatory: circles, tip-split:
-/// squares (Fig. 4), open with a green dot when it came after oscillations; arrested: grey triangles; inconclusive: open orange triangles; unclassified:
-/// open circles; diverged: red crosses; failed: red plus signs; not run: small grey dots. Matched
-/// in full, so a new class cannot be left undrawn.
+/// squares (Fig. 4), open with a green dot when it came after oscillations; arrested: grey
+/// triangles; inconclusive: open orange triangles; unclassified: open circles; diverged: red
+/// crosses; failed: red plus signs; not run: small grey dots. Matched in full, so a new class
+/// cannot be left undrawn.
 macro_rules! with_marker {
     ($class:expr, $mk:ident => $body:block) => {{
         let r = R;

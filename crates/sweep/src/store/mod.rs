@@ -6,8 +6,8 @@
 //!
 //! Here: the types, claiming, finishing and reading jobs. `open` opens, migrates and upgrades;
 //! `register` stores a campaign's jobs and waves; `results` writes a finished job's result row;
-//! `slurm` and `reclassify` hold those commands' SQL; `status` what `sweep status` counts; `snapshot` writes a consistent copy of a
-//! live store.
+//! `slurm` and `reclassify` hold those commands' SQL; `status` what `sweep status` counts;
+//! `snapshot` writes a consistent copy of a live store.
 //!
 //! Invariants: a job is claimed by one atomic `UPDATE … RETURNING`; its result and its final status
 //! are written in one transaction (so a SIGKILL leaves either both or neither); `results.job_id` is

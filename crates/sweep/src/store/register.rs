@@ -521,8 +521,8 @@ impl Store {
             .begin_with("BEGIN IMMEDIATE")
             .await
             .map_err(self.db("forget"))?;
-        let count = |sql: &'static str| sqlx::query(sql).bind(c.id);
-        let r = count(
+        let on_campaign = |sql: &'static str| sqlx::query(sql).bind(c.id);
+        let r = on_campaign(
             "SELECT (SELECT COUNT(*) FROM results r JOIN jobs j ON j.id = r.job_id \
                      WHERE j.campaign_id = ?1), \
                     (SELECT COUNT(*) FROM jobs WHERE campaign_id = ?1 AND status = 'running'), \
@@ -549,7 +549,7 @@ impl Store {
                 "{submitted} of its jobs are out with Slurm; `sweep collect` them first"
             )));
         }
-        let keys: Vec<String> = count("SELECT key FROM jobs WHERE campaign_id = ?")
+        let keys: Vec<String> = on_campaign("SELECT key FROM jobs WHERE campaign_id = ?")
             .fetch_all(&mut *tx)
             .await
             .map_err(self.db("forget"))?
@@ -561,7 +561,7 @@ impl Store {
             "DELETE FROM jobs WHERE campaign_id = ?",
             "DELETE FROM campaigns WHERE id = ?",
         ] {
-            count(sql)
+            on_campaign(sql)
                 .execute(&mut *tx)
                 .await
                 .map_err(self.db("forget"))?;
