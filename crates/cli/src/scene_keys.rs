@@ -232,6 +232,15 @@ pub const TOP: &[Key] = &[
          Or 2×2 Gauss points in every cell",
     ),
     key(
+        &["phi_scheme"],
+        &["\"euler\""],
+        "`\"euler\"`, `\"rkl1\"`",
+        "how φ is integrated over a step: ⌈Δt/Δt_φ,max⌉ forward-Euler sub-steps (Δt_φ,max ∝ h², \
+         so 20 a step at h 0.1), or a first-order Runge–Kutta–Legendre super-step of s stages, \
+         s(s + 1)/2 ≥ Δt/Δt_φ,max (6 at h 0.1); both first order, and rkl1's runs lie at least \
+         as close to small Δt as euler's (docs/validation.md, \"The φ integrator\")",
+    ),
+    key(
         &["grips"],
         &["\"clamped\""],
         "`\"clamped\"`, `\"sliding\"`",

@@ -188,6 +188,7 @@ pub fn step_params(scene: &Scene, setup: &Setup) -> StepParams {
         dt_prev: 0.0,
         n_sub: setup.n_sub,
         dt_phi_max: setup.dt_phi_max,
+        phi_scheme: scene.phi_scheme,
         kinetic_term: scene.kinetic_term,
         irreversible_below: if scene.irreversible {
             scene.irreversible_below

@@ -1,4 +1,5 @@
-//! The scene's choice of discretisation: the element, what the grips hold, and the quadrature.
+//! The scene's choice of discretisation: the element, what the grips hold, the quadrature and the
+//! φ equation's time integrator.
 
 use serde::{Deserialize, Serialize};
 
@@ -88,5 +89,105 @@ pub enum Quadrature {
 impl Quadrature {
     pub fn is_gauss(&self) -> bool {
         *self == Quadrature::Gauss
+    }
+}
+
+/// How φ is integrated over a step (the scene's `phi_scheme`). The diffusion limit
+/// Δt_φ,max ∝ h² lies below the wave step Δt ∝ h, so φ takes several explicit updates a step.
+/// "euler": n = ⌈Δt/Δt_φ,max⌉ forward-Euler sub-steps of Δt/n. "rkl1": the first-order
+/// Runge–Kutta–Legendre super-step (Meyer, Balsara & Aslam, J. Comput. Phys. 257, 594 (2014)):
+/// the fewest s stages with s(s + 1)/2 ≥ Δt/Δt_φ,max, Y_j = Y_{j−1} + h_j L(Y_{j−1}) +
+/// ((j − 1)/j)(Y_{j−1} − Y_{j−2}), h_j = (2j − 1)/j · 2Δt/(s(s + 1)), whose stability interval
+/// grows as s², so the updates per step grow as √(Δt/Δt_φ,max) instead of linearly. Both are
+/// first order in Δt; each stage keeps the implicit reaction weight, the clamp to [0, 1] and
+/// the irreversibility.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PhiScheme {
+    #[default]
+    Euler,
+    Rkl1,
+}
+
+impl PhiScheme {
+    pub fn is_euler(&self) -> bool {
+        *self == PhiScheme::Euler
+    }
+
+    /// φ updates per step for Δt/Δt_φ,max = `ratio` (at least 1).
+    pub fn updates(self, ratio: f64) -> usize {
+        match self {
+            PhiScheme::Euler => ratio.ceil().max(1.0) as usize,
+            PhiScheme::Rkl1 => {
+                let mut s = 1;
+                while ((s * (s + 1)) as f64) < 2.0 * ratio {
+                    s += 1;
+                }
+                s
+            }
+        }
+    }
+
+    /// The step h_j and the weight w_j of the previous change for update j (1-based) of `n`
+    /// over Δt = `dt`: Y_j = Y_{j−1} + h_j L(Y_{j−1}) + w_j (Y_{j−1} − Y_{j−2}).
+    pub fn stage(self, dt: f64, n: usize, j: usize) -> (f64, f64) {
+        match self {
+            PhiScheme::Euler => (dt / n as f64, 0.0),
+            PhiScheme::Rkl1 => {
+                let (s, j) = (n as f64, j as f64);
+                let h1 = 2.0 * dt / (s * (s + 1.0));
+                if j == 1.0 {
+                    (h1, 0.0)
+                } else {
+                    ((2.0 * j - 1.0) / j * h1, (j - 1.0) / j)
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::PhiScheme;
+
+    /// The RKL1 stages of `updates(ratio)` applied to y′ = −λy over Δt = ratio (Δt_φ,max = 1):
+    /// stable for every λ the explicit limit allows (λ ≤ 2), first order for small λΔt, and as
+    /// few as s(s + 1)/2 ≥ ratio permits; Euler's sub-steps are ⌈ratio⌉ of Δt/n.
+    #[test]
+    fn rkl1_stages_are_stable_to_the_explicit_limit_and_first_order() {
+        let solve = |ratio: f64, lambda: f64| {
+            let s = PhiScheme::Rkl1.updates(ratio);
+            let (mut prev, mut y) = (1.0, 1.0);
+            for j in 1..=s {
+                let (h, w) = PhiScheme::Rkl1.stage(ratio, s, j);
+                let next = y - h * lambda * y + w * (y - prev);
+                (prev, y) = (y, next);
+            }
+            y
+        };
+        for ratio in [1.0, 2.5, 3.0, 20.0, 21.0, 22.3, 40.0] {
+            let s = PhiScheme::Rkl1.updates(ratio);
+            assert!(
+                s * (s + 1) >= (2.0 * ratio) as usize
+                    && (s - 1) * s < (2.0 * ratio).ceil() as usize,
+                "{ratio}: {s}"
+            );
+            assert_eq!(PhiScheme::Euler.updates(ratio), ratio.ceil() as usize);
+            for k in 0..=2000 {
+                let lambda = 2.0 * k as f64 / 2000.0;
+                let y = solve(ratio, lambda);
+                assert!(
+                    y.abs() <= 1.0 + 1e-12,
+                    "ratio {ratio}, λ {lambda}: |y| = {y}"
+                );
+            }
+            for lambda in [1e-3, 2e-3] {
+                let z = lambda * ratio;
+                let err = (solve(ratio, lambda) - (-z).exp()).abs();
+                assert!(err < 0.5 * z * z, "ratio {ratio}, λΔt {z}: error {err:e}");
+            }
+        }
+        assert_eq!(PhiScheme::Rkl1.updates(20.0), 6);
+        assert_eq!(PhiScheme::Rkl1.stage(1.0, 1, 1), (1.0, 0.0));
     }
 }

@@ -2,7 +2,7 @@
 //! units, `--set key=value` overrides, validation with errors that name the key and the allowed
 //! range, and the canonical form that campaigns hash.
 
-use crate::model::discretisation::{Element, Grips, Quadrature};
+use crate::model::discretisation::{Element, Grips, PhiScheme, Quadrature};
 use crate::model::error::{range_error, SceneError};
 use crate::model::material::MaterialKind;
 use crate::model::observing::{ClassifyConfig, ObserveConfig};
@@ -197,6 +197,13 @@ pub struct Scene {
     /// holds the key, always; a stored one without it was written when "gauss" was the default,
     /// and means "gauss" ([`Scene::upgrade_canonical`]).
     pub quadrature: Quadrature,
+    /// φ's time integrator **\[ours\]**: "euler" (the default: ⌈Δt/Δt_φ,max⌉ forward-Euler
+    /// sub-steps a step) or "rkl1" (a Runge–Kutta–Legendre super-step of s stages,
+    /// s(s + 1)/2 ≥ Δt/Δt_φ,max: 6 updates instead of 20 at h = 0.1), both first order in Δt
+    /// ([`PhiScheme`]; what it costs in the physics: docs/validation.md, "The φ integrator").
+    /// Left out of the canonical form at its default.
+    #[serde(skip_serializing_if = "PhiScheme::is_euler")]
+    pub phi_scheme: PhiScheme,
     /// The top and bottom edges: "clamped" (u_x = 0 there as well as u_y = ±ε₀L_y/2, fixed
     /// grips; the default) or "sliding" (zero shear traction, as SPEC §4 is written). With sliding
     /// grips and a traction-free left edge no cross-section can carry a net force along x, so the
@@ -265,6 +272,7 @@ impl Default for Scene {
             mass_scaling: true,
             element: Element::Q1,
             quadrature: Quadrature::Expanded,
+            phi_scheme: PhiScheme::Euler,
             grips: Grips::Clamped,
             relax_time: 0.0,
             treadmill: true,

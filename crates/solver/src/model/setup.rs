@@ -127,7 +127,7 @@ impl Setup {
         let n_sub = if scene.freeze_phi {
             1
         } else {
-            (dt / dt_phi_max).ceil().max(1.0) as usize
+            scene.phi_scheme.updates(dt / dt_phi_max)
         };
         Ok(Setup {
             eps0,

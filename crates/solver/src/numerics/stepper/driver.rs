@@ -303,9 +303,10 @@ impl<M: Material> Stepper<M> {
                         )
                     });
             }
-            sync_halo(grid, &cell_rows, &s.f.phi, &mut self.next.phi);
+            sync_halo(grid, &cell_rows, &self.active, &s.f.phi, &mut self.next.phi);
             count_section!(Sub);
             for sub in 1..p.n_sub {
+                let stage = p.phi_stage(sub + 1);
                 let (src, dst) = if sub % 2 == 1 {
                     (&s.f.phi, &mut self.next.phi)
                 } else {
@@ -320,7 +321,8 @@ impl<M: Material> Stepper<M> {
                         dispatch!(
                             isa,
                             sub_chunk::<M>(
-                                &k, grid, kc, src, ophi, sc, dstore, active, cell_rows, areas
+                                &k, grid, kc, src, ophi, sc, dstore, active, cell_rows, areas,
+                                stage
                             )
                         )
                     });
@@ -443,9 +445,17 @@ pub(super) fn mix_towards_consistent_mass(
     }
 }
 
-/// Copies into the spare φ buffer `dst` the rows the sub-steps read but do not write, so that the
-/// two buffers agree there and the sub-steps can alternate between them.
-pub(super) fn sync_halo(grid: Grid, cell_rows: &[(usize, usize)], src: &[f64], dst: &mut [f64]) {
+/// Copies into the spare φ buffer `dst` the rows the sub-steps read but do not write (the cells'
+/// rows beyond each column's `active` rows), so that the two buffers agree there and the
+/// sub-steps can alternate between them. The active rows keep the step's starting φ, which an
+/// RKL stage reads as its Y₀.
+pub(super) fn sync_halo(
+    grid: Grid,
+    cell_rows: &[(usize, usize)],
+    active: &[(usize, usize)],
+    src: &[f64],
+    dst: &mut [f64],
+) {
     let ny = grid.ny;
     dst.par_chunks_mut(ny).enumerate().for_each(|(i, col)| {
         let (mut lo, mut hi) = (usize::MAX, 0);
@@ -458,7 +468,17 @@ pub(super) fn sync_halo(grid: Grid, cell_rows: &[(usize, usize)], src: &[f64], d
             }
         }
         if lo < hi {
-            col[lo..hi].copy_from_slice(&src[i * ny + lo..i * ny + hi]);
+            // The rows sub_chunk writes: column i's active rows, where a cell column right of it exists.
+            let (alo, ahi) = match active.get(i) {
+                Some(&(a, b)) if a < b && i + 1 < grid.nx => {
+                    let alo = a.clamp(lo, hi);
+                    (alo, b.clamp(alo, hi))
+                }
+                _ => (hi, hi),
+            };
+            let base = i * ny;
+            col[lo..alo].copy_from_slice(&src[base + lo..base + alo]);
+            col[ahi..hi].copy_from_slice(&src[base + ahi..base + hi]);
         }
     });
 }

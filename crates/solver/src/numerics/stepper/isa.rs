@@ -354,8 +354,11 @@ macro_rules! isa_module {
                 active: &[(usize, usize)],
                 cell_rows: &[(usize, usize)],
                 areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
+                stage: (f64, f64),
             ) {
-                super::sub_chunk::<M>(k, grid, kc, phi, ophi, sc, dstore, active, cell_rows, areas)
+                super::sub_chunk::<M>(
+                    k, grid, kc, phi, ophi, sc, dstore, active, cell_rows, areas, stage,
+                )
             }
             #[target_feature(enable = $features)]
             pub unsafe fn probe(kind: Probe, n: u64) -> f64 {

@@ -164,7 +164,7 @@ pub(super) fn node_block<const FULL: bool>(
     let (k, ny) = (c.k, c.ny);
     let p = &k.p;
     let dt_kick = 0.5 * (p.dt + p.dt_prev);
-    let dtp = p.dt / p.n_sub as f64;
+    let dtp = p.phi_stage(1).0;
     let n = if FULL { LANES } else { ny - j };
     let valid = Mask::first(n);
     let keep = |v: V| if FULL { v } else { valid.select(v, V::ZERO) };
@@ -260,6 +260,7 @@ pub(super) fn node_block<const FULL: bool>(
             dtp,
             p.chi,
             p.irreversible_below,
+            None,
         );
         acc.diss = acc.diss + keep(d);
         acc.healed = acc.healed + h.and(valid).select(V::splat(1.0), V::ZERO);

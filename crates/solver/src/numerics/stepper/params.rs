@@ -1,6 +1,6 @@
 //! The step's parameters and what a step reports: [`StepParams`], [`Failure`], [`StepStats`].
 
-use crate::model::discretisation::{Element, Grips, Quadrature};
+use crate::model::discretisation::{Element, Grips, PhiScheme, Quadrature};
 use serde::Serialize;
 
 /// The per-run constants of a step.
@@ -12,8 +12,11 @@ pub struct StepParams {
     /// This step's Δt, and the previous one (the kick spans their mean).
     pub dt: f64,
     pub dt_prev: f64,
-    /// φ sub-steps this step; [`StepParams::set_dt`] keeps it at ⌈Δt/Δt_φ,max⌉.
+    /// φ updates this step (the main pass's and the sub-steps); [`StepParams::set_dt`] keeps
+    /// it at what `phi_scheme` needs for Δt/Δt_φ,max.
     pub n_sub: usize,
+    /// How the φ updates combine ([`PhiScheme::stage`]).
+    pub phi_scheme: PhiScheme,
     /// The explicit φ diffusion limit Δt_φ,max.
     pub dt_phi_max: f64,
     pub kinetic_term: bool,
@@ -52,8 +55,13 @@ impl StepParams {
         self.n_sub = if self.freeze_phi {
             1
         } else {
-            (dt / self.dt_phi_max).ceil().max(1.0) as usize
+            self.phi_scheme.updates(dt / self.dt_phi_max)
         };
+    }
+
+    /// The step and the previous change's weight of φ update j (1: the main pass's).
+    pub fn phi_stage(&self, j: usize) -> (f64, f64) {
+        self.phi_scheme.stage(self.dt, self.n_sub, j)
     }
 }
 

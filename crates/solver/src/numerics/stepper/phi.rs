@@ -65,7 +65,9 @@ pub(super) fn drive_rows<M: Material>(
     }
 }
 
-/// [`phi_update`] on lanes: returns (φ, energy released, healed?).
+/// [`phi_update`] on lanes, with `drift` (an RKL stage's w(Y_{j−1} − Y_{j−2})) added before
+/// the clamp: returns (φ, energy released, healed?).
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn phi_update_lanes(
     phi: V,
@@ -75,9 +77,14 @@ pub(super) fn phi_update_lanes(
     dtp: f64,
     chi: f64,
     irreversible_below: f64,
+    drift: Option<V>,
 ) -> (V, V, Mask) {
     let inc = -dtp * chi * res / (area + dtp * chi * pos);
-    let mut new = (phi + inc).clamp01();
+    let mut new = match drift {
+        None => phi + inc,
+        Some(d) => phi + inc + d,
+    }
+    .clamp01();
     new = new.ge(V::splat(PHI_SNAP)).select(V::splat(1.0), new);
     let mut healed = Mask::splat(false);
     if irreversible_below > 0.0 {
@@ -178,7 +185,9 @@ pub(super) fn phi_cell_column_on<const P1: bool>(
 }
 
 /// One φ sub-step over chunk kc: reads φ from `phi`, writes the active rows of `ophi` (the
-/// chunk's columns of the other buffer).
+/// chunk's columns of the other buffer). `stage` is the update's step and the weight w of the
+/// previous change ([`crate::numerics::stepper::StepParams::phi_stage`]); with w > 0 `ophi`
+/// holds the update before last on entry, and the new value adds w times φ's change since.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 // Generic in the law only so that `dispatch!` calls it as it calls the others.
@@ -194,13 +203,14 @@ pub(super) fn sub_chunk<M: Material>(
     active: &[(usize, usize)],
     cell_rows: &[(usize, usize)],
     areas: &(Vec<f64>, Vec<f64>, Vec<f64>),
+    stage: (f64, f64),
 ) {
     let p = &k.p;
     let ny = grid.ny;
     let i0 = kc * CHUNK;
     let i1 = (i0 + CHUNK).min(grid.nx);
     let cs = 4 * (ny + PAD);
-    let dtp = p.dt / p.n_sub as f64;
+    let (dtp, w) = stage;
     let (mut diss, mut healed) = (V::ZERO, V::ZERO);
     sc.raw.clear();
     if i0 > 0 {
@@ -244,6 +254,17 @@ pub(super) fn sub_chunk<M: Material>(
                 } else {
                     V::load_partial(phi, a, n, 1.0)
                 };
+                let o = (i - i0) * ny + j;
+                let drift = if w > 0.0 {
+                    let prev = if n == LANES {
+                        V::load(ophi, o)
+                    } else {
+                        V::load_partial(ophi, o, n, 1.0)
+                    };
+                    Some(w * (ph - prev))
+                } else {
+                    None
+                };
                 let (new, d, h) = phi_update_lanes(
                     ph,
                     g.sum(RES, j),
@@ -252,6 +273,7 @@ pub(super) fn sub_chunk<M: Material>(
                     dtp,
                     p.chi,
                     p.irreversible_below,
+                    drift,
                 );
                 diss = diss + valid.select(d, V::ZERO);
                 healed = healed + h.and(valid).select(V::splat(1.0), V::ZERO);
@@ -259,7 +281,7 @@ pub(super) fn sub_chunk<M: Material>(
                 let rowv = V::splat(j as f64) + V::iota();
                 blo = dmg.select(rowv, V::splat(f64::INFINITY)).min(blo);
                 bhi = dmg.select(rowv + 1.0, V::splat(f64::NEG_INFINITY)).max(bhi);
-                new.store_partial(ophi, (i - i0) * ny + j, n);
+                new.store_partial(ophi, o, n);
                 j += LANES;
             }
         }

@@ -9,7 +9,7 @@ use super::phi::phi_cell_column;
 use super::quiet::Quiet;
 use super::{PAD, POS, RES};
 use crate::lanes::{LANES, V};
-use crate::model::discretisation::{Element, Grips, Quadrature};
+use crate::model::discretisation::{Element, Grips, PhiScheme, Quadrature};
 use crate::model::material::{Linear, Material};
 use crate::model::phasefield::d2g;
 use crate::numerics::grid::Grid;
@@ -413,6 +413,7 @@ pub(crate) fn params(s: f64) -> StepParams {
         dt: s,
         dt_prev: s,
         n_sub: 1,
+        phi_scheme: PhiScheme::Euler,
         dt_phi_max: s,
         kinetic_term: true,
         irreversible_below: 0.0,
@@ -588,4 +589,44 @@ fn nh_op_counts_are_the_table() {
         }
     }
     assert!(off.is_empty(), "NH_OPS is off the counts at {off:?}");
+}
+
+/// `phi_scheme = "rkl1"`: the running crack of the sub-step band tests (h 0.25, W/Γ0 3, t 30)
+/// in at most half the φ updates a step, and no further from the same crack at a quarter of the
+/// Δt (Euler) than Euler's sub-steps are: in the tip's position and in the energy budget's drift.
+#[test]
+fn rkl1_stages_run_the_crack_as_close_to_small_steps_as_euler_sub_steps_do() {
+    use crate::simulation::Simulation;
+    let rkl = ["phi_scheme=\"rkl1\""];
+    let (mut euler, mut rkl1) = nh_runs(40.0, &[], &rkl);
+    let (mut fine, _) = nh_runs(40.0, &["dt_factor=0.1625"], &[]);
+    let (ne, nr) = (euler.stepper.p.n_sub, rkl1.stepper.p.n_sub);
+    assert!(
+        ne >= 2 * nr && nr >= 2,
+        "φ updates a step: Euler {ne}, RKL {nr}"
+    );
+    let run = |s: &mut Simulation<crate::model::material::NeoHookean>| {
+        while s.state.t < 30.0 {
+            s.step();
+        }
+        let (first, last) = (s.tips.first().unwrap(), s.tips.last().unwrap());
+        (last.x_tip, last.total - first.total)
+    };
+    let ((xe, de), (xr, dr), (xf, df)) = (run(&mut euler), run(&mut rkl1), run(&mut fine));
+    assert!(
+        xf > 20.0 && fine.state.shift > 0,
+        "the crack runs: tip at {xf}"
+    );
+    // Measured: n_sub 9 against 4; tips 0.98 (Euler) and 0.50 (RKL) ξ short of the fine run's;
+    // drifts of the total −0.203, −0.168 and −0.168 (fine) μξ².
+    let (ee, er) = ((xe - xf).abs(), (xr - xf).abs());
+    assert!(
+        er <= ee,
+        "tip error: RKL {er}, Euler {ee} (fine tip at {xf})"
+    );
+    let (ede, edr) = ((de - df).abs(), (dr - df).abs());
+    assert!(
+        edr <= ede,
+        "energy drift: RKL {dr:e}, Euler {de:e}, fine {df:e}"
+    );
 }
