@@ -5,9 +5,8 @@ use super::*;
 
 #[test]
 fn output_is_bit_identical_with_one_and_two_threads() {
-    for el in ["q1", "p1-alternating"] {
-        let element = format!("element={el}");
-        let scene = small_scene(&["t_end=6", "w_over_gamma0=2.5", &element]);
+    for el in ["element=q1", "element=p1-alternating", "phi_scheme=rkl1"] {
+        let scene = small_scene(&["t_end=6", "w_over_gamma0=2.5", el]);
         let go = |n| {
             run(
                 &scene,
