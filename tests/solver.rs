@@ -6,7 +6,7 @@
 
 use pfrac_solver::model::discretisation::Element;
 use pfrac_solver::model::material::{
-    linear_energy, Linear, Material, MaterialKind, NeoHookean, SaintVenantKirchhoff,
+    linear_energy, Linear, Material, MaterialKind, NeoHookean, SaintVenantKirchhoff, TnhInversion,
     TruncatedNeoHookean, SVK_J_BARRIER,
 };
 use pfrac_solver::numerics::grid::Grid;

@@ -91,7 +91,8 @@ proptest! {
         assert_stress_is_gradient(NeoHookean, h);
         assert_stress_is_gradient(SaintVenantKirchhoff::default(), h);
         assert_stress_is_gradient(SaintVenantKirchhoff::with_barrier(0.0), h);
-        assert_stress_is_gradient(TruncatedNeoHookean, h);
+        assert_stress_is_gradient(TruncatedNeoHookean::default(), h);
+        assert_stress_is_gradient(TruncatedNeoHookean::with_inversion(TnhInversion::Mirror), h);
     }
 
     #[test]
@@ -102,14 +103,21 @@ proptest! {
         // there too, and its stiffening (which sizes Δt and the mass scaling) is the tangent's
         // largest |eigenvalue| over 6: the old estimate 1 + 1.5|H| + 2.5|H|² fell short of it by
         // 1.2× at |H| = 0.1 and 2.6× at |H| = 1.
-        let m = TruncatedNeoHookean;
         let h = Mat2::new(a, b, c, d);
         let f = h + Mat2::IDENTITY;
         let j = f.det();
-        // Away from the kinks of |J| at J = 0 and of the principal stretches where they meet.
-        prop_assume!(j.abs() > 1e-2 && f.ddot(f) - 2.0 * j.abs() > 1e-2);
-        prop_assume!(f.ddot(f) + 2.0 * j.abs() > 1e-2);
-        gradient_and_estimated_tangent(&m, h, 6.0)?;
+        for inversion in [TnhInversion::Signed, TnhInversion::Mirror] {
+            // Away from the kinks where the principal stretches read meet (σ₁ = ±σ₂, tr U = 0)
+            // and, for the mirror, of |J| at J = 0.
+            let jr = if inversion == TnhInversion::Mirror { j.abs() } else { j };
+            if (inversion == TnhInversion::Mirror && j.abs() < 1e-2)
+                || f.ddot(f) - 2.0 * jr < 1e-2
+                || f.ddot(f) + 2.0 * jr < 1e-2
+            {
+                continue;
+            }
+            gradient_and_estimated_tangent(&TruncatedNeoHookean::with_inversion(inversion), h, 6.0)?;
+        }
     }
 
     #[test]
@@ -118,7 +126,7 @@ proptest! {
     ) {
         // e(RF) = e(F): the law is taken in the stretch. The seed's form in H (Eq. 2) is NH's
         // expansion to the same order, so the two differ at O(|H|⁵) only.
-        let m = TruncatedNeoHookean;
+        let m = TruncatedNeoHookean::default();
         let (c, s) = (theta.cos(), theta.sin());
         let r = Mat2::new(c, -s, s, c);
         let turned = r.matmul(h + Mat2::IDENTITY) - Mat2::IDENTITY;
@@ -178,7 +186,7 @@ proptest! {
     #[test]
     fn truncated_neo_hookean_agrees_with_neo_hookean_to_fourth_order(h in mat2()) {
         // |e_NH − e_TNH| = O(|H|⁵): a fourth-order mismatch c|H|⁴ would break the bound at small H.
-        let d = |x: Mat2| NeoHookean.energy(x) - TruncatedNeoHookean.energy(x);
+        let d = |x: Mat2| NeoHookean.energy(x) - TruncatedNeoHookean::default().energy(x);
         for s in [0.1, 0.01] {
             let x = h * s;
             prop_assert!(d(x).abs() <= 10.0 * x.norm().powi(5) + 1e-15, "{:e} at |H| = {}", d(x), x.norm());
@@ -203,8 +211,14 @@ fn seed_form_of_truncated_neo_hookean_gains_energy_by_turning() {
             "θ {theta}: e {} de {along_ray}",
             seed(h)
         );
-        assert!(TruncatedNeoHookean.energy(h).abs() < 1e-12, "θ {theta}");
-        assert!(TruncatedNeoHookean.stress(h).norm() < 1e-12, "θ {theta}");
+        assert!(
+            TruncatedNeoHookean::default().energy(h).abs() < 1e-12,
+            "θ {theta}"
+        );
+        assert!(
+            TruncatedNeoHookean::default().stress(h).norm() < 1e-12,
+            "θ {theta}"
+        );
     }
 }
 
@@ -213,7 +227,7 @@ fn truncated_neo_hookean_never_needs_the_regulariser() {
     // On principal stretches 0 < λᵢ ≤ 20 (F = U = I + X diagonal, so H = X): e ≥ 0, zero only at
     // X = 0, and X:P ≥ 0, i.e. e((1 + δ)X) does not decrease with δ. The Supplemental Material's
     // condition holds everywhere, so the law carries no switch.
-    let m = TruncatedNeoHookean;
+    let m = TruncatedNeoHookean::default();
     let n = 200;
     for i in 1..=n {
         for k in 1..=n {
@@ -226,6 +240,108 @@ fn truncated_neo_hookean_never_needs_the_regulariser() {
             assert!(hp >= -1e-12 * (1.0 + e), "X:P {hp} at λ ({l1}, {l2})");
         }
     }
+}
+
+#[test]
+fn truncated_neo_hookean_makes_inversion_cost_energy_unless_mirrored() {
+    // Uniaxial strain F = diag(1, λ) from λ = 1 through J = 0 to λ = −1. Signed: the energy
+    // rises all the way (6.5 at J = 0, the polynomial 2x² − 2x³ + 2.5x⁴ at x = λ − 1 = −2 is
+    // 64). Mirror: J = 0 is a ridge of 6.5, and past it the cell falls back to zero energy at
+    // the mirror of the rest state. Where J > 0 the two give the same bits.
+    let signed = TruncatedNeoHookean::default();
+    let mirror = TruncatedNeoHookean::with_inversion(TnhInversion::Mirror);
+    let at = |l: f64| Mat2::new(0.0, 0.0, 0.0, l - 1.0);
+    let n = 400;
+    let mut last = -1.0;
+    for i in 0..=n {
+        let l = 1.0 - 2.0 * i as f64 / n as f64;
+        let e = signed.energy(at(l));
+        assert!(e > last, "signed: e {e} at λ {l} after {last}");
+        last = e;
+        if l > 0.0 {
+            assert_eq!(e.to_bits(), mirror.energy(at(l)).to_bits(), "λ {l}");
+        }
+    }
+    assert!((signed.energy(at(0.0)) - 6.5).abs() < 1e-12);
+    assert!(
+        (signed.energy(at(-1.0)) - 64.0).abs() < 1e-9,
+        "{}",
+        signed.energy(at(-1.0))
+    );
+    assert!((mirror.energy(at(0.0)) - 6.5).abs() < 1e-12);
+    assert!(mirror.energy(at(-1.0)).abs() < 1e-12);
+    assert!(mirror.energy(at(-0.5)) < mirror.energy(at(-0.1)));
+    // A turned, sheared, stretched cell with J > 0: the same energy and stress to the bit.
+    let h = Mat2::new(0.31, -0.42, 0.17, -0.25);
+    assert!((h + Mat2::IDENTITY).det() > 0.0);
+    let (es, ps) = signed.energy_stress(h);
+    let (em, pm) = mirror.energy_stress(h);
+    assert_eq!(
+        (es.to_bits(), ps.xy.to_bits()),
+        (em.to_bits(), pm.xy.to_bits())
+    );
+}
+
+/// The least eigenvalue of the acoustic tensor Q(n)ᵢₖ = ∂Pᵢⱼ/∂Fₖₗ nⱼnₗ over directions n (the
+/// tangent by central differences of the stress): > 0 where the law is strongly elliptic at H,
+/// so that every plane wave has a real speed.
+fn least_acoustic_stiffness<M: Material>(m: &M, h: Mat2) -> f64 {
+    let d = 1e-6;
+    let dp = |k: usize, l: usize| {
+        let mut u = [0.0; 4];
+        u[2 * k + l] = d;
+        let e = Mat2::new(u[0], u[1], u[2], u[3]);
+        (m.stress(h + e) - m.stress(h - e)) * (0.5 / d)
+    };
+    let p = |m: Mat2, i: usize, j: usize| [m.xx, m.xy, m.yx, m.yy][2 * i + j];
+    let tangent: Vec<Mat2> = (0..4).map(|kl| dp(kl / 2, kl % 2)).collect();
+    let mut least = f64::INFINITY;
+    for t in 0..360 {
+        let th = std::f64::consts::PI * t as f64 / 360.0;
+        let n = [th.cos(), th.sin()];
+        let mut q = [[0.0; 2]; 2];
+        for (i, row) in q.iter_mut().enumerate() {
+            for (k, qik) in row.iter_mut().enumerate() {
+                for (j, nj) in n.iter().enumerate() {
+                    for (l, nl) in n.iter().enumerate() {
+                        *qik += p(tangent[2 * k + l], i, j) * nj * nl;
+                    }
+                }
+            }
+        }
+        let (a, b, c) = (q[0][0], 0.5 * (q[0][1] + q[1][0]), q[1][1]);
+        let lo = 0.5 * (a + c) - (0.25 * (a - c) * (a - c) + b * b).sqrt();
+        least = least.min(lo);
+    }
+    least
+}
+
+#[test]
+fn truncated_neo_hookean_loses_strong_ellipticity_below_half_volume() {
+    // TNH's truncation drops NH's J⁻² stiffening: under strong compression a shear wave's
+    // stiffness turns negative, in uniaxial strain below λ ≈ 0.495 and biaxially below λ ≈ 0.705
+    // (J ≈ 0.5 on both), while NH stays elliptic there and TNH stays so in tension. The lost
+    // mode is isochoric (cof F : m⊗n = 0), so a barrier in J alone cannot restore it.
+    let tnh = TruncatedNeoHookean::default();
+    let at = |l1: f64, l2: f64| Mat2::new(l1 - 1.0, 0.0, 0.0, l2 - 1.0);
+    for (l1, l2, elliptic) in [
+        (1.0, 0.52, true),
+        (1.0, 0.47, false),
+        (0.72, 0.72, true),
+        (0.69, 0.69, false),
+        (1.3, 0.36, true),
+        (1.3, 0.32, false),
+        (5.0, 0.8, true),
+        (3.0, 3.0, true),
+    ] {
+        let q = least_acoustic_stiffness(&tnh, at(l1, l2));
+        assert_eq!(q > 0.0, elliptic, "TNH at λ ({l1}, {l2}): least Q {q}");
+        let qn = least_acoustic_stiffness(&NeoHookean, at(l1, l2));
+        assert!(qn > 0.0, "NH at λ ({l1}, {l2}): least Q {qn}");
+    }
+    // Not a rounding-level zero: clearly negative just past the edge, and more so inside.
+    assert!(least_acoustic_stiffness(&tnh, at(0.69, 0.69)) < -0.05);
+    assert!(least_acoustic_stiffness(&tnh, at(0.5, 0.5)) < -5.0);
 }
 
 #[test]

@@ -179,6 +179,16 @@ pub const TOP: &[Key] = &[
          holds it",
     ),
     key(
+        &["tnh_inversion"],
+        &["\"signed\""],
+        "`\"signed\"`, `\"mirror\"`",
+        "TNH only: how an inverted cell (J < 0, broken cells) is read. signed: its smaller \
+         principal stretch is negative, so the polynomial runs on through J = 0 and inverting \
+         costs ever more energy; mirror: it counts as its mirror image (|J|) and falls to the \
+         mirror of the rest state at no cost (pfrac ≤ 0.5.0; at W/Γ0 4.0 in the demo strip it \
+         diverged, docs/validation.md \"TNH\"). Only a TNH scene's identity holds it",
+    ),
+    key(
         &["drag_gamma", "drag_g_thr"],
         &["0.0", "0.05"],
         "[0, 1e4] c_s/ξ; [0, 1)",

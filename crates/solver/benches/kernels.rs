@@ -72,7 +72,7 @@ fn step_saint_venant_kirchhoff(b: divan::Bencher, n: usize) {
 
 #[divan::bench(args = [250, 500], sample_count = 30, sample_size = 10)]
 fn step_truncated_neo_hookean(b: divan::Bencher, n: usize) {
-    step_on_nh_state(b, TruncatedNeoHookean, n, false);
+    step_on_nh_state(b, TruncatedNeoHookean::default(), n, false);
 }
 
 /// The main pass alone: φ frozen, so no D_q, no residual and no sub-steps.

@@ -449,12 +449,66 @@ impl Material for SaintVenantKirchhoff {
 /// the energy is bounded below, vanishes only at X = 0 and does not decrease along any ray
 /// (X:∂e/∂X ≥ 0): the regulariser's condition holds everywhere, so it never acts and is not
 /// applied (tests check both). As X is a function of the invariants, tr U = √(tr C + 2|J|) and
-/// tr X² = tr C − 2 tr U + 2: no eigen-decomposition is needed. An inverted cell (J < 0) counts
-/// as its mirror image (|J|), which only broken cells reach; a polynomial has no J⁻² barrier.
+/// tr X² = tr C − 2 tr U + 2: no eigen-decomposition is needed.
+///
+/// An inverted cell (J < 0), which broken cells reach, is read as [`TnhInversion`] says (the
+/// scene's `tnh_inversion`): by default its smaller principal stretch is negative, so the
+/// polynomial runs on smoothly through J = 0 and inverting a cell costs ever more energy, as
+/// NH's continuation below `J_EXT` makes it do. "mirror" counts it as its mirror image (|J|), so
+/// a cell pushed past J = 0 relaxes towards the mirror of the rest state at no cost.
+///
+/// The law is not strongly elliptic in strong compression, with or without the mirror: a shear
+/// wave's stiffness turns negative below J ≈ 0.5 (λ₂ < 0.495 at λ₁ = 1, λ < 0.705 biaxially),
+/// where NH's J⁻² keeps it positive. The lost mode is isochoric, so no barrier in J mends it.
+/// Intact material of a running crack stays far above it (tests in `tests/solver/laws.rs`).
 #[derive(Clone, Copy, Debug, Default)]
-pub struct TruncatedNeoHookean;
+pub struct TruncatedNeoHookean {
+    /// Whether an inverted cell counts as its mirror image (`TnhInversion::Mirror`).
+    mirror: bool,
+}
+
+/// How TNH reads an inverted cell (J = det F < 0): the scene's `tnh_inversion`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TnhInversion {
+    /// The smaller principal stretch is negative (tr U = √(tr C + 2J)): the polynomial is smooth
+    /// through J = 0 and an inverted cell's energy grows as it inverts further.
+    #[default]
+    Signed,
+    /// The cell counts as its mirror image (tr U = √(tr C + 2|J|)): J = 0 is a ridge of finite
+    /// height (6.5μ in uniaxial strain), and the inverted side falls to the mirror of the rest
+    /// state, F = diag(1, −1), at zero energy. What pfrac ≤ 0.5.0 ran.
+    Mirror,
+}
+
+impl TnhInversion {
+    /// The name a scene file gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            TnhInversion::Signed => "signed",
+            TnhInversion::Mirror => "mirror",
+        }
+    }
+}
 
 impl TruncatedNeoHookean {
+    /// The floor of tr U in the stress's division (see [`Material::energy_stress`]).
+    const U_FLOOR: f64 = 1e-8;
+    /// The law reading inverted cells as `inversion` says.
+    pub fn with_inversion(inversion: TnhInversion) -> Self {
+        TruncatedNeoHookean {
+            mirror: inversion == TnhInversion::Mirror,
+        }
+    }
+    /// J, or |J| where inverted cells count as their mirror image.
+    #[inline]
+    fn read_j(&self, j: f64) -> f64 {
+        if self.mirror && j < 0.0 {
+            -j
+        } else {
+            j
+        }
+    }
     /// Eq. 2 as the seed writes it, in H: what the law would be without the stretch (tests
     /// compare the two).
     pub fn seed_energy(h: Mat2) -> f64 {
@@ -465,14 +519,16 @@ impl TruncatedNeoHookean {
             + 2.25 * a2 * s
             + 0.375 * s * s
     }
-    /// F, the sign of J, tr U, a = tr X and s = tr X².
+    /// F, ∂J̃/∂J (J̃ the J read, [`TruncatedNeoHookean::read_j`]), tr U, a = tr X and s = tr X².
+    /// tr C + 2J̃ = (σ₁ ± σ₂)² ≥ 0 (σ the singular values); it is floored at 0 against rounding.
     #[inline]
-    fn stretch(h: Mat2) -> (Mat2, f64, f64, f64, f64) {
+    fn stretch(&self, h: Mat2) -> (Mat2, f64, f64, f64, f64) {
         let f = h + Mat2::IDENTITY;
         let j = f.det();
         let i1 = f.ddot(f);
-        let (sg, aj) = if j >= 0.0 { (1.0, j) } else { (-1.0, -j) };
-        let u = (i1 + 2.0 * aj).sqrt();
+        let aj = self.read_j(j);
+        let sg = if aj == j { 1.0 } else { -1.0 };
+        let u = (i1 + 2.0 * aj).max(0.0).sqrt();
         (f, sg, u, u - 2.0, i1 - 2.0 * u + 2.0)
     }
     /// The polynomial ψ(a, s) and its partial derivatives ψ_a, ψ_s.
@@ -491,7 +547,7 @@ impl Material for TruncatedNeoHookean {
     const NAME: &'static str = "truncated-neo-hookean";
     #[inline]
     fn energy(&self, h: Mat2) -> f64 {
-        let (_, _, _, a, s) = Self::stretch(h);
+        let (_, _, _, a, s) = self.stretch(h);
         Self::psi(a, s).0
     }
     #[inline]
@@ -499,12 +555,14 @@ impl Material for TruncatedNeoHookean {
         self.energy_stress(h).1
     }
     /// ∂a/∂F = ∂tr U/∂F = (F + sgn J cof F)/tr U and ∂s/∂F = 2F − 2∂a/∂F, so
-    /// P = 2ψ_s F + (ψ_a − 2ψ_s)(F + sgn J cof F)/tr U (tr U = 0 only at F = 0).
+    /// P = 2ψ_s F + (ψ_a − 2ψ_s)(F + sgn J cof F)/tr U. |F + sgn J cof F|² = 2 tr² U, so P
+    /// stays bounded where tr U → 0 (F = 0, or a signed inverted cell with σ₁ = σ₂); tr U is
+    /// floored at `U_FLOOR` there against rounding.
     #[inline]
     fn energy_stress(&self, h: Mat2) -> (f64, Mat2) {
-        let (f, sg, u, a, s) = Self::stretch(h);
+        let (f, sg, u, a, s) = self.stretch(h);
         let (e, pa, ps) = Self::psi(a, s);
-        let c = (pa - 2.0 * ps) / u.max(f64::MIN_POSITIVE);
+        let c = (pa - 2.0 * ps) / u.max(Self::U_FLOOR);
         (e, f * (2.0 * ps) + (f + f.cofactor() * sg) * c)
     }
     /// The tangent's largest |eigenvalue| over 6, its value at H = 0. The law is an isotropic
@@ -514,10 +572,9 @@ impl Material for TruncatedNeoHookean {
     /// not an estimate; tr U is floored at 10⁻³ (a cell crushed to a point) to keep it finite.
     #[inline]
     fn stiffening(&self, h: Mat2) -> f64 {
-        let (f, _, u, a, s) = Self::stretch(h);
+        let (f, _, u, a, s) = self.stretch(h);
         let i1 = f.ddot(f);
-        let j = f.det();
-        let aj = if j >= 0.0 { j } else { -j };
+        let aj = self.read_j(f.det());
         let d = (i1 - 2.0 * aj).max(0.0).sqrt();
         let x1 = 0.5 * (u + d) - 1.0;
         let x2 = 0.5 * (u - d) - 1.0;
@@ -537,18 +594,17 @@ impl Material for TruncatedNeoHookean {
     }
     #[inline(always)]
     fn energy_stress_lanes(&self, h: M2) -> (V, M2) {
-        let (f, sg, u, a, s) = Self::stretch_lanes(h);
+        let (f, sg, u, a, s) = self.stretch_lanes(h);
         let (e, pa, ps) = Self::psi_lanes(a, s);
-        let c = (pa - 2.0 * ps) / u.max(V::splat(f64::MIN_POSITIVE));
+        let c = (pa - 2.0 * ps) / u.max(V::splat(Self::U_FLOOR));
         let fc = f + f.cofactor().scale(sg);
         (e, f.scale(2.0 * ps) + fc.scale(c))
     }
     #[inline(always)]
     fn stiffening_lanes(&self, h: M2) -> V {
-        let (f, _, u, a, s) = Self::stretch_lanes(h);
+        let (f, _, u, a, s) = self.stretch_lanes(h);
         let i1 = f.ddot(f);
-        let j = f.det();
-        let aj = j.ge(V::ZERO).select(j, -j);
+        let aj = self.read_j_lanes(f.det());
         let d = (i1 - 2.0 * aj).max(V::ZERO).sqrt();
         let x1 = 0.5 * (u + d) - 1.0;
         let x2 = 0.5 * (u - d) - 1.0;
@@ -578,16 +634,24 @@ fn abs(x: V) -> V {
 // lane code would be compiled as out-of-line AVX calls (`.ci/lane-calls.sh` refuses them). The
 // test `lane_laws_give_the_bits_of_the_scalar_laws` keeps the two forms bit for bit equal.
 impl TruncatedNeoHookean {
+    /// [`TruncatedNeoHookean::read_j`] on lanes.
+    #[inline(always)]
+    fn read_j_lanes(&self, j: V) -> V {
+        if self.mirror {
+            j.ge(V::ZERO).select(j, -j)
+        } else {
+            j
+        }
+    }
     /// [`TruncatedNeoHookean::stretch`] on lanes.
     #[inline(always)]
-    fn stretch_lanes(h: M2) -> (M2, V, V, V, V) {
+    fn stretch_lanes(&self, h: M2) -> (M2, V, V, V, V) {
         let f = h.plus_identity();
         let j = f.det();
         let i1 = f.ddot(f);
-        let pos = j.ge(V::ZERO);
-        let sg = pos.select(V::splat(1.0), V::splat(-1.0));
-        let aj = pos.select(j, -j);
-        let u = (i1 + 2.0 * aj).sqrt();
+        let aj = self.read_j_lanes(j);
+        let sg = aj.eq(j).select(V::splat(1.0), V::splat(-1.0));
+        let u = (i1 + 2.0 * aj).max(V::ZERO).sqrt();
         (f, sg, u, u - 2.0, i1 - 2.0 * u + 2.0)
     }
     /// [`TruncatedNeoHookean::psi`] on lanes.
@@ -621,6 +685,7 @@ impl MaterialKind {
         Law {
             kind: self,
             svk_j_barrier: SVK_J_BARRIER,
+            tnh_inversion: TnhInversion::Signed,
         }
     }
 
@@ -679,6 +744,8 @@ pub struct Law {
     pub kind: MaterialKind,
     /// SVK's compression barrier J_b (0 = off); the other laws ignore it.
     pub svk_j_barrier: f64,
+    /// How TNH reads an inverted cell; the other laws ignore it.
+    pub tnh_inversion: TnhInversion,
 }
 
 /// Turns a [`Law`] into a concrete law value bound to `$m` and evaluates `$body` with it: the one
@@ -702,7 +769,8 @@ macro_rules! with_material {
                 $body
             }
             $crate::model::material::MaterialKind::TruncatedNeoHookean => {
-                let $m = $crate::model::material::TruncatedNeoHookean;
+                let $m =
+                    $crate::model::material::TruncatedNeoHookean::with_inversion(law.tnh_inversion);
                 $body
             }
         }
@@ -783,6 +851,7 @@ mod tests {
         check(NeoHookean);
         check(SaintVenantKirchhoff::default());
         check(SaintVenantKirchhoff::with_barrier(0.0));
-        check(TruncatedNeoHookean);
+        check(TruncatedNeoHookean::default());
+        check(TruncatedNeoHookean::with_inversion(TnhInversion::Mirror));
     }
 }

@@ -153,6 +153,13 @@ pub struct Scene {
     /// at no cost (Table S1 1b diverges so without it). 0 = off, the bare law; range
     /// [0, 0.9]. Only SVK reads it, and only an SVK scene's identity holds it.
     pub svk_j_barrier: f64,
+    /// How TNH reads an inverted cell (J = det F < 0, which broken cells reach): "signed" (the
+    /// default: its smaller principal stretch is negative, the polynomial runs on smoothly
+    /// through J = 0 and inverting costs ever more energy, as NH's continuation makes it) or
+    /// "mirror" (the cell counts as its mirror image, |J|, and falls past J = 0 to the mirror of
+    /// the rest state at no cost; what pfrac ≤ 0.5.0 ran). Only TNH reads it, and only a TNH
+    /// scene's identity holds it; a stored TNH scene without it ran "mirror".
+    pub tnh_inversion: crate::model::material::TnhInversion,
     /// Drag rate γ (c_s/ξ) on nearly massless nodes: force −γ r m v, r = max(0, 1 − (m/A)/g_thr)².
     /// Off by default (0); SPEC §9's cure was γ = 20 with g_floor = 1e-4.
     pub drag_gamma: f64,
@@ -263,6 +270,7 @@ impl Default for Scene {
             phi_tail: DEFAULT_PHI_TAIL,
             phi_still: 0.0,
             svk_j_barrier: crate::model::material::SVK_J_BARRIER,
+            tnh_inversion: crate::model::material::TnhInversion::Signed,
             drag_gamma: 0.0,
             drag_g_thr: 0.05,
             damping: 0.0,
@@ -365,7 +373,8 @@ impl Scene {
 
     /// The canonical form hashed into a job's identity: JSON with sorted keys, every default filled,
     /// numbers as parsed (so `3e6` and `3000000` agree). A key that only some scenes read
-    /// (`svk_j_barrier`: SVK; `quadrature`: neo-Hookean on Q1) is left out of the others, so
+    /// (`svk_j_barrier`: SVK; `tnh_inversion`: TNH; `quadrature`: neo-Hookean on Q1) is left out
+    /// of the others, so
     /// their identities do not depend on it ([`crate::model::upgrade::Holders`]).
     pub fn canonical_json(&self) -> String {
         let mut v = serde_json::to_value(self).expect("a scene always serialises");
@@ -412,6 +421,7 @@ impl Scene {
         crate::model::material::Law {
             kind: self.material,
             svk_j_barrier: self.svk_j_barrier,
+            tnh_inversion: self.tnh_inversion,
         }
     }
 
@@ -419,7 +429,7 @@ impl Scene {
     /// of before left out takes the value that reproduces what that pfrac ran (the table
     /// [`crate::model::upgrade::CHANGED_DEFAULTS`]: `grips` "sliding", `observe.stop_after_split`
     /// and `observe.stop_at_grip` 0, an SVK scene's `svk_j_barrier` 0, a neo-Hookean Q1 scene's
-    /// `quadrature` "gauss"). Forms that already hold every key come back unchanged; text that
+    /// `quadrature` "gauss", a TNH scene's `tnh_inversion` "mirror"). Forms that already hold every key come back unchanged; text that
     /// is not a JSON object comes back as it is.
     pub fn upgrade_canonical(json: &str) -> String {
         use serde_json::Value;

@@ -157,6 +157,16 @@ pub const CHANGED_DEFAULTS: &[ChangedDefault] = &[
         cure: "asymmetric_min_periods = 1 under the scene's [classify] ([scene.classify] in the \
                campaign file)",
     },
+    ChangedDefault {
+        key: "tnh_inversion",
+        old: "\"mirror\"",
+        new: "\"signed\"",
+        holders: Holders::Law(MaterialKind::TruncatedNeoHookean),
+        version: "0.6.0",
+        migration: Some(11),
+        meant: "counted an inverted cell as its mirror image",
+        cure: "tnh_inversion = \"mirror\" to the file's scene",
+    },
 ];
 
 impl ChangedDefault {
@@ -389,13 +399,18 @@ mod tests {
             .starts_with("its stored neo-Hookean Q1 jobs took the Gauss points"));
         assert!(q.hint().contains("before pfrac 0.2.0"), "{}", q.hint());
         let log = changelog();
-        let (v4, v3, v2, v1) = (
-            log.find("## 0.4.0").unwrap(),
-            log.find("## 0.3.0").unwrap(),
-            log.find("## 0.2.0").unwrap(),
-            log.find("## 0.1.0").unwrap(),
+        let heading = |v: &str| log.find(&format!("## {v}\n")).unwrap();
+        let (v6, v4, v3, v2, v1) = (
+            heading("0.6.0"),
+            heading("0.4.0"),
+            heading("0.3.0"),
+            heading("0.2.0"),
+            heading("0.1.0"),
         );
-        assert!(v4 < v3 && v3 < v2 && v2 < v1, "newest first: {log}");
+        assert!(
+            v6 < v4 && v4 < v3 && v3 < v2 && v2 < v1,
+            "newest first: {log}"
+        );
         for c in CHANGED_DEFAULTS {
             let line = log
                 .lines()
@@ -407,6 +422,7 @@ mod tests {
                 "{line}"
             );
             let section = match c.version {
+                "0.6.0" => &log[v6..v4],
                 "0.4.0" => &log[v4..v3],
                 "0.3.0" => &log[v3..v2],
                 "0.2.0" => &log[v2..v1],

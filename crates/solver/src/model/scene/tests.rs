@@ -184,6 +184,50 @@ fn old_svk_forms_ran_the_bare_law_and_other_laws_never_hold_the_barrier() {
 }
 
 #[test]
+fn old_tnh_forms_ran_the_mirror_and_other_laws_never_hold_the_inversion() {
+    // A stored TNH form without the key counted inverted cells as their mirror images: it
+    // reads as "mirror", never as the default "signed". Only TNH's identity holds the key.
+    use crate::model::material::TnhInversion;
+    let tnh = ["material=\"tnh\"".to_string()];
+    let now = Scene::from_toml_with_sets("", &tnh).unwrap();
+    assert_eq!(now.tnh_inversion, TnhInversion::Signed);
+    let mirror = Scene::from_toml_with_sets("tnh_inversion = \"mirror\"\n", &tnh).unwrap();
+    assert_ne!(mirror.canonical_json(), now.canonical_json());
+    let mut old: serde_json::Value = serde_json::from_str(&mirror.canonical_json()).unwrap();
+    assert_eq!(
+        old.as_object_mut().unwrap().remove("tnh_inversion"),
+        Some(serde_json::json!("mirror"))
+    );
+    let old = serde_json::to_string(&old).unwrap();
+    assert_eq!(Scene::upgrade_canonical(&old), mirror.canonical_json());
+    assert_eq!(Scene::from_canonical_json(&old).unwrap(), mirror);
+    for kind in MaterialKind::ALL {
+        let s = Scene {
+            material: kind,
+            tnh_inversion: TnhInversion::Mirror,
+            ..Scene::default()
+        };
+        let holds = kind == MaterialKind::TruncatedNeoHookean;
+        assert_eq!(
+            s.canonical_json().contains("tnh_inversion"),
+            holds,
+            "{kind}"
+        );
+        let default = Scene {
+            material: kind,
+            ..Scene::default()
+        };
+        assert_eq!(
+            s.canonical_json() == default.canonical_json(),
+            !holds,
+            "{kind}"
+        );
+    }
+    let e = Scene::from_toml_with_sets("tnh_inversion = \"abs\"\n", &tnh).unwrap_err();
+    assert!(e.to_string().contains("tnh_inversion"), "{e}");
+}
+
+#[test]
 fn the_kink_length_is_checked_only_when_there_is_a_kink() {
     // A 1 ξ seed cannot hold the default 5 ξ kink; without a kink that is no error.
     let short = ["lx=30".to_string(), "seed_length=0.0333".to_string()];
