@@ -252,6 +252,16 @@ const THEN: &str =
                     material = [\"nh\", \"svk\"]\n";
 
 /// The store of tests/fixtures/store-0.1.0.sql, as `dir/then.db`.
+/// The number of this build's newest store migration (the highest `NNNN_` in migrations/).
+fn newest_migration() -> i64 {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../migrations");
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().to_str()?.get(..4)?.parse().ok())
+        .max()
+        .unwrap()
+}
+
 fn store_0_1_0(dir: &Path) -> PathBuf {
     let db = dir.join("then.db");
     sql_write(&db, |c| {
@@ -304,7 +314,10 @@ fn a_store_written_by_pfrac_0_1_0_opens_upgrades_and_resumes() {
     assert!(!err.contains("add svk_j_barrier"), "{err}");
     // Opened: the reworded migrations were accepted, the new one applied, and the NH scene
     // holds what it meant.
-    assert_eq!(one(&db, "SELECT MAX(version) FROM _sqlx_migrations"), 10);
+    assert_eq!(
+        one(&db, "SELECT MAX(version) FROM _sqlx_migrations"),
+        newest_migration()
+    );
     assert_eq!(
         one(
             &db,
@@ -432,7 +445,10 @@ fn reading_an_old_store_leaves_its_file_as_it_was() {
         "the old store was written"
     );
     assert_eq!(one(&db, "SELECT MAX(version) FROM _sqlx_migrations"), 7);
-    assert_eq!(one(&copy, "SELECT MAX(version) FROM _sqlx_migrations"), 10);
+    assert_eq!(
+        one(&copy, "SELECT MAX(version) FROM _sqlx_migrations"),
+        newest_migration()
+    );
     assert_eq!(
         one(
             &copy,
