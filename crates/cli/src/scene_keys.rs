@@ -247,10 +247,10 @@ pub const TOP: &[Key] = &[
         "`\"euler\"`, `\"rkl1\"`",
         "how φ is integrated over a step: ⌈Δt/Δt_φ,max⌉ forward-Euler sub-steps (Δt_φ,max ∝ h², \
          so 20 a step at h 0.1), or a first-order Runge–Kutta–Legendre super-step of s stages, \
-         s(s + 1)/2 ≥ Δt/Δt_φ,max (6 at h 0.1); both first order. rkl1's steady cracks lie \
-         nearer small Δt than euler's, but on Table S1 1a and 1b its runs ended otherwise than \
-         euler's did, so the paper's campaigns keep euler (docs/validation.md, \"The φ \
-         integrator\")",
+         s(s + 1)/2 ≥ Δt/Δt_φ,max (6 at h 0.1); both first order. rkl1 at the default Δt gives \
+         what euler gives at half of it (steady cracks; Table S1 1b's split at x 424, where \
+         euler at the default Δt oscillates), so the paper's campaigns take rkl1 \
+         (docs/validation.md, \"The φ integrator\")",
     ),
     key(
         &["grips"],

@@ -207,9 +207,10 @@ pub struct Scene {
     /// φ's time integrator **\[ours\]**: "euler" (the default: ⌈Δt/Δt_φ,max⌉ forward-Euler
     /// sub-steps a step) or "rkl1" (a Runge–Kutta–Legendre super-step of s stages,
     /// s(s + 1)/2 ≥ Δt/Δt_φ,max: 6 updates instead of 20 at h = 0.1), both first order in Δt
-    /// ([`PhiScheme`]). rkl1's steady cracks lie nearer small Δt than Euler's, but on Table S1
-    /// 1a and 1b its runs ended otherwise than Euler's (docs/validation.md, "The φ
-    /// integrator"). Left out of the canonical form at its default.
+    /// ([`PhiScheme`]). rkl1 at the default Δt gives what Euler gives at half of it: the steady
+    /// cracks' numbers, and Table S1 1b's split at x 424 where Euler at the default Δt
+    /// oscillates (docs/validation.md, "The φ integrator"); the paper's campaigns take it. Left
+    /// out of the canonical form at its default.
     #[serde(skip_serializing_if = "PhiScheme::is_euler")]
     pub phi_scheme: PhiScheme,
     /// The top and bottom edges: "clamped" (u_x = 0 there as well as u_y = ±ε₀L_y/2, fixed
